@@ -1,0 +1,246 @@
+"""Batched linear Kalman filters: predict and update all tracks at once on ``(N, dim)`` arrays.
+
+The equations are filterpy's (``filterpy.kalman.KalmanFilter``), including the Joseph-form
+covariance update, so a bank of N filters here equals N filterpy filters to rounding (tested to
+1e-9). State lives in plain arrays owned by the caller (the track bank): ``x (N, dim)`` and
+``P (N, dim, dim)``; the filter holds only the model matrices.
+
+Box models on top of the generic filter:
+
+* :class:`SortBoxModel` — SORT's ``[u, v, s, r, u', v', s']`` state (centre, area, aspect) with
+  its published noise settings (Bewley et al. 2016), used by :class:`trackkit.trackers.SORT`.
+* :class:`XYAHBoxModel` — centre, aspect, height with height-proportional noise, the model of
+  the DeepSORT/ByteTrack family on which LMOT's association (seed ``002_…`` §III-E) runs.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..geometry.boxes2d import xyah_to_xyxy, xysr_to_xyxy, xyxy_to_xyah, xyxy_to_xysr
+
+
+def constant_velocity_matrices(n_pos: int, n_static: int = 0, dt: float = 1.0):
+    """``F`` and ``H`` of a constant-velocity model.
+
+    State: ``n_pos`` positions, ``n_static`` unmoving quantities, then ``n_pos`` velocities.
+    Measurement: the positions and static quantities.
+    """
+    dim_z = n_pos + n_static
+    dim_x = dim_z + n_pos
+    F = np.eye(dim_x)
+    F[np.arange(n_pos), dim_z + np.arange(n_pos)] = dt
+    H = np.eye(dim_z, dim_x)
+    return F, H
+
+
+class BatchKalman:
+    """Linear Kalman filter over a batch of states.
+
+    ``Q`` and ``R`` may be shared ``(d, d)`` matrices or per-track ``(N, d, d)`` arrays passed at
+    call time (scale-dependent noise).
+    """
+
+    def __init__(self, F: np.ndarray, H: np.ndarray, Q: np.ndarray | None = None,
+                 R: np.ndarray | None = None) -> None:
+        self.F = np.asarray(F, dtype=np.float64)
+        self.H = np.asarray(H, dtype=np.float64)
+        self.dim_x = self.F.shape[0]
+        self.dim_z = self.H.shape[0]
+        self.Q = np.eye(self.dim_x) if Q is None else np.asarray(Q, dtype=np.float64)
+        self.R = np.eye(self.dim_z) if R is None else np.asarray(R, dtype=np.float64)
+
+    def predict(self, x: np.ndarray, P: np.ndarray, Q: np.ndarray | None = None):
+        """``x = F x``, ``P = F P F^T + Q`` for all rows."""
+        Q = self.Q if Q is None else Q
+        F = self.F
+        x = x @ F.T
+        P = F @ P @ F.T + Q
+        return x, P
+
+    def project(self, x: np.ndarray, P: np.ndarray, R: np.ndarray | None = None):
+        """Measurement-space mean ``H x`` and innovation covariance ``S = H P H^T + R``."""
+        R = self.R if R is None else R
+        H = self.H
+        return x @ H.T, H @ P @ H.T + R
+
+    def update(self, x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray | None = None):
+        """Kalman update of every row with its measurement ``z (N, dim_z)`` (Joseph form)."""
+        if x.shape[0] == 0:
+            return x, P
+        R = self.R if R is None else R
+        H = self.H
+        PHT = P @ H.T
+        S = H @ PHT + R
+        K = PHT @ np.linalg.inv(S)
+        y = z - x @ H.T
+        x = x + np.einsum("nij,nj->ni", K, y)
+        I_KH = np.eye(self.dim_x) - K @ H
+        P = I_KH @ P @ np.swapaxes(I_KH, -1, -2) + K @ R @ np.swapaxes(K, -1, -2)
+        return x, P
+
+    def gating_distance(self, x: np.ndarray, P: np.ndarray, z: np.ndarray,
+                        R: np.ndarray | None = None) -> np.ndarray:
+        """Squared Mahalanobis distance ``(N, M)`` of measurements ``z (M, dim_z)`` to each state."""
+        mean, S = self.project(x, P, R)
+        L = np.linalg.cholesky(S)
+        d = z[None, :, :] - mean[:, None, :]
+        sol = np.linalg.solve(L, np.swapaxes(d, 1, 2))
+        return (sol ** 2).sum(axis=1)
+
+
+class BoxMotionModel:
+    """What a 2D tracker needs from a motion model: boxes in, boxes out, batched."""
+
+    kf: BatchKalman
+
+    def initiate(self, boxes: np.ndarray):  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def predict(self, x: np.ndarray, P: np.ndarray):  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def update(self, x: np.ndarray, P: np.ndarray, boxes: np.ndarray):  # pragma: no cover
+        raise NotImplementedError
+
+    def boxes(self, x: np.ndarray) -> np.ndarray:  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def warp(self, x: np.ndarray, P: np.ndarray, A: np.ndarray):
+        """Apply a 2x3 affine image warp (camera-motion compensation) to all states."""
+        raise NotImplementedError
+
+
+@dataclass(frozen=True)
+class SortNoise:
+    """SORT's published settings (Bewley et al. 2016, reference implementation defaults)."""
+
+    measurement_scale: float = 10.0  # R[2:, 2:] *= 10
+    velocity_uncertainty: float = 1000.0  # P[4:, 4:] *= 1000
+    initial_uncertainty: float = 10.0  # P *= 10
+    process_velocity: float = 0.01  # Q[4:, 4:] *= 0.01
+    process_area_velocity: float = 0.01  # Q[-1, -1] *= 0.01 (on top of the above)
+
+
+class SortBoxModel(BoxMotionModel):
+    """SORT's constant-velocity model on ``[u, v, s, r]`` (centre, area, aspect ratio)."""
+
+    def __init__(self, noise: SortNoise = SortNoise()) -> None:
+        # state order [u, v, s, r, u', v', s']: area moves, aspect does not
+        F = np.eye(7)
+        F[0, 4] = F[1, 5] = F[2, 6] = 1.0
+        H = np.eye(4, 7)
+        R = np.eye(4)
+        R[2:, 2:] *= noise.measurement_scale
+        Q = np.eye(7)
+        Q[-1, -1] *= noise.process_area_velocity
+        Q[4:, 4:] *= noise.process_velocity
+        P0 = np.eye(7)
+        P0[4:, 4:] *= noise.velocity_uncertainty
+        P0 *= noise.initial_uncertainty
+        self.kf = BatchKalman(F, H, Q, R)
+        self.P0 = P0
+
+    def initiate(self, boxes: np.ndarray):
+        n = boxes.shape[0]
+        x = np.zeros((n, 7))
+        x[:, :4] = xyxy_to_xysr(boxes)
+        return x, np.broadcast_to(self.P0, (n, 7, 7)).copy()
+
+    def predict(self, x: np.ndarray, P: np.ndarray):
+        # SORT: stop the area shrinking through zero before predicting
+        x = x.copy()
+        x[(x[:, 6] + x[:, 2]) <= 0, 6] = 0.0
+        return self.kf.predict(x, P)
+
+    def update(self, x: np.ndarray, P: np.ndarray, boxes: np.ndarray):
+        return self.kf.update(x, P, xyxy_to_xysr(boxes))
+
+    def boxes(self, x: np.ndarray) -> np.ndarray:
+        return xysr_to_xyxy(x[:, :4])
+
+    def warp(self, x: np.ndarray, P: np.ndarray, A: np.ndarray):
+        return _warp_centre_scale(x, P, A, area_index=2)
+
+
+@dataclass(frozen=True)
+class XYAHNoise:
+    """Height-proportional noise of the DeepSORT/ByteTrack model."""
+
+    std_position: float = 1.0 / 20
+    std_velocity: float = 1.0 / 160
+
+
+class XYAHBoxModel(BoxMotionModel):
+    """Constant velocity on ``[cx, cy, a, h]`` with noise proportional to the box height."""
+
+    def __init__(self, noise: XYAHNoise = XYAHNoise()) -> None:
+        F, H = constant_velocity_matrices(n_pos=4)
+        self.kf = BatchKalman(F, H)
+        self.noise = noise
+
+    def _std(self, h: np.ndarray, pos: float, vel: float | None, aspect: float):
+        cols = [pos * h, pos * h, np.full_like(h, aspect), pos * h]
+        if vel is not None:
+            cols += [vel * h, vel * h, np.full_like(h, aspect * 0.1), vel * h]
+        return np.stack(cols, axis=1)
+
+    @staticmethod
+    def _diag(std: np.ndarray) -> np.ndarray:
+        n, d = std.shape
+        out = np.zeros((n, d, d))
+        out[:, np.arange(d), np.arange(d)] = std ** 2
+        return out
+
+    def initiate(self, boxes: np.ndarray):
+        z = xyxy_to_xyah(boxes)
+        n = z.shape[0]
+        x = np.zeros((n, 8))
+        x[:, :4] = z
+        h = z[:, 3]
+        std = self._std(h, 2 * self.noise.std_position, 10 * self.noise.std_velocity, 1e-2)
+        std[:, 6] = 1e-5
+        return x, self._diag(std)
+
+    def predict(self, x: np.ndarray, P: np.ndarray):
+        h = x[:, 3]
+        std = self._std(h, self.noise.std_position, self.noise.std_velocity, 1e-2)
+        std[:, 6] = 1e-5
+        return self.kf.predict(x, P, self._diag(std))
+
+    def update(self, x: np.ndarray, P: np.ndarray, boxes: np.ndarray):
+        h = x[:, 3]
+        R = self._diag(self._std(h, self.noise.std_position, None, 1e-1))
+        return self.kf.update(x, P, xyxy_to_xyah(boxes), R)
+
+    def boxes(self, x: np.ndarray) -> np.ndarray:
+        return xyah_to_xyxy(x[:, :4])
+
+    def warp(self, x: np.ndarray, P: np.ndarray, A: np.ndarray):
+        return _warp_centre_scale(x, P, A, area_index=None)
+
+
+def _warp_centre_scale(x: np.ndarray, P: np.ndarray, A: np.ndarray, area_index: int | None):
+    """Move centres (and their velocities) by the affine ``A (2, 3)``; scale sizes by its scale.
+
+    Used for camera-motion compensation; positions get ``M c + t``, velocities ``M v``.
+    """
+    A = np.asarray(A, dtype=np.float64)
+    M, t = A[:, :2], A[:, 2]
+    x = x.copy()
+    x[:, 0:2] = x[:, 0:2] @ M.T + t
+    half = x.shape[1] // 2 if area_index is None else 4
+    x[:, half:half + 2] = x[:, half:half + 2] @ M.T
+    scale = float(np.sqrt(abs(np.linalg.det(M))))
+    if area_index is not None:  # SORT: area and its velocity scale with scale^2
+        x[:, area_index] *= scale ** 2
+        x[:, 6] *= scale ** 2
+    else:  # xyah: height and its velocity scale with scale
+        x[:, 3] *= scale
+        x[:, 7] *= scale
+    T = np.eye(x.shape[1])
+    T[0:2, 0:2] = M
+    T[half:half + 2, half:half + 2] = M
+    P = T @ P @ T.T
+    return x, P
