@@ -1,0 +1,159 @@
+"""3D box geometry against shapely (rotated polygons) with hypothesis, plus frame conventions."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+from shapely.geometry import Polygon
+
+from trackkit.geometry.boxes3d import (
+    bev_corners, bev_iou_matrix, box_volume, camera_to_lidar, candidate_pairs, corners3d,
+    giou3d_matrix, height_interval, iou3d_matrix, lidar_to_camera, wrap_angle,
+)
+
+FRAMES = ["camera", "lidar"]
+
+
+def _box_strategy():
+    coord = st.floats(-4, 4, allow_nan=False, width=64)
+    size = st.floats(0.2, 5, allow_nan=False, width=64)
+    # yaws include exact multiples of pi/2 (axis-aligned, collinear edges) and arbitrary angles
+    yaw = st.one_of(st.sampled_from([0.0, np.pi / 2, np.pi, -np.pi / 2]), st.floats(-7, 7, width=64))
+    return st.tuples(coord, coord, coord, size, size, size, yaw)
+
+
+def _boxes(min_size=1, max_size=6):
+    return st.lists(_box_strategy(), min_size=min_size, max_size=max_size).map(
+        lambda rows: np.array(rows, dtype=np.float64).reshape(-1, 7))
+
+
+@st.composite
+def _box_sets(draw):
+    """Two box sets where b often repeats, flips, touches or slightly shifts boxes of a."""
+    a = draw(_boxes())
+    b = draw(_boxes(0, 5))
+    extra = []
+    for k in range(a.shape[0]):
+        kind = draw(st.sampled_from(["none", "same", "flip", "touch", "shift"]))
+        r = a[k].copy()
+        if kind == "flip":
+            r[6] += np.pi
+        elif kind == "touch":  # shift by exactly l along the heading when axis-aligned
+            r[6] = 0.0
+            a[k, 6] = 0.0
+            r[0] += r[3]
+        elif kind == "shift":
+            r[:3] += draw(arrays(np.float64, 3, elements=st.floats(-0.5, 0.5, width=64)))
+        if kind != "none":
+            extra.append(r)
+    if extra:
+        b = np.vstack([b, np.array(extra)])
+    return a, b
+
+
+def _shapely_ref(a, b, frame):
+    pa = [Polygon(c) for c in bev_corners(a, frame)]
+    pb = [Polygon(c) for c in bev_corners(b, frame)]
+    inter = np.array([[p.intersection(q).area for q in pb] for p in pa]).reshape(len(pa), len(pb))
+    hull = np.array([[p.union(q).convex_hull.area for q in pb] for p in pa]).reshape(len(pa), len(pb))
+    alo, ahi = height_interval(a, frame)
+    blo, bhi = height_interval(b, frame)
+    hov = np.clip(np.minimum(ahi[:, None], bhi[None]) - np.maximum(alo[:, None], blo[None]), 0, None)
+    span = np.maximum(ahi[:, None], bhi[None]) - np.minimum(alo[:, None], blo[None])
+    area_a = a[:, 3] * a[:, 4]
+    area_b = b[:, 3] * b[:, 4]
+    bev_iou = inter / (area_a[:, None] + area_b[None] - inter)
+    vol = inter * hov
+    union = box_volume(a)[:, None] + box_volume(b)[None] - vol
+    iou3d = vol / union
+    enclose = hull * span
+    giou = iou3d - (enclose - union) / enclose
+    return bev_iou, iou3d, giou
+
+
+@pytest.mark.parametrize("frame", FRAMES)
+@settings(max_examples=100, deadline=None)
+@given(sets=_box_sets())
+def test_iou_family_matches_shapely(frame, sets):
+    a, b = sets
+    bev_ref, iou_ref, giou_ref = _shapely_ref(a, b, frame)
+    np.testing.assert_allclose(bev_iou_matrix(a, b, frame), bev_ref, atol=1e-9)
+    np.testing.assert_allclose(iou3d_matrix(a, b, frame), iou_ref, atol=1e-9)
+    np.testing.assert_allclose(giou3d_matrix(a, b, frame), giou_ref, atol=1e-9)
+
+
+@settings(max_examples=40, deadline=None)
+@given(a=_boxes(1, 5))
+def test_self_iou_is_one_and_symmetric(a):
+    b = a[::-1].copy()
+    m = iou3d_matrix(a, b)
+    np.testing.assert_allclose(np.diag(iou3d_matrix(a, a)), 1.0, atol=1e-9)
+    np.testing.assert_allclose(np.diag(giou3d_matrix(a, a)), 1.0, atol=1e-9)
+    np.testing.assert_allclose(m, iou3d_matrix(b, a).T, atol=1e-12)
+    g = giou3d_matrix(a, b)
+    assert (g <= m + 1e-12).all() and (g >= -1 - 1e-12).all()
+
+
+def test_kitti_camera_convention():
+    # a car 4 m long heading along +x (rotation_y = 0), bottom at y = 1.5 (y points down)
+    box = np.array([[1.0, 1.5, 10.0, 4.0, 2.0, 1.5, 0.0]])
+    c = corners3d(box, "camera")[0]
+    assert np.allclose(sorted(set(np.round(c[:, 0], 9))), [-1.0, 3.0])
+    assert np.allclose(sorted(set(np.round(c[:, 2], 9))), [9.0, 11.0])
+    assert np.allclose(c[:4, 1], 1.5) and np.allclose(c[4:, 1], 0.0)  # top is at y - h
+    # rotation_y = pi/2: heading turns from +x to -z (KITTI's rotation about +y)
+    rot = box.copy()
+    rot[0, 6] = np.pi / 2
+    front = bev_corners(rot, "camera")[0][[0, 3]].mean(axis=0)  # the two corners at +l/2
+    assert np.allclose(front, [1.0, 8.0])
+    # iou with itself rotated by pi (same footprint) is 1
+    flip = box.copy()
+    flip[0, 6] = np.pi
+    assert iou3d_matrix(box, flip)[0, 0] == pytest.approx(1.0)
+
+
+def test_frame_conversion_round_trip_and_iou_invariance():
+    rng = np.random.default_rng(3)
+    cam = np.column_stack([rng.uniform(-5, 5, (20, 3)), rng.uniform(0.5, 4, (20, 3)),
+                           rng.uniform(-np.pi, np.pi, 20)])
+    lid = camera_to_lidar(cam)
+    back = lidar_to_camera(lid)
+    np.testing.assert_allclose(back[:, :6], cam[:, :6], atol=1e-12)
+    np.testing.assert_allclose(wrap_angle(back[:, 6] - cam[:, 6]), 0.0, atol=1e-12)
+    np.testing.assert_allclose(iou3d_matrix(cam, cam[::-1], "camera"),
+                               iou3d_matrix(lid, lid[::-1], "lidar"), atol=1e-9)
+    # the same corners in both frames (camera x,y,z -> lidar z,-x,-y)
+    cc = corners3d(cam, "camera")
+    cl = corners3d(lid, "lidar")
+    mapped = np.stack([cc[..., 2], -cc[..., 0], -cc[..., 1]], axis=-1)
+    assert np.allclose(np.sort(mapped.reshape(-1, 3), axis=0), np.sort(cl.reshape(-1, 3), axis=0))
+
+
+def test_wrap_angle():
+    a = np.array([0.0, np.pi, -np.pi, 3 * np.pi, 7.0, -7.0])
+    w = wrap_angle(a)
+    assert ((w >= -np.pi) & (w < np.pi)).all()
+    np.testing.assert_allclose(np.cos(w), np.cos(a), atol=1e-12)
+    np.testing.assert_allclose(np.sin(w), np.sin(a), atol=1e-12)
+
+
+def test_sweep_prefilter_equals_dense_test():
+    rng = np.random.default_rng(1)
+    lo = rng.uniform(0, 100, (300, 2))
+    a = np.column_stack([lo, lo + rng.uniform(0.1, 6, (300, 2))])
+    lo = rng.uniform(0, 100, (250, 2))
+    b = np.column_stack([lo, lo + rng.uniform(0.1, 6, (250, 2))])
+    i, j = candidate_pairs(a, b)
+    dense = ((a[:, None, 0] <= b[None, :, 2]) & (b[None, :, 0] <= a[:, None, 2])
+             & (a[:, None, 1] <= b[None, :, 3]) & (b[None, :, 1] <= a[:, None, 3]))
+    assert set(zip(i.tolist(), j.tolist())) == set(zip(*np.nonzero(dense)))
+
+
+def test_empty_inputs():
+    z = np.zeros((0, 7))
+    one = np.array([[0, 0, 0, 1, 1, 1, 0.0]])
+    assert iou3d_matrix(z, one).shape == (0, 1)
+    assert bev_iou_matrix(one, z).shape == (1, 0)
+    assert giou3d_matrix(z, z).shape == (0, 0)

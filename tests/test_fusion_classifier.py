@@ -1,0 +1,111 @@
+"""FP-SVM (seed 003 §3): parity of the exported predictor with scikit-learn, pickle-free round trip,
+leave-one-sequence-out helper."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from trackkit.errors import InputError
+from trackkit.fusion.classifier import (FPConfig, FPModel, leave_one_sequence_out, loso_cross_validate,
+                                        make_pipeline, train_fp_classifier)
+
+
+def _data(n, seed):
+    """Synthetic context features: FPs are small, uncrowded, unsupported boxes."""
+    rng = np.random.default_rng(seed)
+    y = (rng.uniform(size=n) < 0.75).astype(int)
+    h = np.where(y == 1, rng.normal(90, 30, n), rng.normal(45, 20, n)).clip(5)
+    overlap = rng.uniform(0, 1, n) * rng.uniform(size=n)
+    crowd = np.where(y == 1, rng.gamma(2, 0.4, n), rng.gamma(1, 0.3, n))
+    support = (rng.uniform(size=n) < np.where(y == 1, 0.9, 0.3)).astype(float)
+    return np.column_stack([h, overlap, crowd, support]), y
+
+
+def test_exported_model_matches_sklearn_pipeline():
+    X, y = _data(900, 0)
+    cfg = FPConfig(C=3.0)
+    pipe = make_pipeline(cfg).fit(X, y)
+    model = FPModel.from_pipeline(pipe)
+    Xt, _ = _data(500, 1)
+    np.testing.assert_allclose(model.decision_function(Xt), pipe.decision_function(Xt), rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(model.keep(Xt), pipe.predict(Xt) == 1)
+    # same through the trainer (no subsampling at this size)
+    trained = train_fp_classifier(X, y, cfg)
+    np.testing.assert_allclose(trained.decision_function(Xt), pipe.decision_function(Xt), atol=1e-9)
+
+
+def test_save_load_round_trip_is_bit_identical(tmp_path):
+    X, y = _data(700, 2)
+    model = train_fp_classifier(X, y, FPConfig(max_tp_loss=0.05))
+    path = model.save(tmp_path / "fp.npz")
+    again = FPModel.load(path)
+    Xt, _ = _data(300, 3)
+    assert np.array_equal(again.decision_function(Xt), model.decision_function(Xt))
+    assert np.array_equal(again.keep(Xt), model.keep(Xt))
+    assert again.threshold == model.threshold and again.feature_names == model.feature_names
+    assert again.info["n_tp"] == int((y == 1).sum())
+    # the file holds only plain numeric / unicode arrays: it loads with pickling disabled
+    with np.load(path, allow_pickle=False) as z:
+        assert all(z[k].dtype != object for k in z.files)
+
+
+def test_load_rejects_pickled_and_foreign_files(tmp_path):
+    bad = tmp_path / "evil.npz"
+    np.savez(bad, mean=np.array([object()], dtype=object))
+    with pytest.raises(InputError, match="evil.npz"):
+        FPModel.load(bad)
+    other = tmp_path / "other.npz"
+    np.savez(other, a=np.zeros(3))
+    with pytest.raises(InputError, match="not a trackkit"):
+        FPModel.load(other)
+
+
+def test_max_tp_loss_sets_operating_point():
+    X, y = _data(1500, 4)
+    model = train_fp_classifier(X, y, FPConfig(max_tp_loss=0.04))
+    assert model.info["train_tp_lost_pct"] == pytest.approx(4.0, abs=0.3)
+    assert model.info["train_fp_removed_pct"] > 15.0
+
+
+def test_subsampling_keeps_both_classes_and_is_seeded():
+    X, y = _data(3000, 5)
+    m1 = train_fp_classifier(X, y, FPConfig(max_train=500, seed=1))
+    m2 = train_fp_classifier(X, y, FPConfig(max_train=500, seed=1))
+    assert m1.info["n_fit"] <= 501
+    assert np.array_equal(m1.support_vectors, m2.support_vectors)
+
+
+def test_training_needs_both_classes():
+    X, _ = _data(50, 6)
+    with pytest.raises(InputError, match="both TP and FP"):
+        train_fp_classifier(X, np.ones(50, dtype=int))
+    # ignored rows (-1) are left out
+    y = np.full(50, -1)
+    y[:10] = 1
+    with pytest.raises(InputError, match="0 FP"):
+        train_fp_classifier(X, y)
+
+
+def test_leave_one_sequence_out_trains_without_the_held_out_sequence():
+    assert list(leave_one_sequence_out(["a", "b", "c"])) == [("a", ["b", "c"]), ("b", ["a", "c"]),
+                                                            ("c", ["a", "b"])]
+    feats, labels = {}, {}
+    for k, s in enumerate(["s1", "s2", "s3"]):
+        feats[s], labels[s] = _data(400, 10 + k)
+    cv = loso_cross_validate(feats, labels, FPConfig())
+    for s, r in cv.items():
+        assert r["model"].info["trained_on"] == [t for t in feats if t != s]
+        lab = labels[s]
+        assert r["fp_removed_pct"] == pytest.approx(100 * (~r["keep"][lab == 0]).mean())
+        assert r["tp_lost_pct"] == pytest.approx(100 * (~r["keep"][lab == 1]).mean())
+        # the separable synthetic FPs are mostly found, few TPs lost
+        assert r["fp_removed_pct"] > 30 and r["tp_lost_pct"] < 15
+
+
+def test_feature_shape_checked():
+    X, y = _data(200, 7)
+    model = train_fp_classifier(X, y)
+    with pytest.raises(InputError, match="features"):
+        model.decision_function(X[:, :3])
+    with pytest.raises(InputError, match="detections"):
+        model.features([1], np.array([[0, 0, 10, 10.0]]))

@@ -1,0 +1,258 @@
+"""CenterNet / DLA-34 heads (LMOT, UAVMOT, FairMOT): decode heatmap, size, offset, displacement, ID heads.
+
+Model contract (CenterNet/FairMOT, all names configurable in :class:`CenterNetConfig`): input
+``image`` float32 ``(B, 3, H, W)`` RGB in ``[0, 1]``; outputs at stride ``s`` (4):
+
+* ``hm`` ``(B, C, H/s, W/s)`` centre heatmap *logits* (the sigmoid is applied here; LMOT
+  ``002_4e0012e449358679.txt`` §III-D "we apply a sigmoid function to the output of the heatmap head");
+* ``wh`` ``(B, 2, H/s, W/s)`` box width/height (or ``(B, 4, ...)`` left/top/right/bottom distances,
+  FairMOT's ``ltrb``) in output-stride units;
+* ``reg`` ``(B, 2, H/s, W/s)`` sub-pixel centre offset in output-stride units (optional);
+* ``tracking`` ``(B, 2, H/s, W/s)`` LMOT's displacement head, §III-D: the object's centre
+  displacement between the previous and the current frame (optional);
+* ``id`` ``(B, D, H/s, W/s)`` the ID-embedding head of FairMOT/UAVMOT (``004_1cca9724dae8e470.txt``
+  §3.2, ``F_ID``) gathered at the peaks and L2-normalised (optional).
+
+Decoding (:func:`decode_centernet`) is vectorized: 3x3 max-pool peak extraction on the logits
+(the sigmoid is monotone, so peaks and ranking are the same and it is applied to the K survivors
+only), top-K over all classes and positions, gather of the other heads at the peaks, boxes in
+network-input pixels; :class:`CenterNetDetector` then inverts the letterbox.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from ..core import Detections
+from ..errors import InputError
+from .base import BaseDetector, DetectorOutput, InputSpec, as_frame_list, preprocess
+from .runtime import load_runtime
+
+__all__ = ["CenterNetConfig", "CenterNetDecoded", "decode_centernet", "maxpool_peaks", "CenterNetDetector"]
+
+
+@dataclass(frozen=True)
+class CenterNetConfig:
+    """How to read a CenterNet-style model's outputs.
+
+    Attributes:
+        stride: output stride (4 for DLA-34; LMOT 544x960 input -> 136x240 heads, §IV-A).
+        top_k: peaks kept per frame before the score threshold (CenterNet: 100, FairMOT: 500).
+        score_threshold: minimum sigmoid score kept. Low by default so two-stage trackers (LMOT's
+            high/low split at 0.3, §III-E) see the low-score detections too.
+        pool_size: peak-extraction max-pool kernel (3 in CenterNet).
+        hm, wh, reg, tracking, id: output names; a missing optional output is skipped.
+        output_order: names given to positional outputs of a torch model returning a tuple.
+        displacement: sign convention of the tracking head: ``"current_minus_previous"`` (LMOT's
+            ``d^(t,t-1)``, §III-D) or ``"previous_minus_current"`` (CenterTrack's ``tracking``).
+        normalize_embeddings: L2-normalise ID embeddings (FairMOT's ``F.normalize``).
+        hm_is_logit: False when the model already applies the sigmoid.
+    """
+
+    stride: int = 4
+    top_k: int = 128
+    score_threshold: float = 0.1
+    pool_size: int = 3
+    hm: str = "hm"
+    wh: str = "wh"
+    reg: str = "reg"
+    tracking: str = "tracking"
+    id: str = "id"
+    output_order: tuple[str, ...] = ("hm", "wh", "reg")
+    displacement: str = "current_minus_previous"
+    normalize_embeddings: bool = True
+    hm_is_logit: bool = True
+
+
+@dataclass
+class CenterNetDecoded:
+    """One frame of decoded peaks, boxes in network-input pixels, sorted by descending score."""
+
+    boxes: np.ndarray          # (K, 4) xyxy
+    scores: np.ndarray         # (K,)
+    classes: np.ndarray        # (K,) int64 heatmap channel
+    centers: np.ndarray        # (K, 2) x, y
+    cells: np.ndarray          # (K, 2) integer peak x, y on the head grid
+    displacement: np.ndarray | None = None   # (K, 2) input pixels
+    embeddings: np.ndarray | None = None     # (K, D)
+
+
+def maxpool_peaks(hm: np.ndarray, size: int = 3) -> np.ndarray:
+    """Mask of local maxima: ``hm == maxpool(hm, size, stride 1, same padding)`` over the last 2 axes.
+
+    Equals CenterNet's ``_nms`` (``F.max_pool2d(heat, 3, 1, 1)`` then ``hmax == heat``); plateaus keep
+    every tied cell, as there.
+    """
+    if size == 1:
+        return np.ones(hm.shape, dtype=bool)
+    if size == 3:
+        m = hm.copy()
+        np.maximum(m[..., 1:, :], hm[..., :-1, :], out=m[..., 1:, :])
+        np.maximum(m[..., :-1, :], hm[..., 1:, :], out=m[..., :-1, :])
+        n = m.copy()
+        np.maximum(n[..., :, 1:], m[..., :, :-1], out=n[..., :, 1:])
+        np.maximum(n[..., :, :-1], m[..., :, 1:], out=n[..., :, :-1])
+        return n == hm
+    if size % 2 == 0:
+        raise InputError(f"pool size must be odd, got {size}", field="pool_size")
+    from scipy.ndimage import maximum_filter
+
+    fp = np.zeros((1,) * (hm.ndim - 2) + (size, size), dtype=bool)
+    fp[..., :, :] = True
+    return maximum_filter(hm, footprint=fp, mode="constant", cval=-np.inf) == hm
+
+
+def _logit(p: float) -> float:
+    p = min(max(p, 1e-12), 1 - 1e-12)
+    return float(np.log(p / (1 - p)))
+
+
+def decode_centernet(hm: np.ndarray, wh: np.ndarray, reg: np.ndarray | None = None,
+                     tracking: np.ndarray | None = None, id_feat: np.ndarray | None = None,
+                     config: CenterNetConfig = CenterNetConfig()) -> list[CenterNetDecoded]:
+    """Decode a batch of CenterNet head outputs (arrays ``(B, ., H, W)``) into peaks per frame.
+
+    Boxes: centre ``(x + reg_x, y + reg_y)`` on the head grid, half sizes from ``wh`` (or the four
+    ``ltrb`` distances), all times ``stride`` -> network-input pixels.
+    """
+    hm = np.asarray(hm)
+    if hm.ndim == 3:
+        hm, wh = hm[None], np.asarray(wh)[None]
+        reg = None if reg is None else np.asarray(reg)[None]
+        tracking = None if tracking is None else np.asarray(tracking)[None]
+        id_feat = None if id_feat is None else np.asarray(id_feat)[None]
+    if hm.ndim != 4:
+        raise InputError(f"heatmap must be (B, C, H, W), got {hm.shape}", field=config.hm)
+    B, C, H, W = hm.shape
+    wh = np.asarray(wh)
+    if wh.shape[0] != B or wh.shape[1] not in (2, 4) or wh.shape[2:] != (H, W):
+        raise InputError(f"size head must be (B, 2|4, {H}, {W}), got {wh.shape}", field=config.wh)
+    for name, arr, ch in ((config.reg, reg, 2), (config.tracking, tracking, 2)):
+        if arr is not None and (arr.shape[0] != B or arr.shape[1] != ch or arr.shape[2:] != (H, W)):
+            raise InputError(f"must be (B, {ch}, {H}, {W}), got {arr.shape}", field=name)
+    if id_feat is not None and (id_feat.shape[0] != B or id_feat.shape[2:] != (H, W)):
+        raise InputError(f"must be (B, D, {H}, {W}), got {id_feat.shape}", field=config.id)
+
+    thr = _logit(config.score_threshold) if config.hm_is_logit else config.score_threshold
+    peaks = maxpool_peaks(hm, config.pool_size)
+    peaks &= hm >= thr
+    flat_hm = hm.reshape(B, -1)
+    flat_peaks = peaks.reshape(B, -1)
+    hw = H * W
+    s = float(config.stride)
+    out: list[CenterNetDecoded] = []
+    for b in range(B):  # batch is small; everything inside is per-frame vectorized
+        cand = np.flatnonzero(flat_peaks[b])
+        vals = flat_hm[b, cand]
+        if cand.size > config.top_k:
+            part = np.argpartition(-vals, config.top_k - 1)[:config.top_k]
+            cand, vals = cand[part], vals[part]
+        order = np.argsort(-vals, kind="stable")
+        cand, vals = cand[order], vals[order]
+        cls = cand // hw
+        pos = cand % hw
+        ys, xs = pos // W, pos % W
+        scores = 1.0 / (1.0 + np.exp(-vals.astype(np.float64))) if config.hm_is_logit else vals.astype(np.float64)
+        cx, cy = xs.astype(np.float64), ys.astype(np.float64)
+        if reg is not None:
+            cx = cx + reg[b, 0, ys, xs]
+            cy = cy + reg[b, 1, ys, xs]
+        if wh.shape[1] == 2:
+            w, h = wh[b, 0, ys, xs], wh[b, 1, ys, xs]
+            boxes = np.stack([cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2], axis=1)
+        else:  # ltrb distances from the centre (FairMOT)
+            boxes = np.stack([cx - wh[b, 0, ys, xs], cy - wh[b, 1, ys, xs],
+                              cx + wh[b, 2, ys, xs], cy + wh[b, 3, ys, xs]], axis=1)
+        boxes = boxes.astype(np.float64) * s
+        disp = None
+        if tracking is not None:
+            disp = np.stack([tracking[b, 0, ys, xs], tracking[b, 1, ys, xs]], axis=1).astype(np.float64) * s
+        emb = None
+        if id_feat is not None:
+            emb = id_feat[b][:, ys, xs].T.astype(np.float64)
+            if config.normalize_embeddings and emb.size:
+                emb = emb / np.maximum(np.linalg.norm(emb, axis=1, keepdims=True), 1e-12)
+        out.append(CenterNetDecoded(boxes=boxes, scores=scores, classes=cls.astype(np.int64),
+                                    centers=np.stack([cx, cy], axis=1) * s,
+                                    cells=np.stack([xs, ys], axis=1).astype(np.int64),
+                                    displacement=disp, embeddings=emb))
+    return out
+
+
+class CenterNetDetector(BaseDetector):
+    """A CenterNet-style model (ONNX or torch) as a :class:`~trackkit.detectors.base.Detector`.
+
+    Args:
+        model: ``.onnx`` / ``.pt`` / ``.ts`` path, a torch module, or a runtime.
+        config: output names, stride, top-K, threshold (:class:`CenterNetConfig`).
+        input_spec: network input; by default the ONNX model's static input size (else the
+            frame size), letterboxed, RGB in ``[0, 1]``.
+        device: ``cpu`` (default), ``gpu`` or ``auto``.
+    """
+
+    def __init__(self, model: Any, config: CenterNetConfig = CenterNetConfig(),
+                 input_spec: InputSpec | None = None, device: str = "cpu") -> None:
+        self.config = config
+        self.runtime = load_runtime(model, device=device, output_names=list(config.output_order))
+        self.input_spec = input_spec or InputSpec(size=_static_hw(self.runtime))
+        self.max_batch = _static_batch(self.runtime)
+
+    def run(self, batch: np.ndarray) -> dict[str, np.ndarray]:
+        """Run the network on a preprocessed ``(B, 3, H, W)`` batch (split if the model is batch-1)."""
+        name = self.input_spec.input_name
+        if self.max_batch is None or batch.shape[0] <= self.max_batch:
+            return self.runtime.run({name: batch})
+        parts = [self.runtime.run({name: batch[i:i + 1]}) for i in range(batch.shape[0])]
+        return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+    def detect(self, frames: Any) -> list[DetectorOutput]:
+        frame_list, _ = as_frame_list(frames)
+        spec = self.input_spec
+        if spec.size is None and spec.letterbox:
+            # feed frames at their own size, padded up to a multiple of the stride
+            h, w = frame_list[0].shape[:2]
+            s = self.config.stride
+            spec = replace(spec, size=(-(-h // s) * s, -(-w // s) * s))
+        batch, lbs = preprocess(frame_list, spec)
+        outs = self.run(batch)
+        cfg = self.config
+        if cfg.hm not in outs or cfg.wh not in outs:
+            raise InputError(f"model outputs {sorted(outs)} lack {cfg.hm!r}/{cfg.wh!r}", field="model")
+        decoded = decode_centernet(outs[cfg.hm], outs[cfg.wh], outs.get(cfg.reg), outs.get(cfg.tracking),
+                                   outs.get(cfg.id), cfg)
+        results = []
+        for dec, lb in zip(decoded, lbs):
+            boxes = lb.invert_boxes(dec.boxes)
+            centers = lb.invert_boxes(np.hstack([dec.centers, dec.centers]))[:, :2]
+            extras: dict[str, Any] = {"centers": centers}
+            if dec.displacement is not None:
+                disp = lb.invert_vectors(dec.displacement)
+                extras["displacement"] = disp
+                sign = -1.0 if cfg.displacement == "current_minus_previous" else 1.0
+                extras["previous_centers"] = centers + sign * disp
+            dets = Detections(boxes, dec.scores, dec.classes, embeddings=dec.embeddings)
+            results.append(DetectorOutput(dets, extras))
+        return results
+
+
+def _static_hw(runtime: Any) -> tuple[int, int] | None:
+    shape = _input_shape(runtime)
+    if shape is not None and len(shape) == 4 and all(isinstance(d, int) and d > 0 for d in shape[2:]):
+        return int(shape[2]), int(shape[3])
+    return None
+
+
+def _static_batch(runtime: Any) -> int | None:
+    shape = _input_shape(runtime)
+    if shape is not None and shape and isinstance(shape[0], int) and shape[0] > 0:
+        return int(shape[0])
+    return None
+
+
+def _input_shape(runtime: Any):
+    sess = getattr(runtime, "session", None)
+    if sess is None:
+        return None
+    return list(sess.get_inputs()[0].shape)

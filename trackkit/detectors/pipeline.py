@@ -1,0 +1,154 @@
+"""Video -> detector -> tracker: :func:`track_video` and the ``trackkit track --video/--frames`` options.
+
+``trackkit track --video IN | --frames DIR --detector KIND [--model PATH] -o OUT.txt`` runs a
+detector (:mod:`trackkit.detectors.registry`) on every frame, feeds the detections to a tracker
+(``trackkit.trackers.make_tracker``) and writes MOT result rows atomically. The lead's
+``trackkit/cli/track.py`` calls :func:`add_detector_arguments` and, when ``--video``/``--frames``
+is given, :func:`run_detector_tracking`.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..core import Detections, Tracks
+from ..errors import InputError
+
+__all__ = ["detect_frames", "track_video", "add_detector_arguments", "run_detector_tracking",
+           "parse_detector_options"]
+
+
+def detect_frames(source: Any, detector: Any, batch_size: int = 1) -> Iterator[tuple[int, Detections]]:
+    """``(frame_number, Detections)`` for every frame of ``source`` (path or ``(frame, image)`` pairs)."""
+    from ..io.video import iter_frames
+
+    frames: Iterable[tuple[int, np.ndarray]] = iter_frames(source) if isinstance(source, (str, Path)) else source
+    if batch_size <= 1:
+        for num, img in frames:
+            yield num, detector(img)
+        return
+    nums: list[int] = []
+    imgs: list[np.ndarray] = []
+    for num, img in frames:
+        nums.append(num)
+        imgs.append(img)
+        if len(imgs) == batch_size:
+            yield from zip(nums, detector(imgs))
+            nums, imgs = [], []
+    if imgs:
+        yield from zip(nums, detector(imgs))
+
+
+def track_video(source: Any, detector: Any, tracker: Any, progress: bool = True,
+                batch_size: int = 1) -> list[tuple[int, Tracks]]:
+    """Detect and track every frame of a video file or frames directory.
+
+    Args:
+        source: video path, image directory, or an iterable of ``(frame_number, BGR image)``.
+        detector: any :class:`~trackkit.detectors.base.Detector` (``detector(image) -> Detections``).
+        tracker: any tracker with ``update(Detections) -> Tracks`` (it is ``reset()`` first).
+        progress: show a tqdm progress bar.
+        batch_size: frames per detector call.
+
+    Returns:
+        ``[(frame_number, Tracks), ...]`` in frame order (``write_mot_results`` writes it).
+    """
+    from ..trackers.run import run_frames
+
+    total = None
+    if isinstance(source, (str, Path)):
+        from ..io.video import open_frames
+
+        total = len(open_frames(source)) or None
+    if hasattr(tracker, "reset"):
+        tracker.reset()
+    pairs = detect_frames(source, detector, batch_size)
+    return list(run_frames(tracker, pairs, progress=progress, total=total, desc="track"))
+
+
+def parse_detector_options(items: Iterable[str] | None) -> dict[str, Any]:
+    """``["top_k=50", "input_size=[608,1088]"]`` -> options (values parsed as JSON when they are)."""
+    out: dict[str, Any] = {}
+    for item in items or ():
+        if "=" not in item:
+            raise InputError(f"expected KEY=VALUE, got {item!r}", field="--det-set")
+        key, value = item.split("=", 1)
+        try:
+            parsed = json.loads(value)
+        except json.JSONDecodeError:
+            parsed = value
+        if isinstance(parsed, list):
+            parsed = tuple(parsed)
+        out[key.strip()] = parsed
+    return out
+
+
+def add_detector_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add ``--video/--frames/--detector/--model/...`` to a ``trackkit track`` parser."""
+    from .registry import available_detectors
+
+    g = parser.add_argument_group("detector input (instead of a detection file)")
+    src = g.add_mutually_exclusive_group()
+    src.add_argument("--video", type=Path, help="input video file")
+    src.add_argument("--frames", type=Path, help="directory of frame images (numbered names)")
+    g.add_argument("--detector", default=None, choices=available_detectors(),
+                   help="detector kind (default: centernet with --model, hog without)")
+    g.add_argument("--model", type=Path, default=None,
+                   help="model file; the suffix picks the runtime: .onnx onnxruntime, .pt/.ts torch")
+    g.add_argument("--input-size", type=int, nargs=2, metavar=("H", "W"), default=None,
+                   help="network input size (default: the ONNX model's static size, else the frame's)")
+    g.add_argument("--device", default="cpu", choices=("cpu", "gpu", "auto"),
+                   help="runtime device (default cpu; gpu uses CUDA/TensorRT providers when installed)")
+    g.add_argument("--det-set", action="append", default=[], metavar="KEY=VALUE",
+                   help="detector config option, e.g. score_threshold=0.2, stride=4, top_k=100 (repeatable)")
+    g.add_argument("--batch-size", type=int, default=1, help="frames per detector call")
+
+
+def _build_detector(args: argparse.Namespace):
+    from .registry import make_detector
+
+    kind = args.detector or ("centernet" if args.model is not None else "hog")
+    options = parse_detector_options(getattr(args, "det_set", None))
+    if args.input_size is not None and kind != "hog":
+        options["input_size"] = tuple(args.input_size)
+    if kind != "hog":
+        options["device"] = args.device
+    return make_detector(kind, None if args.model is None else str(args.model), **options)
+
+
+def run_detector_tracking(args: argparse.Namespace) -> int:
+    """The ``trackkit track --video|--frames`` action: detect, track, write MOT results to ``-o``.
+
+    Reads ``args.video``/``args.frames``, ``args.detector``, ``args.model``, ``args.input_size``,
+    ``args.device``, ``args.det_set``, ``args.batch_size`` (from :func:`add_detector_arguments`),
+    ``args.tracker`` (default ``lmot``), ``args.set`` (tracker overrides ``KEY=VALUE``, optional),
+    ``args.output`` (or ``args.o``) and ``args.quiet`` (optional).
+    """
+    from ..io.mot import write_mot_results
+    from ..trackers import make_tracker
+
+    source = args.video if getattr(args, "video", None) is not None else getattr(args, "frames", None)
+    if source is None:
+        raise InputError("give --video FILE or --frames DIR", field="source")
+    out = getattr(args, "output", None) or getattr(args, "o", None)
+    if out is None:
+        raise InputError("give -o OUT.txt for the MOT result file", field="output")
+    detector = _build_detector(args)
+    overrides = {}
+    for item in getattr(args, "set", None) or []:
+        if "=" not in item:
+            raise InputError(f"expected KEY=VALUE, got {item!r}", field="--set")
+        key, value = item.split("=", 1)
+        overrides[key.strip()] = value  # make_tracker coerces strings to the config field types
+    tracker = make_tracker(getattr(args, "tracker", None) or "lmot", **overrides)
+    results = track_video(source, detector, tracker, progress=not getattr(args, "quiet", False),
+                          batch_size=max(1, int(getattr(args, "batch_size", 1) or 1)))
+    rows = write_mot_results(out, results)
+    if not getattr(args, "quiet", False):
+        print(f"{len(results)} frames, {rows} track rows -> {out}")
+    return 0

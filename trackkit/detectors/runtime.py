@@ -1,0 +1,194 @@
+"""Model runtimes: run a network file and return its outputs as named NumPy arrays.
+
+The runtime is chosen by the model file's suffix (:func:`load_runtime`):
+
+* ``.onnx`` -> :class:`OnnxRuntime` (onnxruntime; CPU by default, GPU execution providers first
+  when the installed build has them and ``device`` is not ``"cpu"``).
+* ``.pt`` / ``.ts`` / ``.pth`` / ``.jit`` -> :class:`TorchRuntime` (a TorchScript archive, or a
+  pickled ``nn.Module`` saved with ``torch.save(model)``); an ``nn.Module`` object can be passed
+  directly too.
+
+Both are optional extras (``pip install trackkit[onnx]`` / ``trackkit[torch]``) and are imported
+only when a model of that kind is loaded.
+"""
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from ..errors import InputError
+
+__all__ = ["Runtime", "OnnxRuntime", "TorchRuntime", "load_runtime", "ONNX_SUFFIXES", "TORCH_SUFFIXES"]
+
+ONNX_SUFFIXES = (".onnx",)
+TORCH_SUFFIXES = (".pt", ".ts", ".pth", ".jit", ".torchscript")
+
+# GPU-capable onnxruntime providers, in preference order
+_GPU_PROVIDERS = ("TensorrtExecutionProvider", "CUDAExecutionProvider", "ROCMExecutionProvider",
+                  "CoreMLExecutionProvider", "DmlExecutionProvider")
+
+
+class Runtime(Protocol):
+    """A loaded network: ``run({input_name: array}) -> {output_name: array}``."""
+
+    input_names: list[str]
+    output_names: list[str]
+
+    def run(self, inputs: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]: ...
+
+
+class OnnxRuntime:
+    """An ONNX model in an onnxruntime ``InferenceSession``.
+
+    Args:
+        path: ``.onnx`` file.
+        device: ``"cpu"`` (default), ``"gpu"`` (GPU providers first, CPU fallback) or ``"auto"``
+            (GPU providers when the installed onnxruntime has them).
+        providers: explicit provider list (overrides ``device``).
+        threads: intra-op threads (0: onnxruntime's default).
+    """
+
+    def __init__(self, path: str | Path, device: str = "cpu", providers: Sequence[str] | None = None,
+                 threads: int = 0) -> None:
+        try:
+            import onnxruntime as ort
+        except ImportError as exc:  # pragma: no cover - depends on the install
+            raise InputError("onnxruntime is not installed: pip install 'trackkit[onnx]'",
+                             path=path, field="model") from exc
+        self.path = Path(path)
+        if not self.path.exists():
+            raise InputError("model file not found", path=path, field="model")
+        if providers is None:
+            providers = self.select_providers(device, ort.get_available_providers())
+        opts = ort.SessionOptions()
+        if threads:
+            opts.intra_op_num_threads = int(threads)
+        try:
+            self.session = ort.InferenceSession(str(self.path), sess_options=opts, providers=list(providers))
+        except Exception as exc:  # onnxruntime raises its own exception types
+            raise InputError(f"cannot load ONNX model: {exc}", path=path, field="model") from exc
+        self.providers = self.session.get_providers()
+        self.input_names = [i.name for i in self.session.get_inputs()]
+        self.output_names = [o.name for o in self.session.get_outputs()]
+
+    @staticmethod
+    def select_providers(device: str, available: Sequence[str]) -> list[str]:
+        """Providers for ``device`` among ``available`` (CPU always last as the fallback)."""
+        if device not in ("cpu", "gpu", "auto"):
+            raise InputError(f"unknown device {device!r}; choose cpu, gpu or auto", field="device")
+        chosen = [] if device == "cpu" else [p for p in _GPU_PROVIDERS if p in available]
+        return [*chosen, "CPUExecutionProvider"]
+
+    def run(self, inputs: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        missing = [n for n in self.input_names if n not in inputs]
+        if missing:
+            raise InputError(f"model input(s) {missing} not given (have {sorted(inputs)})",
+                             path=self.path, field="inputs")
+        feed = {n: inputs[n] for n in self.input_names}
+        outs = self.session.run(self.output_names, feed)
+        return dict(zip(self.output_names, outs))
+
+
+class TorchRuntime:
+    """A torch model: TorchScript archive, pickled ``nn.Module`` file, or a module object.
+
+    The module is called as ``model(*inputs)`` in the order of ``input_names``. Its result may be a
+    ``dict`` of tensors (names kept), a tuple/list (named by ``output_names``) or one tensor
+    (named ``output_names[0]``).
+
+    Args:
+        model: path or ``nn.Module``.
+        output_names: names for positional outputs (required when the model returns a tuple).
+        input_names: names of the positional inputs (default ``["image"]``).
+        device: ``"cpu"``, ``"cuda"``, ``"auto"`` (CUDA when available).
+    """
+
+    def __init__(self, model: Any, output_names: Sequence[str] | None = None,
+                 input_names: Sequence[str] = ("image",), device: str = "cpu") -> None:
+        try:
+            import torch
+        except ImportError as exc:  # pragma: no cover - depends on the install
+            raise InputError("torch is not installed: pip install 'trackkit[torch]'", field="model") from exc
+        self._torch = torch
+        if device == "auto":
+            device = "cuda" if torch.cuda.is_available() else "cpu"
+        self.device = torch.device(device)
+        self.path: Path | None = None
+        if isinstance(model, (str, Path)):
+            self.path = Path(model)
+            model = self._load(self.path)
+        if not callable(model):
+            raise InputError(f"not a torch module: {type(model).__name__}", path=self.path, field="model")
+        if hasattr(model, "to"):
+            model = model.to(self.device)
+        if hasattr(model, "eval"):
+            model.eval()
+        self.model = model
+        self.input_names = list(input_names)
+        self.output_names = list(output_names or [])
+
+    def _load(self, path: Path):
+        torch = self._torch
+        if not path.exists():
+            raise InputError("model file not found", path=path, field="model")
+        try:
+            return torch.jit.load(str(path), map_location=self.device)
+        except (RuntimeError, ValueError):
+            pass  # not a TorchScript archive: try a pickled module
+        try:
+            # a whole pickled nn.Module runs arbitrary code on load: only load files you trust
+            obj = torch.load(str(path), map_location=self.device, weights_only=False)
+        except Exception as exc:
+            raise InputError(f"neither TorchScript nor a pickled torch module: {exc}", path=path,
+                             field="model") from exc
+        if isinstance(obj, Mapping):
+            raise InputError("file holds a state_dict, not a module: build the nn.Module and pass it "
+                             "(TorchRuntime(model)) or save it with torch.jit.save", path=path, field="model")
+        return obj
+
+    def run(self, inputs: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        torch = self._torch
+        missing = [n for n in self.input_names if n not in inputs]
+        if missing:
+            raise InputError(f"model input(s) {missing} not given (have {sorted(inputs)})",
+                             path=self.path, field="inputs")
+        args = [torch.from_numpy(np.ascontiguousarray(inputs[n])).to(self.device) for n in self.input_names]
+        with torch.inference_mode():
+            out = self.model(*args)
+        if isinstance(out, Mapping):
+            named = dict(out)
+        elif isinstance(out, (tuple, list)):
+            if len(self.output_names) != len(out):
+                raise InputError(f"model returned {len(out)} outputs; give output_names for them "
+                                 f"(have {self.output_names})", path=self.path, field="output_names")
+            named = dict(zip(self.output_names, out))
+        else:
+            named = {(self.output_names[0] if self.output_names else "output"): out}
+        if not self.output_names:
+            self.output_names = list(named)
+        return {k: v.detach().float().cpu().numpy() for k, v in named.items()}
+
+
+def load_runtime(model: Any, *, device: str = "cpu", output_names: Sequence[str] | None = None,
+                 input_names: Sequence[str] | None = None) -> Runtime:
+    """Open ``model`` with the runtime its suffix names (or wrap a torch module / a runtime).
+
+    ``device``: ``cpu`` (default), ``gpu``/``cuda`` or ``auto``.
+    """
+    if hasattr(model, "run") and hasattr(model, "output_names"):
+        return model  # already a runtime
+    if isinstance(model, (str, Path)):
+        suffix = Path(model).suffix.lower()
+        if suffix in ONNX_SUFFIXES:
+            return OnnxRuntime(model, device="gpu" if device == "cuda" else device)
+        if suffix in TORCH_SUFFIXES:
+            return TorchRuntime(model, output_names=output_names,
+                                input_names=tuple(input_names or ("image",)),
+                                device="cuda" if device == "gpu" else device)
+        raise InputError(f"unknown model suffix {suffix!r}: use .onnx (onnxruntime) or "
+                         f"{'/'.join(TORCH_SUFFIXES)} (torch)", path=model, field="model")
+    return TorchRuntime(model, output_names=output_names, input_names=tuple(input_names or ("image",)),
+                        device="cuda" if device == "gpu" else device)

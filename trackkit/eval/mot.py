@@ -1,0 +1,275 @@
+"""MOTChallenge dataset rules: turn gt / result tables into per-frame evaluation input.
+
+The rules are those of TrackEval's ``MotChallenge2DBox`` (the official MOTChallenge evaluator):
+
+* MOT15: every gt row whose confidence/flag column (7th) truncates to 0 is ignored; the class
+  column carries no meaning (MOT15 gt has ``-1`` or 3D coordinates there); no distractor handling.
+* MOT16 / MOT17 / MOT20: in every frame, predictions are matched to *all* gt boxes (Hungarian on
+  IoU, pairs below 0.5 never match); predictions matched to a distractor gt box (person on vehicle,
+  static person, distractor, reflection; MOT20 also non-MOT vehicle) are removed. Then only
+  pedestrian (class 1) gt rows with a non-zero flag are kept.
+* ``min_visibility`` (default 0, the official setting) additionally treats gt boxes whose
+  visibility is below it like distractors: predictions on them are removed, the gt rows dropped.
+
+Frames are 1-based as in the files; the sequence spans frame 1 .. ``num_frames`` (default: the
+last frame present in either file). Each prediction row keeps its table row index so callers can
+label their own outputs (:func:`match_predictions`).
+"""
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from ..errors import InputError
+from ..geometry.boxes2d import iou_matrix
+from . import engine
+
+_EPS = np.finfo("float").eps
+BENCHMARKS = ("MOT15", "MOT16", "MOT17", "MOT20")
+PEDESTRIAN = 1
+DISTRACTORS = {"MOT16": (2, 7, 8, 12), "MOT17": (2, 7, 8, 12), "MOT20": (2, 6, 7, 8, 12)}
+
+
+def box_iou(gt: np.ndarray, pred: np.ndarray) -> np.ndarray:
+    """IoU of ``xyxy`` boxes with TrackEval's conventions (zero-area boxes overlap nothing)."""
+    inter_union = iou_matrix(gt, pred)
+    gt = np.asarray(gt, np.float64).reshape(-1, 4)
+    pred = np.asarray(pred, np.float64).reshape(-1, 4)
+    area_g = (gt[:, 2] - gt[:, 0]) * (gt[:, 3] - gt[:, 1])
+    area_p = (pred[:, 2] - pred[:, 0]) * (pred[:, 3] - pred[:, 1])
+    inter_union[area_g <= _EPS, :] = 0.0
+    inter_union[:, area_p <= _EPS] = 0.0
+    return inter_union
+
+
+@dataclass
+class MotSequence:
+    """Per-frame evaluation input for one MOT sequence, plus the prediction row of every column."""
+
+    data: engine.SequenceData
+    pred_rows: list[np.ndarray]       # table row index of each remaining prediction, per frame
+    removed_rows: np.ndarray          # prediction rows removed by the distractor rule
+    frames: np.ndarray                # the frame number of each entry (1 .. num_frames)
+
+
+def _split(frames: np.ndarray, n: int) -> list[np.ndarray]:
+    """Row indices of each frame 1..n (stable)."""
+    order = np.argsort(frames, kind="stable")
+    f = frames[order]
+    edges = np.searchsorted(f, np.arange(1, n + 2))
+    return [order[edges[i]:edges[i + 1]] for i in range(n)]
+
+
+def detect_benchmark(gt: Any) -> str:
+    """``MOT17`` rules when every gt row has a class id in 1..13 and a visibility in [0, 1], else ``MOT15``."""
+    classes = np.asarray(gt.classes)
+    vis = np.asarray(gt.visibility)
+    if classes.size and np.all((classes >= 1) & (classes <= 13)) and np.all((vis >= 0) & (vis <= 1)):
+        return "MOT17"
+    return "MOT15"
+
+
+def mot_sequence(gt: Any, pred: Any, benchmark: str = "auto", num_frames: int | None = None,
+                 min_visibility: float = 0.0, name: str = "") -> MotSequence:
+    """Apply the MOTChallenge rules to gt / prediction tables (``trackkit.io.mot.MotTable`` or any
+    object with ``frames, ids, boxes (xyxy), scores, classes, visibility`` arrays)."""
+    if benchmark == "auto":
+        benchmark = detect_benchmark(gt)
+    benchmark = benchmark.upper()
+    if benchmark not in BENCHMARKS:
+        raise InputError(f"unknown benchmark {benchmark!r} (choose from {', '.join(BENCHMARKS)})",
+                         field="benchmark")
+    g_frames = np.asarray(gt.frames, np.int64)
+    p_frames = np.asarray(pred.frames, np.int64)
+    for tab, fr in ((gt, g_frames), (pred, p_frames)):
+        if fr.size and fr.min() < 1:
+            row = int(np.argmin(fr))
+            raise InputError(f"frame {fr[row]} < 1 (MOT frames are 1-based)", path=getattr(tab, "path", None),
+                             line=_line(tab, row), field="frame")
+    if num_frames is None:
+        num_frames = int(max(g_frames.max(initial=0), p_frames.max(initial=0)))
+    else:
+        for tab, fr in ((gt, g_frames), (pred, p_frames)):
+            if fr.size and fr.max() > num_frames:
+                row = int(np.argmax(fr))
+                raise InputError(f"frame {fr[row]} beyond the sequence length {num_frames}",
+                                 path=getattr(tab, "path", None), line=_line(tab, row), field="frame")
+    g_boxes = np.asarray(gt.boxes, np.float64).reshape(-1, 4)
+    p_boxes = np.asarray(pred.boxes, np.float64).reshape(-1, 4)
+    g_ids = np.asarray(gt.ids, np.int64)
+    p_ids = np.asarray(pred.ids, np.int64)
+    flag = np.asarray(gt.scores, np.float64).astype(np.int64)        # TrackEval: int(conf) == 0 -> ignored
+    g_cls = np.asarray(gt.classes, np.int64)
+    vis = getattr(gt, "visibility", None)
+    vis = np.ones(len(g_ids)) if vis is None else np.asarray(vis, np.float64)
+    low_vis = vis < min_visibility if min_visibility > 0 else np.zeros(len(g_ids), bool)
+    if benchmark == "MOT15":
+        keep_gt = (flag != 0) & ~low_vis
+        drop_cls = np.zeros(len(g_ids), bool)
+    else:
+        keep_gt = (flag != 0) & (g_cls == PEDESTRIAN) & ~low_vis
+        drop_cls = np.isin(g_cls, DISTRACTORS[benchmark]) | low_vis
+    use_distractors = bool(drop_cls.any())
+    g_split, p_split = _split(g_frames, num_frames), _split(p_frames, num_frames)
+    out_g, out_p, out_s, out_rows, removed = [], [], [], [], []
+    for gr, pr in zip(g_split, p_split):
+        sim = box_iou(g_boxes[gr], p_boxes[pr])
+        if use_distractors and len(gr) and len(pr) and drop_cls[gr].any():
+            m = sim.copy()
+            m[m < 0.5 - _EPS] = 0
+            rows, cols = linear_sum_assignment(-m)
+            ok = m[rows, cols] > _EPS
+            gone = cols[ok][drop_cls[gr[rows[ok]]]]
+            if gone.size:
+                removed.append(pr[gone])
+                keep = np.ones(len(pr), bool)
+                keep[gone] = False
+                pr, sim = pr[keep], sim[:, keep]
+        kg = keep_gt[gr]
+        out_g.append(g_ids[gr[kg]])
+        out_p.append(p_ids[pr])
+        out_s.append(sim[kg])
+        out_rows.append(pr)
+    data = engine.prepare_sequence(out_g, out_p, out_s, name=name)
+    rem = np.sort(np.concatenate(removed)) if removed else np.zeros(0, np.int64)
+    return MotSequence(data, out_rows, rem, np.arange(1, num_frames + 1))
+
+
+def _line(table: Any, row: int) -> int | None:
+    lines = getattr(table, "lines", None)
+    return None if lines is None or len(lines) <= row else int(lines[row])
+
+
+def read_table(path: str | Path, kind: str):
+    """Read a MOT file with ``trackkit.io.mot.read_mot`` (strict; errors name file, line, field)."""
+    from ..io.mot import read_mot
+
+    return read_mot(path, kind=kind)
+
+
+@dataclass
+class PredictionLabels:
+    """Per prediction row of a result table: CLEAR TP (matched at the threshold) or not."""
+
+    is_tp: np.ndarray          # (N,) bool
+    ignored: np.ndarray        # (N,) bool: removed by the distractor / visibility rule (neither TP nor FP)
+    gt_id: np.ndarray          # (N,) int64: original gt id of the match, -1 if none
+
+
+def match_predictions(gt: Any, pred: Any, threshold: float = 0.5, benchmark: str = "auto",
+                      num_frames: int | None = None, min_visibility: float = 0.0) -> PredictionLabels:
+    """Label every prediction row by the CLEAR matching: TP, FP, or ignored (distractor).
+
+    ``gt`` / ``pred`` are tables or paths. The matching is exactly the one that produces MOTA.
+    """
+    if isinstance(gt, (str, Path)):
+        gt = read_table(gt, "gt")
+    if isinstance(pred, (str, Path)):
+        pred = read_table(pred, "result")
+    seq = mot_sequence(gt, pred, benchmark, num_frames, min_visibility)
+    n = len(np.asarray(pred.ids))
+    is_tp = np.zeros(n, bool)
+    gt_id = np.full(n, -1, np.int64)
+    for (rows, cols), prow, g in zip(engine.clear_matches(seq.data, threshold), seq.pred_rows, seq.data.gt_ids):
+        is_tp[prow[cols]] = True
+        gt_id[prow[cols]] = seq.data.gt_id_values[g[rows]]
+    ignored = np.zeros(n, bool)
+    ignored[seq.removed_rows] = True
+    return PredictionLabels(is_tp, ignored, gt_id)
+
+
+def evaluate_sequence(gt: Any, pred: Any, similarity: str = "iou", metrics: str | Iterable[str] =
+                      engine.METRIC_FAMILIES, threshold: float = 0.5, benchmark: str = "auto",
+                      num_frames: int | None = None, min_visibility: float = 0.0, raw: bool = False,
+                      name: str = "") -> dict:
+    """Evaluate one MOT sequence given gt / result tables (or paths).
+
+    Returns the devkit-named summary in percent, or with ``raw=True`` the per-family raw results
+    (needed to combine sequences).
+    """
+    if similarity != "iou":
+        raise InputError(f"MOT tables carry 2D boxes: similarity must be 'iou', not {similarity!r}",
+                         field="similarity")
+    if isinstance(gt, (str, Path)):
+        name = name or Path(gt).parent.name
+        gt = read_table(gt, "gt")
+    if isinstance(pred, (str, Path)):
+        pred = read_table(pred, "result")
+    seq = mot_sequence(gt, pred, benchmark, num_frames, min_visibility, name=name)
+    res = engine.evaluate_data(seq.data, metrics, threshold)
+    return res if raw else engine.summary(res)
+
+
+def evaluate_mot(gt_path: str | Path, pred_path: str | Path, **kwargs) -> dict:
+    """Evaluate one gt file against one result file; keywords as :func:`evaluate_sequence`."""
+    return evaluate_sequence(Path(gt_path), Path(pred_path), **kwargs)
+
+
+def read_seqmap(path: str | Path) -> list[str]:
+    """MOTChallenge seqmap: a header line (``name``) then one sequence name per line."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError("seqmap file not found", path=path)
+    names = [ln.split(",")[0].strip() for ln in path.read_text().splitlines()]
+    if names and names[0].lower() == "name":
+        names = names[1:]
+    return [n for n in names if n]
+
+
+def _pred_file(root: Path, seq: str) -> Path | None:
+    for cand in (root / f"{seq}.txt", root / "data" / f"{seq}.txt", root / seq / f"{seq}.txt",
+                 root / seq / "result.txt"):
+        if cand.is_file():
+            return cand
+    return None
+
+
+def gt_sequences(gt_root: str | Path) -> dict:
+    """Sequences under ``gt_root`` with ground truth (``trackkit.io.mot.find_sequences`` layouts)."""
+    from ..io.mot import find_sequences
+
+    return {name: sf for name, sf in find_sequences(gt_root).items() if sf.gt is not None}
+
+
+def evaluate_mot_root(gt_root: str | Path, pred_root: str | Path, seqs: Sequence[str] | None = None,
+                      seqmap: str | Path | None = None, metrics: str | Iterable[str] = engine.METRIC_FAMILIES,
+                      threshold: float = 0.5, benchmark: str = "auto", min_visibility: float = 0.0,
+                      keep_raw: bool = False) -> dict:
+    """Dataset mode: ``{"sequences": {SEQ: summary}, "combined": summary}``.
+
+    ``gt_root/<SEQ>/gt/gt.txt`` (or ``<SEQ>/gt.txt``) against ``pred_root/<SEQ>.txt`` (also
+    ``pred_root/data/<SEQ>.txt``). Sequences: ``seqs``, else the seqmap, else every gt sequence.
+    A missing result file is an error (an empty file is a valid, empty result). The sequence length
+    comes from ``seqinfo.ini`` when present. With ``keep_raw`` the raw per-family results are added
+    under ``"raw"`` (HOTA-vs-alpha plots use them).
+    """
+    gt_root, pred_root = Path(gt_root), Path(pred_root)
+    if not gt_root.is_dir():
+        raise InputError("ground-truth root is not a directory", path=gt_root)
+    found = gt_sequences(gt_root)
+    if seqs is None:
+        seqs = read_seqmap(seqmap) if seqmap is not None else sorted(found)
+    if not seqs:
+        raise InputError("no sequences with ground truth found", path=gt_root)
+    raws: dict[str, dict] = {}
+    for seq in seqs:
+        if seq not in found:
+            raise InputError(f"no ground truth for sequence {seq!r} (<SEQ>/gt/gt.txt or <SEQ>/gt.txt)",
+                             path=gt_root)
+        gfile, length = found[seq].gt, found[seq].length
+        pfile = _pred_file(pred_root, seq)
+        if pfile is None:
+            raise InputError(f"no result file for sequence {seq!r} (expected {seq}.txt)", path=pred_root)
+        raws[seq] = evaluate_sequence(gfile, pfile, metrics=metrics, threshold=threshold,
+                                      benchmark=benchmark, num_frames=length,
+                                      min_visibility=min_visibility, raw=True, name=seq)
+    combined = engine.combine(raws.values())
+    out = {"sequences": {s: engine.summary(r) for s, r in raws.items()}, "combined": engine.summary(combined)}
+    if keep_raw:
+        out["raw"] = {"sequences": raws, "combined": combined}
+    return out

@@ -1,0 +1,279 @@
+"""False-positive classifier on bounding-box context (Breuers et al., seed ``003_dfee718529244d9b.txt``
+§3 and §5.1): a per-tracker RBF SVM that labels each output box as TP (keep) or FP (drop).
+
+Training uses scikit-learn (``StandardScaler`` + ``SVC(kernel="rbf")``). Prediction and
+persistence use :class:`FPModel`, a pickle-free export of the fitted pipeline:
+
+* **What is stored** (``.npz`` written with ``allow_pickle=False``): the scaler's ``mean_`` and
+  ``scale_``, the SVC's ``support_vectors_`` (in scaled space), ``dual_coef_``, ``intercept_`` and the
+  resolved ``gamma``, the decision threshold, and a JSON header (feature names, feature config,
+  training summary, format version).
+* **Why**: ``pickle``/``joblib`` files run arbitrary code when loaded and break across
+  scikit-learn versions. These arrays are plain numbers; loading them cannot execute anything.
+* **How it predicts**: the RBF decision function
+  ``f(x) = sum_i a_i exp(-gamma |z - s_i|^2) + b`` with ``z = (x - mean) / scale``, evaluated in
+  NumPy. The same code runs before and after a save/load round trip, so predictions after reload
+  are bit-identical; the tests also check it against ``Pipeline.decision_function`` (to 1e-9).
+
+Labels: 1 = TP (the box matches ground truth at IoU 0.5 in the CLEAR matching of the evaluator),
+0 = FP; rows labelled -1 (matched to ignore regions / distractors) are left out of training.
+"""
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .._atomic import atomic_write
+from ..errors import InputError
+from .features import FEATURE_NAMES, FeatureConfig, context_features
+
+__all__ = ["FPConfig", "FPModel", "make_pipeline", "train_fp_classifier", "leave_one_sequence_out",
+           "loso_cross_validate", "FORMAT_VERSION"]
+
+FORMAT_VERSION = 1
+_CHUNK = 4096
+
+
+@dataclass(frozen=True)
+class FPConfig:
+    """SVM training parameters.
+
+    Attributes:
+        C: SVC regularisation.
+        gamma: RBF width (``"scale"`` = sklearn's ``1 / (n_features * X.var())`` on scaled features).
+        class_weight: ``None`` or ``"balanced"`` (FPs are the minority class).
+        threshold: decision value below which a box is dropped (0 = the SVM's own boundary).
+        max_tp_loss: if set, the threshold is instead lowered/raised so that this fraction of the
+            *training* TPs falls below it (a recall-preserving operating point; seed Table 2 loses ~5%).
+        max_train: largest training set; bigger sets are subsampled (stratified, seeded) to bound the
+            SVC's O(n^2) fit.
+        seed: subsampling seed.
+        features: :class:`~trackkit.fusion.features.FeatureConfig` used to compute the inputs.
+    """
+
+    C: float = 1.0
+    gamma: float | str = "scale"
+    class_weight: str | None = None
+    threshold: float = 0.0
+    max_tp_loss: float | None = None
+    max_train: int = 6000
+    seed: int = 0
+    features: FeatureConfig = field(default_factory=FeatureConfig)
+
+
+def make_pipeline(config: FPConfig = FPConfig()):
+    """The scikit-learn pipeline the FP-SVM is trained with: ``StandardScaler`` + RBF ``SVC``."""
+    from sklearn.pipeline import Pipeline
+    from sklearn.preprocessing import StandardScaler
+    from sklearn.svm import SVC
+
+    return Pipeline([("scale", StandardScaler()),
+                     ("svm", SVC(kernel="rbf", C=config.C, gamma=config.gamma,
+                                 class_weight=config.class_weight))])
+
+
+@dataclass
+class FPModel:
+    """A fitted FP-SVM as plain arrays: predicts without scikit-learn and saves without pickle.
+
+    ``decision_function(X) > threshold`` means TP (keep the box).
+    """
+
+    mean: np.ndarray
+    scale: np.ndarray
+    support_vectors: np.ndarray
+    dual_coef: np.ndarray
+    intercept: float
+    gamma: float
+    threshold: float = 0.0
+    feature_names: tuple[str, ...] = FEATURE_NAMES
+    feature_config: FeatureConfig = field(default_factory=FeatureConfig)
+    info: dict = field(default_factory=dict)
+
+    @classmethod
+    def from_pipeline(cls, pipe, threshold: float = 0.0, feature_names: Sequence[str] = FEATURE_NAMES,
+                      feature_config: FeatureConfig = FeatureConfig(), info: dict | None = None
+                      ) -> FPModel:
+        """Export a fitted ``StandardScaler`` + binary RBF ``SVC`` pipeline (classes ``[0, 1]``)."""
+        scaler, svm = pipe.steps[0][1], pipe.steps[-1][1]
+        if list(svm.classes_) != [0, 1]:
+            raise ValueError(f"expected binary classes [0, 1], got {list(svm.classes_)}")
+        if svm.kernel != "rbf":
+            raise ValueError("only the RBF kernel is exported")
+        return cls(mean=np.asarray(scaler.mean_, dtype=np.float64).copy(),
+                   scale=np.asarray(scaler.scale_, dtype=np.float64).copy(),
+                   support_vectors=np.asarray(svm.support_vectors_, dtype=np.float64).copy(),
+                   dual_coef=np.asarray(svm.dual_coef_, dtype=np.float64).reshape(-1).copy(),
+                   intercept=float(np.asarray(svm.intercept_).reshape(-1)[0]),
+                   gamma=float(svm._gamma), threshold=float(threshold),
+                   feature_names=tuple(feature_names), feature_config=feature_config,
+                   info=dict(info or {}))
+
+    @property
+    def uses_support(self) -> bool:
+        """Whether the model needs the detection-support feature (i.e. input detections)."""
+        return "support" in self.feature_names
+
+    def features(self, frames, boxes, det_frames=None, det_boxes=None) -> np.ndarray:
+        """Context features of output boxes, computed with the configuration the model was trained on."""
+        if self.uses_support and (det_frames is None or det_boxes is None):
+            raise InputError("this FP model was trained with the detection-support feature: "
+                             "pass the tracker's input detections", field="dets")
+        if not self.uses_support:
+            det_frames = det_boxes = None
+        return context_features(frames, boxes, det_frames, det_boxes, self.feature_config)
+
+    def decision_function(self, X) -> np.ndarray:
+        """RBF-SVM decision value per row (positive side = TP), evaluated in chunks of rows."""
+        X = np.asarray(X, dtype=np.float64)
+        if X.ndim != 2 or X.shape[1] != self.mean.shape[0]:
+            raise InputError(f"expected (N, {self.mean.shape[0]}) features {list(self.feature_names)}, "
+                             f"got {X.shape}", field="features")
+        z = (X - self.mean) / self.scale
+        sv = self.support_vectors
+        sv_sq = (sv ** 2).sum(axis=1)
+        out = np.empty(X.shape[0])
+        for s in range(0, X.shape[0], _CHUNK):
+            zc = z[s:s + _CHUNK]
+            d2 = (zc ** 2).sum(axis=1)[:, None] + sv_sq[None, :] - 2.0 * zc @ sv.T
+            np.maximum(d2, 0.0, out=d2)
+            out[s:s + _CHUNK] = np.exp(-self.gamma * d2) @ self.dual_coef + self.intercept
+        return out
+
+    def keep(self, X) -> np.ndarray:
+        """Boolean mask of rows classified TP (decision value above the threshold)."""
+        return self.decision_function(X) > self.threshold
+
+    # ---- persistence (no pickle) ---------------------------------------------------------------
+    def header(self) -> dict:
+        return {"format": "trackkit-fp-svm", "version": FORMAT_VERSION,
+                "feature_names": list(self.feature_names),
+                "feature_config": asdict(self.feature_config),
+                "intercept": self.intercept, "gamma": self.gamma, "threshold": self.threshold,
+                "info": self.info}
+
+    def save(self, path: str | Path) -> Path:
+        """Write the model to ``path`` (``.npz``, atomically). Returns the path written."""
+        path = Path(path)
+        with atomic_write(path, "wb") as fh:
+            np.savez(fh, mean=self.mean, scale=self.scale, support_vectors=self.support_vectors,
+                     dual_coef=self.dual_coef, header=np.array(json.dumps(self.header())))
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> FPModel:
+        """Read a model written by :meth:`save` (``allow_pickle=False``: loading runs no code)."""
+        path = Path(path)
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                arrays = {k: z[k] for k in ("mean", "scale", "support_vectors", "dual_coef", "header")}
+        except FileNotFoundError:
+            raise
+        except (KeyError, ValueError, OSError) as exc:
+            raise InputError(f"not a trackkit FP-SVM model file ({exc})", path=path) from None
+        try:
+            head = json.loads(str(arrays["header"]))
+        except json.JSONDecodeError as exc:
+            raise InputError(f"bad model header ({exc})", path=path, field="header") from None
+        if head.get("format") != "trackkit-fp-svm":
+            raise InputError("not a trackkit FP-SVM model file", path=path, field="format")
+        if int(head.get("version", -1)) > FORMAT_VERSION:
+            raise InputError(f"model format version {head.get('version')} is newer than this trackkit "
+                             f"reads ({FORMAT_VERSION})", path=path, field="version")
+        n_feat = len(head["feature_names"])
+        sv = arrays["support_vectors"].astype(np.float64)
+        if (arrays["mean"].shape != (n_feat,) or arrays["scale"].shape != (n_feat,)
+                or sv.ndim != 2 or sv.shape[1] != n_feat or arrays["dual_coef"].shape != (sv.shape[0],)):
+            raise InputError("inconsistent array shapes in model file", path=path)
+        return cls(mean=arrays["mean"].astype(np.float64), scale=arrays["scale"].astype(np.float64),
+                   support_vectors=sv, dual_coef=arrays["dual_coef"].astype(np.float64),
+                   intercept=float(head["intercept"]), gamma=float(head["gamma"]),
+                   threshold=float(head["threshold"]), feature_names=tuple(head["feature_names"]),
+                   feature_config=FeatureConfig(**head["feature_config"]), info=dict(head.get("info", {})))
+
+
+def _subsample(y: np.ndarray, limit: int, seed: int) -> np.ndarray:
+    """Stratified subsample of row indices keeping the class ratio (all rows when small enough)."""
+    n = y.shape[0]
+    if n <= limit:
+        return np.arange(n)
+    rng = np.random.default_rng(seed)
+    picked = []
+    for cls in np.unique(y):
+        idx = np.nonzero(y == cls)[0]
+        k = max(1, int(round(limit * idx.size / n)))
+        picked.append(rng.choice(idx, size=min(k, idx.size), replace=False))
+    return np.sort(np.concatenate(picked))
+
+
+def train_fp_classifier(X, y, config: FPConfig = FPConfig(),
+                        feature_names: Sequence[str] = FEATURE_NAMES, info: dict | None = None) -> FPModel:
+    """Fit the FP-SVM on features ``X`` ``(N, F)`` and labels ``y`` (1 TP, 0 FP, -1 ignored).
+
+    Raises :class:`InputError` when the training set lacks one of the two classes.
+    """
+    X = np.asarray(X, dtype=np.float64)
+    y = np.asarray(y).astype(np.int64, copy=False).reshape(-1)
+    if X.ndim != 2 or X.shape[0] != y.shape[0]:
+        raise InputError(f"{X.shape} features for {y.shape[0]} labels", field="features")
+    feature_names = tuple(feature_names)[: X.shape[1]]
+    valid = y >= 0
+    X, y = X[valid], y[valid]
+    n_tp, n_fp = int((y == 1).sum()), int((y == 0).sum())
+    if n_tp == 0 or n_fp == 0:
+        raise InputError(f"training needs both TP and FP boxes (got {n_tp} TP, {n_fp} FP)", field="labels")
+    sel = _subsample(y, config.max_train, config.seed)
+    pipe = make_pipeline(config)
+    pipe.fit(X[sel], y[sel])
+    model = FPModel.from_pipeline(pipe, threshold=config.threshold, feature_names=feature_names,
+                                  feature_config=config.features)
+    if config.max_tp_loss is not None:
+        dec = model.decision_function(X[y == 1])
+        model.threshold = float(np.quantile(dec, config.max_tp_loss))
+    dec_all = model.decision_function(X)
+    dropped = dec_all <= model.threshold
+    model.info = {"n_tp": n_tp, "n_fp": n_fp, "n_fit": int(sel.size), "C": config.C,
+                  "gamma_param": config.gamma, "class_weight": config.class_weight,
+                  "max_tp_loss": config.max_tp_loss,
+                  "train_fp_removed_pct": 100.0 * float(dropped[y == 0].mean()),
+                  "train_tp_lost_pct": 100.0 * float(dropped[y == 1].mean()), **(info or {})}
+    return model
+
+
+def leave_one_sequence_out(sequences: Sequence[str]) -> Iterator[tuple[str, list[str]]]:
+    """Yield ``(held_out, training_sequences)`` for each sequence (seed ``003`` §5 cross-validation)."""
+    seqs = list(sequences)
+    for s in seqs:
+        yield s, [t for t in seqs if t != s]
+
+
+def loso_cross_validate(features: Mapping[str, np.ndarray], labels: Mapping[str, np.ndarray],
+                        config: FPConfig = FPConfig(), feature_names: Sequence[str] = FEATURE_NAMES
+                        ) -> dict[str, dict]:
+    """Leave-one-sequence-out evaluation of the FP-SVM of one tracker.
+
+    Args:
+        features: sequence -> ``(N_s, F)`` context features of the tracker's output boxes.
+        labels: sequence -> ``(N_s,)`` 1 TP / 0 FP / -1 ignored.
+
+    Returns:
+        sequence -> ``{"keep": bool (N_s,), "decision": (N_s,), "fp_removed_pct", "tp_lost_pct",
+        "n_tp", "n_fp", "model": FPModel}`` where the model was trained on the other sequences only.
+    """
+    out: dict[str, dict] = {}
+    for held, train in leave_one_sequence_out(list(features)):
+        X = np.concatenate([np.asarray(features[s], dtype=np.float64) for s in train])
+        y = np.concatenate([np.asarray(labels[s]) for s in train])
+        model = train_fp_classifier(X, y, config, feature_names, info={"trained_on": train})
+        dec = model.decision_function(features[held])
+        keep = dec > model.threshold
+        lab = np.asarray(labels[held])
+        n_tp, n_fp = int((lab == 1).sum()), int((lab == 0).sum())
+        out[held] = {"keep": keep, "decision": dec, "model": model, "n_tp": n_tp, "n_fp": n_fp,
+                     "fp_removed_pct": 100.0 * float((~keep[lab == 0]).sum()) / max(n_fp, 1),
+                     "tp_lost_pct": 100.0 * float((~keep[lab == 1]).sum()) / max(n_tp, 1)}
+    return out

@@ -1,0 +1,157 @@
+"""Bounding-box context features of tracker output boxes (Breuers et al., seed
+``003_dfee718529244d9b.txt`` §3, Fig. 2).
+
+Four features per output box, computed only from the boxes a tracker reports (its internal
+state is not needed, so this works on any tracker's result file):
+
+``height``
+    Box height in pixels: a proxy for the camera-object distance (small, far objects are hard).
+``overlap``
+    Overlap-area ratio with the other boxes of the same frame: the largest fraction of the box's own
+    area covered by one other box (``max_j |b ∩ b_j| / |b|``). It does not ask who occludes whom,
+    as §3 says ("disregarding the exact role of the occlusion"). The seed gives no formula; the
+    max-over-others intersection-over-own-area is our reading (bounded to ``[0, 1]``).
+``crowdedness``
+    Sum over the *other* boxes ``j`` of the frame of an (unnormalised) isotropic Gaussian centred on
+    box ``j`` evaluated at this box's centre: ``sum_j exp(-|c - c_j|^2 / (2 s_j^2))``. §3 says "with
+    the doubled width as variance"; taken literally (``s^2 = 2 w`` px) the units do not match and the
+    weight vanishes for neighbours a few pixels apart, so we use a spread of the doubled width,
+    ``s_j = 2 w_j`` (``sigma_scale=2``, configurable). This gives the 0–2.5 range of the seed's Fig. 4.
+``support``
+    1 if some input detection of the frame has IoU > 0.5 with the box, else 0 (§3, "detection
+    support"). Omitted when no detections are given.
+
+Everything is vectorized over all boxes of all frames at once: within-frame pairs are enumerated
+with array arithmetic (``sum_f n_f^2`` pairs), never with a per-box Python loop.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+
+__all__ = ["FeatureConfig", "FEATURE_NAMES", "context_features", "frame_pairs", "pairwise_iou_rows"]
+
+FEATURE_NAMES = ("height", "overlap", "crowdedness", "support")
+
+
+@dataclass(frozen=True)
+class FeatureConfig:
+    """Feature parameters (seed ``003`` §3 defaults).
+
+    Attributes:
+        sigma_scale: Gaussian spread of the crowdedness window in units of the box width (2 = "doubled
+            width").
+        support_iou: IoU a detection must exceed to support a box (0.5 in §3).
+    """
+
+    sigma_scale: float = 2.0
+    support_iou: float = 0.5
+
+
+def _check_boxes(frames: np.ndarray, boxes: np.ndarray, what: str) -> tuple[np.ndarray, np.ndarray]:
+    frames = np.asarray(frames).astype(np.int64, copy=False).reshape(-1)
+    boxes = np.asarray(boxes, dtype=np.float64)
+    if boxes.size == 0:
+        boxes = boxes.reshape(0, 4)
+    if boxes.ndim != 2 or boxes.shape[1] != 4:
+        raise InputError(f"expected (N, 4) xyxy boxes, got shape {boxes.shape}", field=what)
+    if boxes.shape[0] != frames.shape[0]:
+        raise InputError(f"{frames.shape[0]} frames for {boxes.shape[0]} boxes", field=what)
+    if boxes.size and not np.isfinite(boxes).all():
+        row = int(np.nonzero(~np.isfinite(boxes).all(axis=1))[0][0])
+        raise InputError(f"non-finite box in row {row}", field=what)
+    return frames, boxes
+
+
+def frame_pairs(frames: np.ndarray, other_frames: np.ndarray | None = None
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """All ``(i, j)`` index pairs with ``frames[i] == other_frames[j]`` (``other`` defaults to ``frames``).
+
+    Vectorized: rows of ``other`` are sorted by frame once and every row ``i`` is paired with the
+    contiguous block of its frame. Returns two int64 arrays of equal length ``sum_f n_f * m_f``.
+    """
+    frames = np.asarray(frames, dtype=np.int64).reshape(-1)
+    other = frames if other_frames is None else np.asarray(other_frames, dtype=np.int64).reshape(-1)
+    order = np.argsort(other, kind="stable")
+    sorted_other = other[order]
+    start = np.searchsorted(sorted_other, frames, side="left")
+    stop = np.searchsorted(sorted_other, frames, side="right")
+    counts = stop - start
+    total = int(counts.sum())
+    rows = np.repeat(np.arange(frames.shape[0], dtype=np.int64), counts)
+    if total == 0:
+        return rows, np.zeros(0, dtype=np.int64)
+    # position inside each row's block: 0..count-1
+    offsets = np.arange(total, dtype=np.int64) - np.repeat(np.cumsum(counts) - counts, counts)
+    cols = order[np.repeat(start, counts) + offsets]
+    return rows, cols
+
+
+def pairwise_iou_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """IoU of row pairs ``a[k]``, ``b[k]`` (both ``(P, 4)`` xyxy), 0 where the union is empty."""
+    iw = np.minimum(a[:, 2], b[:, 2]) - np.maximum(a[:, 0], b[:, 0])
+    ih = np.minimum(a[:, 3], b[:, 3]) - np.maximum(a[:, 1], b[:, 1])
+    inter = np.clip(iw, 0.0, None) * np.clip(ih, 0.0, None)
+    union = ((a[:, 2] - a[:, 0]) * (a[:, 3] - a[:, 1]) + (b[:, 2] - b[:, 0]) * (b[:, 3] - b[:, 1])
+             - inter)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = inter / union
+    out[~(union > 0)] = 0.0
+    return out
+
+
+def context_features(frames, boxes, det_frames=None, det_boxes=None,
+                     config: FeatureConfig = FeatureConfig()) -> np.ndarray:
+    """Context features of tracker output boxes (seed ``003`` §3).
+
+    Args:
+        frames: ``(N,)`` frame of each output box.
+        boxes: ``(N, 4)`` xyxy output boxes (all frames of one sequence, any order).
+        det_frames, det_boxes: the tracker's input detections ``(D,)``, ``(D, 4)`` xyxy; when both are
+            None the ``support`` column is left out.
+        config: :class:`FeatureConfig`.
+
+    Returns:
+        ``(N, 4)`` float64 ``height, overlap, crowdedness, support`` in input row order (``(N, 3)``
+        without detections), the order of :data:`FEATURE_NAMES`.
+    """
+    frames, boxes = _check_boxes(frames, boxes, "boxes")
+    with_dets = det_frames is not None or det_boxes is not None
+    if with_dets and (det_frames is None or det_boxes is None):
+        raise InputError("give both det_frames and det_boxes, or neither", field="dets")
+    n = boxes.shape[0]
+    w = boxes[:, 2] - boxes[:, 0]
+    h = boxes[:, 3] - boxes[:, 1]
+    area = w * h
+    c = (boxes[:, :2] + boxes[:, 2:]) / 2.0
+
+    rows, cols = frame_pairs(frames)
+    keep = rows != cols
+    rows, cols = rows[keep], cols[keep]
+    a, b = boxes[rows], boxes[cols]
+    iw = np.clip(np.minimum(a[:, 2], b[:, 2]) - np.maximum(a[:, 0], b[:, 0]), 0.0, None)
+    ih = np.clip(np.minimum(a[:, 3], b[:, 3]) - np.maximum(a[:, 1], b[:, 1]), 0.0, None)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ioa = np.where(area[rows] > 0, iw * ih / area[rows], 0.0)
+    overlap = np.zeros(n)
+    np.maximum.at(overlap, rows, ioa)
+
+    sigma = config.sigma_scale * w[cols]
+    d2 = ((c[rows] - c[cols]) ** 2).sum(axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        weight = np.where(sigma > 0, np.exp(-d2 / (2.0 * sigma ** 2)), (d2 == 0).astype(np.float64))
+    crowd = np.bincount(rows, weights=weight, minlength=n)
+
+    columns = [h, overlap, crowd]
+    if with_dets:
+        det_frames, det_boxes = _check_boxes(det_frames, det_boxes, "det_boxes")
+        r, q = frame_pairs(frames, det_frames)
+        iou = pairwise_iou_rows(boxes[r], det_boxes[q])
+        support = np.zeros(n)
+        np.maximum.at(support, r, (iou > config.support_iou).astype(np.float64))
+        columns.append(support)
+    return np.column_stack(columns) if n else np.zeros((0, len(columns)))
+

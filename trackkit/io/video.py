@@ -1,0 +1,179 @@
+"""Frames from a video file or a directory of images, and an atomic video writer.
+
+:func:`iter_frames` yields ``(frame_number, image)`` with BGR ``uint8`` images (OpenCV's order).
+Frame numbers are as in the source: for a directory whose image names are all integers
+(``000001.jpg`` MOTChallenge, ``000000.png`` KITTI) the number in the name; otherwise, and for
+videos, 1-based positions (the MOTChallenge convention).
+"""
+from __future__ import annotations
+
+import contextlib
+import os
+import re
+import tempfile
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from ..errors import InputError
+
+__all__ = ["IMAGE_SUFFIXES", "FrameSource", "open_frames", "iter_frames", "list_frame_files", "VideoWriter",
+           "write_frames"]
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")
+_FOURCC = {".avi": "MJPG", ".mp4": "mp4v", ".mkv": "FFV1", ".mov": "mp4v"}
+
+
+def list_frame_files(directory: str | Path) -> list[tuple[int, Path]]:
+    """``(frame_number, path)`` of the images in ``directory``, in frame order."""
+    d = Path(directory)
+    if not d.is_dir():
+        raise InputError("frames directory not found", path=d, field="frames")
+    files = [p for p in d.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES and p.is_file()]
+    if not files:
+        raise InputError(f"no images ({', '.join(IMAGE_SUFFIXES)}) in directory", path=d, field="frames")
+    if all(re.fullmatch(r"\d+", p.stem) for p in files):
+        numbered = sorted((int(p.stem), p) for p in files)
+        if len({n for n, _ in numbered}) != len(numbered):
+            raise InputError("two images have the same frame number", path=d, field="frames")
+        return numbered
+    files.sort(key=lambda p: [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", p.name)])
+    return [(i + 1, p) for i, p in enumerate(files)]
+
+
+@dataclass
+class FrameSource:
+    """A video file or an image directory; iterate for ``(frame_number, BGR image)``."""
+
+    path: Path
+    is_video: bool
+    fps: float = 30.0
+    count: int | None = None
+
+    def __iter__(self) -> Iterator[tuple[int, np.ndarray]]:
+        if self.is_video:
+            cap = cv2.VideoCapture(str(self.path))
+            if not cap.isOpened():
+                raise InputError("cannot open video", path=self.path, field="video")
+            try:
+                n = 0
+                while True:
+                    ok, img = cap.read()
+                    if not ok:
+                        break
+                    n += 1
+                    yield n, img
+            finally:
+                cap.release()
+            if n == 0:
+                raise InputError("video has no readable frames", path=self.path, field="video")
+        else:
+            for num, p in list_frame_files(self.path):
+                img = cv2.imread(str(p), cv2.IMREAD_COLOR)
+                if img is None:
+                    raise InputError("cannot read image", path=p, field="frames")
+                yield num, img
+
+    def __len__(self) -> int:
+        return int(self.count or 0)
+
+
+def open_frames(source: str | Path) -> FrameSource:
+    """A :class:`FrameSource` for a video file or an image directory."""
+    p = Path(source)
+    if p.is_dir():
+        return FrameSource(p, is_video=False, count=len(list_frame_files(p)))
+    if not p.exists():
+        raise InputError("video or frames directory not found", path=p, field="source")
+    cap = cv2.VideoCapture(str(p))
+    try:
+        if not cap.isOpened():
+            raise InputError("cannot open video", path=p, field="video")
+        fps = cap.get(cv2.CAP_PROP_FPS) or 30.0
+        count = int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) or None
+    finally:
+        cap.release()
+    return FrameSource(p, is_video=True, fps=float(fps) if fps > 0 else 30.0, count=count)
+
+
+def iter_frames(source: str | Path) -> Iterator[tuple[int, np.ndarray]]:
+    """``(frame_number, BGR uint8 image)`` from a video file or an image directory."""
+    yield from open_frames(source)
+
+
+class VideoWriter:
+    """Write BGR frames to a video; the file appears (atomically renamed) only on a clean close.
+
+    The codec follows the suffix: ``.avi`` MJPG, ``.mp4`` mp4v, ``.mkv`` FFV1 (lossless), or pass
+    ``fourcc``. Frame size is taken from the first frame.
+    """
+
+    def __init__(self, path: str | Path, fps: float = 30.0, fourcc: str | None = None) -> None:
+        self.path = Path(path)
+        suffix = self.path.suffix.lower()
+        if fourcc is None and suffix not in _FOURCC:
+            raise InputError(f"unknown video suffix {suffix!r}; use {', '.join(_FOURCC)}", path=path,
+                             field="output")
+        self.fourcc = fourcc or _FOURCC[suffix]
+        self.fps = float(fps)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{self.path.stem}.", suffix=suffix, dir=self.path.parent)
+        os.close(fd)
+        self._tmp = Path(tmp)
+        self._writer: cv2.VideoWriter | None = None
+        self._size: tuple[int, int] | None = None
+        self.frames = 0
+
+    def write(self, image: np.ndarray) -> None:
+        h, w = image.shape[:2]
+        if self._writer is None:
+            self._size = (w, h)
+            self._writer = cv2.VideoWriter(str(self._tmp), cv2.VideoWriter_fourcc(*self.fourcc), self.fps, (w, h))
+            if not self._writer.isOpened():
+                raise InputError(f"OpenCV cannot write {self.fourcc} video", path=self.path, field="output")
+        elif (w, h) != self._size:
+            raise InputError(f"frame size {(w, h)} differs from the first frame's {self._size}",
+                             path=self.path, field="output")
+        if image.ndim == 2:
+            image = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
+        self._writer.write(np.ascontiguousarray(image, dtype=np.uint8))
+        self.frames += 1
+
+    def close(self, ok: bool = True) -> None:
+        if self._writer is not None:
+            self._writer.release()
+            self._writer = None
+        if ok and self.frames:
+            os.replace(self._tmp, self.path)
+        else:
+            with contextlib.suppress(FileNotFoundError):
+                self._tmp.unlink()
+            if ok:
+                raise InputError("no frames written", path=self.path, field="output")
+
+    def __enter__(self) -> VideoWriter:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        self.close(ok=exc_type is None)
+
+
+def write_frames(directory: str | Path, frames: Iterator[tuple[int, np.ndarray]], pattern: str = "{:06d}.png") -> int:
+    """Write ``(frame_number, image)`` pairs as image files in ``directory``; returns the count.
+
+    Each file is written to a temporary name and renamed, so no partial image is left.
+    """
+    d = Path(directory)
+    d.mkdir(parents=True, exist_ok=True)
+    n = 0
+    for num, img in frames:
+        target = d / pattern.format(num)
+        tmp = target.with_name(f".{target.stem}.tmp{target.suffix}")
+        if not cv2.imwrite(str(tmp), img):
+            raise InputError("cannot write image", path=target, field="output")
+        os.replace(tmp, target)
+        n += 1
+    return n

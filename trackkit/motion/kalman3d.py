@@ -1,0 +1,119 @@
+"""Batched constant-velocity Kalman filter for oriented 3D boxes (the AB3DMOT state).
+
+State ``(N, 10)``: ``x, y, z, yaw, l, w, h, vx, vy, vz`` (position moves with constant velocity,
+yaw and size are random walks), measurement ``(N, 7)`` ``x, y, z, yaw, l, w, h``. The model is
+the one AB3DMOT publishes (Weng et al., IROS 2020): ``F`` identity plus ``dt`` on the position
+rows, ``H = [I_7 0]``, ``P0 = 10 * diag(1 x 7, 1000 x 3)``, ``Q = diag(1 x 7, 0.01 x 3)``,
+``R = I_7``. The filter equations are :class:`~trackkit.motion.kalman.BatchKalman`'s (filterpy's).
+
+Orientation correction before every update (as AB3DMOT does): both yaws are wrapped to
+``[-pi, pi)``; when the predicted and measured yaw differ by more than ``pi/2`` (and less than
+``3 pi/2``) the *state* is turned by ``pi`` — a box detected facing backwards is the same box —
+and the remaining difference is taken the short way round. Yaw is wrapped after predict and update.
+
+Boxes at the interface are the toolkit's ``(N, 7)`` ``x, y, z, l, w, h, yaw``; the frame (KITTI
+camera or LiDAR) does not matter to the filter.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..geometry.boxes3d import wrap_angle
+from .kalman import BatchKalman, constant_velocity_matrices
+
+__all__ = ["Box3DNoise", "Box3DModel", "boxes_to_state", "state_to_boxes"]
+
+# toolkit box (x, y, z, l, w, h, yaw) <-> measurement (x, y, z, yaw, l, w, h)
+_BOX_TO_Z = np.array([0, 1, 2, 6, 3, 4, 5])
+_Z_TO_BOX = np.array([0, 1, 2, 4, 5, 6, 3])
+
+
+def boxes_to_state(boxes: np.ndarray) -> np.ndarray:
+    """``(N, 7)`` boxes -> ``(N, 7)`` measurements ``x, y, z, yaw, l, w, h``."""
+    return np.asarray(boxes, dtype=np.float64)[:, _BOX_TO_Z]
+
+
+def state_to_boxes(x: np.ndarray) -> np.ndarray:
+    """States ``(N, >= 7)`` -> boxes ``(N, 7)`` ``x, y, z, l, w, h, yaw``."""
+    return np.asarray(x)[:, :7][:, _Z_TO_BOX]
+
+
+@dataclass(frozen=True)
+class Box3DNoise:
+    """AB3DMOT's published noise settings (its KITTI configuration)."""
+
+    initial_uncertainty: float = 10.0  # P *= 10
+    velocity_uncertainty: float = 1000.0  # P[7:, 7:] *= 1000 (before the *10)
+    process_noise: float = 1.0  # Q[:7, :7]
+    process_velocity: float = 0.01  # Q[7:, 7:] *= 0.01
+    measurement_noise: float = 1.0  # R = I * this
+    dt: float = 1.0
+
+
+class Box3DModel:
+    """Constant-velocity 3D box model over ``(N, 10)`` states, with AB3DMOT's orientation correction."""
+
+    dim_x = 10
+    dim_z = 7
+
+    def __init__(self, noise: Box3DNoise = Box3DNoise()) -> None:
+        F, H = constant_velocity_matrices(n_pos=3, n_static=4, dt=noise.dt)
+        Q = np.eye(10) * noise.process_noise
+        Q[7:, 7:] = np.eye(3) * noise.process_noise * noise.process_velocity
+        R = np.eye(7) * noise.measurement_noise
+        P0 = np.eye(10)
+        P0[7:, 7:] *= noise.velocity_uncertainty
+        P0 *= noise.initial_uncertainty
+        self.kf = BatchKalman(F, H, Q, R)
+        self.P0 = P0
+        self.noise = noise
+
+    def initiate(self, boxes: np.ndarray):
+        """States and covariances of new tracks started from ``boxes (N, 7)`` (zero velocity)."""
+        n = boxes.shape[0]
+        x = np.zeros((n, 10))
+        x[:, :7] = boxes_to_state(boxes)
+        x[:, 3] = wrap_angle(x[:, 3])
+        return x, np.broadcast_to(self.P0, (n, 10, 10)).copy()
+
+    def predict(self, x: np.ndarray, P: np.ndarray):
+        if x.shape[0] == 0:
+            return x, P
+        x, P = self.kf.predict(x, P)
+        x[:, 3] = wrap_angle(x[:, 3])
+        return x, P
+
+    @staticmethod
+    def correct_orientation(x: np.ndarray, z: np.ndarray):
+        """AB3DMOT's yaw correction: returns ``(x', z')`` with the state flipped by pi where the
+        yaw difference is obtuse and the measured yaw moved within pi/2 of the state's."""
+        x = x.copy()
+        z = z.copy()
+        x[:, 3] = wrap_angle(x[:, 3])
+        z[:, 3] = wrap_angle(z[:, 3])
+        diff = np.abs(z[:, 3] - x[:, 3])
+        flip = (diff > np.pi / 2) & (diff < 3 * np.pi / 2)
+        x[flip, 3] = wrap_angle(x[flip, 3] + np.pi)
+        # now |diff| < pi/2 or > 3 pi/2; the latter is the same angle 2 pi away
+        far = np.abs(z[:, 3] - x[:, 3]) >= 3 * np.pi / 2
+        x[far, 3] += np.where(z[far, 3] > 0, 2 * np.pi, -2 * np.pi)
+        return x, z
+
+    def update(self, x: np.ndarray, P: np.ndarray, boxes: np.ndarray):
+        """Update states with measured ``boxes (N, 7)`` (row i with box i)."""
+        if x.shape[0] == 0:
+            return x, P
+        x, z = self.correct_orientation(x, boxes_to_state(boxes))
+        x, P = self.kf.update(x, P, z)
+        x[:, 3] = wrap_angle(x[:, 3])
+        return x, P
+
+    def boxes(self, x: np.ndarray) -> np.ndarray:
+        """``(N, 7)`` boxes ``x, y, z, l, w, h, yaw`` of the states."""
+        return state_to_boxes(x)
+
+    @staticmethod
+    def velocities(x: np.ndarray) -> np.ndarray:
+        return x[:, 7:10].copy()

@@ -1,0 +1,96 @@
+"""What every 2D tracker shares: the ``update()/update_array()/reset()`` contract.
+
+A concrete tracker is a short composition: a motion model, a cost, a matcher (or cascade) and a
+:class:`~trackkit.lifecycle.TrackBank`; it implements only :meth:`BoxTracker._step`.
+"""
+from __future__ import annotations
+
+from dataclasses import fields, replace
+from typing import Any
+
+import numpy as np
+
+from ..core import Detections, Tracks
+from ..errors import InputError
+from ..lifecycle import TrackBank
+from ..motion.kalman import BoxMotionModel, SortBoxModel, XYAHBoxModel
+
+MOTION_MODELS = {"sort": SortBoxModel, "xysr": SortBoxModel, "xyah": XYAHBoxModel}
+
+
+def make_motion_model(name: str) -> BoxMotionModel:
+    try:
+        return MOTION_MODELS[name]()
+    except KeyError:
+        raise InputError(f"unknown motion model {name!r}; choose from {sorted(MOTION_MODELS)}",
+                         field="motion") from None
+
+
+def as_detections(dets: Detections | np.ndarray | None) -> Detections:
+    if dets is None:
+        return Detections.empty()
+    if isinstance(dets, Detections):
+        return dets
+    return Detections.from_array(dets)
+
+
+def apply_overrides(config: Any, overrides: dict[str, Any]) -> Any:
+    """``dataclasses.replace`` with type coercion of string values (for ``--set key=value``)."""
+    known = {f.name: f for f in fields(config)}
+    typed: dict[str, Any] = {}
+    for key, value in overrides.items():
+        if key not in known:
+            raise InputError(f"unknown setting {key!r}; known: {', '.join(sorted(known))}", field=key)
+        current = getattr(config, key)
+        if isinstance(value, str) and not isinstance(current, str):
+            try:
+                if isinstance(current, bool):
+                    if value.lower() not in ("1", "0", "true", "false", "yes", "no"):
+                        raise ValueError(value)
+                    value = value.lower() in ("1", "true", "yes")
+                elif isinstance(current, int):
+                    value = int(value)
+                elif isinstance(current, float):
+                    value = float(value)
+            except ValueError:
+                raise InputError(f"cannot parse {value!r} as {type(current).__name__}", field=key) from None
+        typed[key] = value
+    return replace(config, **typed)
+
+
+class BoxTracker:
+    """Base of the 2D trackers: owns the bank and the frame counter, delegates one frame to ``_step``."""
+
+    def __init__(self, model: BoxMotionModel, embedding_dim: int | None = None) -> None:
+        self.model = model
+        self.bank = TrackBank(model.kf.dim_x, embedding_dim=embedding_dim)
+        self.frame_count = 0
+
+    def reset(self) -> None:
+        """Forget all tracks and restart ids at 1."""
+        self.bank.reset()
+        self.frame_count = 0
+
+    def update(self, dets: Detections | np.ndarray | None = None, frame: np.ndarray | None = None) -> Tracks:
+        """Advance one frame with this frame's detections (possibly empty); returns the reported tracks."""
+        dets = as_detections(dets)
+        self.frame_count += 1
+        return self._step(dets, frame)
+
+    def update_array(self, dets: np.ndarray, frame: np.ndarray | None = None) -> np.ndarray:
+        """Drop-in form: ``(N, 6)`` ``x1,y1,x2,y2,score,class`` in, ``(M, 8)``
+        ``x1,y1,x2,y2,id,score,class,det_index`` out (det_index = input row, -1 if predicted)."""
+        return self.update(Detections.from_array(dets), frame).to_array()
+
+    def predict_tracks(self) -> np.ndarray:
+        """Predict all tracks one frame; drop those whose prediction is not finite; return boxes."""
+        self.bank.predict(self.model)
+        boxes = self.model.boxes(self.bank.x) if len(self.bank) else np.zeros((0, 4))
+        bad = ~np.isfinite(boxes).all(axis=1)
+        if bad.any():
+            self.bank.remove(bad)
+            boxes = boxes[~bad]
+        return boxes
+
+    def _step(self, dets: Detections, frame: np.ndarray | None) -> Tracks:  # pragma: no cover
+        raise NotImplementedError

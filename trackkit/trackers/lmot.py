@@ -1,0 +1,116 @@
+"""LMOT's two-stage online association (seed ``002_4e0012e449358679.txt`` §III-E, §IV-C).
+
+Kalman prediction, IoU distance, Jonker-Volgenant matching in two stages: high-confidence
+detections (score >= 0.3) against all active and lost tracks (cost limit 0.8), then the
+low-confidence and still unmatched detections against the remaining tracks (limit 0.7).
+Unmatched high-confidence detections start tracks; unmatched tracks stay in a lost buffer for
+30 frames. The detector network itself (DLA-34 + linear transformer) is out of scope here: the
+tracker consumes detection files or a detector adapter.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..association.cascade import two_stage
+from ..association.costs import COST_FUNCTIONS, fuse_score, gate_classes
+from ..core import Detections, Tracks, TrackState
+from ..lifecycle import LifecycleConfig
+from .base import BoxTracker, make_motion_model
+
+
+@dataclass
+class LMOTConfig:
+    """LMOT association settings; defaults from seed ``002_…`` §IV-C unless noted.
+
+    Attributes:
+        high_thresh: detections at or above start stage 1 (paper: 0.3).
+        low_thresh: detections below are not associated at all (ByteTrack's floor, not in the paper).
+        new_track_thresh: unmatched detections at or above start tracks (paper: the high ones).
+        match_thresh_high / match_thresh_low: JV cost limits of stage 1 / 2 (paper: 0.8 / 0.7).
+        max_age: frames an unmatched track stays in the lost buffer (paper: 30).
+        min_hits: consecutive matches after birth before a track is confirmed (SORT's 3).
+        report_streak: after a miss, a track is reported again once matched in this many
+            consecutive frames (SORT's reporting rule). With ``min_hits`` and the SORT Kalman
+            model this keeps everything but the paper's association equal to SORT, so the
+            comparison isolates LMOT's contribution; measured on MOT15 in RESULTS.md.
+        cost: "iou" | "giou" | "diou" distance.
+        fuse_score: weight IoU by detection score in stage 1 (ByteTrack's MOT17 setting; off).
+        motion: Kalman model, "sort" (SORT's xysr) or "xyah" (height-proportional noise).
+        matcher: "jv" | "hungarian" | "greedy".
+        class_aware: only associate tracks and detections of the same class.
+        output_lost: also report lost tracks with their predicted boxes (det_index -1).
+        output_detection_boxes: report matched tracks with their detection's box instead of
+            the Kalman-filtered box.
+    """
+
+    high_thresh: float = 0.3
+    low_thresh: float = 0.1
+    new_track_thresh: float = 0.3
+    match_thresh_high: float = 0.8
+    match_thresh_low: float = 0.7
+    max_age: int = 30
+    min_hits: int = 3
+    cost: str = "iou"
+    fuse_score: bool = False
+    motion: str = "sort"
+    matcher: str = "jv"
+    class_aware: bool = False
+    output_lost: bool = False
+    output_detection_boxes: bool = False
+    report_streak: int = 3
+
+
+class LMOT(BoxTracker):
+    """Two-stage (score cascade) tracker of LMOT, composed from the shared core."""
+
+    def __init__(self, config: LMOTConfig | None = None) -> None:
+        self.config = config or LMOTConfig()
+        super().__init__(make_motion_model(self.config.motion))
+        self.lifecycle = LifecycleConfig(min_hits=self.config.min_hits, max_age=self.config.max_age,
+                                         tentative_max_age=0)
+        self._cost = COST_FUNCTIONS[self.config.cost]
+
+    def cost_function(self, predicted: np.ndarray, dets: Detections, fuse: bool):
+        """The cost used by both stages: IoU-family distance, optional score fusion and class gate."""
+        cfg, bank = self.config, self.bank
+
+        def cost(track_rows: np.ndarray, det_rows: np.ndarray) -> np.ndarray:
+            c = self._cost(predicted[track_rows], dets.boxes[det_rows])
+            if fuse:
+                c = fuse_score(c, dets.scores[det_rows])
+            if cfg.class_aware:
+                c = gate_classes(c, bank.classes[track_rows], dets.classes[det_rows])
+            return c
+
+        return cost
+
+    def _step(self, dets: Detections, frame: np.ndarray | None) -> Tracks:
+        cfg, bank = self.config, self.bank
+        predicted = self.predict_tracks()
+        high = dets.scores >= cfg.high_thresh
+        low = ~high & (dets.scores >= cfg.low_thresh)
+        first, second = two_stage(
+            self.cost_function(predicted, dets, cfg.fuse_score), np.arange(len(bank)),
+            np.nonzero(high)[0], np.nonzero(low)[0], cfg.match_thresh_high, cfg.match_thresh_low,
+            cfg.matcher, cost_fn_low=self.cost_function(predicted, dets, False))
+        pairs = np.concatenate([first.pairs, second.pairs])
+        bank.update(pairs[:, 0], dets, pairs[:, 1], self.model)
+        return self.finish_frame(dets, second.unmatched_dets)
+
+    def finish_frame(self, dets: Detections, unmatched_dets: np.ndarray) -> Tracks:
+        """Birth from unmatched confident detections, life-cycle step, report (shared by AMF etc.)."""
+        cfg, bank = self.config, self.bank
+        born = unmatched_dets[dets.scores[unmatched_dets] >= cfg.new_track_thresh]
+        first_new = len(bank)
+        bank.spawn(dets, np.sort(born), self.model)
+        if self.frame_count <= cfg.min_hits:  # as SORT: no warm-up delay at the sequence start
+            bank.state[first_new:] = TrackState.CONFIRMED
+        bank.step_states(self.lifecycle)
+        report = (bank.state == TrackState.CONFIRMED) & (bank.time_since_update == 0)
+        if self.frame_count > cfg.min_hits:
+            report &= bank.hit_streak >= cfg.report_streak
+        if cfg.output_lost:
+            report |= bank.state == TrackState.LOST
+        return bank.report(self.model, report, cfg.output_detection_boxes)

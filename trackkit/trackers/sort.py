@@ -1,0 +1,65 @@
+"""SORT (Bewley et al., "Simple Online and Realtime Tracking", ICIP 2016), as published.
+
+Kalman filter on ``[u, v, s, r]`` with SORT's noise settings, IoU association by JV with SORT's
+shortcut (when every detection and track has at most one IoU above the threshold, those pairs are
+taken directly), matches below the threshold rejected, ``max_age`` 1, ``min_hits`` 3, and SORT's
+reporting rule (matched this frame and ``hit_streak >= min_hits``, or within the first
+``min_hits`` frames). The output equals the reference implementation's frame by frame (tested).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..association.matching import match
+from ..core import Detections, Tracks
+from ..geometry.boxes2d import iou_matrix
+from ..motion.kalman import SortBoxModel
+from .base import BoxTracker
+
+
+@dataclass
+class SORTConfig:
+    """SORT's published defaults."""
+
+    max_age: int = 1
+    min_hits: int = 3
+    iou_threshold: float = 0.3
+    class_aware: bool = False
+
+
+def sort_assignment(iou: np.ndarray, threshold: float) -> np.ndarray:
+    """SORT's association on a ``(dets, tracks)`` IoU matrix; returns accepted (det, track) pairs."""
+    if iou.size == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    above = iou > threshold
+    if above.sum(axis=1).max() == 1 and above.sum(axis=0).max() == 1:
+        pairs = np.argwhere(above)
+    else:
+        pairs, _, _ = match(-iou, np.inf, "jv")
+    return pairs[iou[pairs[:, 0], pairs[:, 1]] >= threshold]
+
+
+class SORT(BoxTracker):
+    """SORT: the classic baseline, reproducible against published numbers."""
+
+    def __init__(self, config: SORTConfig | None = None) -> None:
+        super().__init__(SortBoxModel())
+        self.config = config or SORTConfig()
+
+    def _step(self, dets: Detections, frame: np.ndarray | None) -> Tracks:
+        cfg, bank = self.config, self.bank
+        predicted = self.predict_tracks()
+        iou = iou_matrix(dets.boxes, predicted)
+        if cfg.class_aware:
+            iou = np.where(dets.classes[:, None] == bank.classes[None, :], iou, 0.0)
+        pairs = sort_assignment(iou, cfg.iou_threshold)
+        bank.update(pairs[:, 1], dets, pairs[:, 0], self.model)
+        unmatched = np.setdiff1d(np.arange(len(dets)), pairs[:, 0])
+        bank.spawn(dets, unmatched, self.model)
+        report = (bank.time_since_update < 1) & (
+            (bank.hit_streak >= cfg.min_hits) | (self.frame_count <= cfg.min_hits))
+        tracks = bank.report(self.model, report)
+        bank.remove(bank.time_since_update > cfg.max_age)
+        return tracks
