@@ -28,3 +28,12 @@ def kitti_root(data_root):
     if not root.exists():
         pytest.skip(f"{root} not found")
     return root
+
+
+# benchmarks/peers/sort_reference.py is the reference behaviour of trackkit.sort in parity tests
+import sys as _sys
+from pathlib import Path as _Path
+
+_sys.path.insert(0, str(_Path(__file__).resolve().parent.parent))
+
+MOT15_GT_SEQS = ["ADL-Rundle-6", "ETH-Bahnhof", "KITTI-13", "PETS09-S2L1", "TUD-Stadtmitte"]

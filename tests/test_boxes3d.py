@@ -157,3 +157,17 @@ def test_empty_inputs():
     assert iou3d_matrix(z, one).shape == (0, 1)
     assert bev_iou_matrix(one, z).shape == (1, 0)
     assert giou3d_matrix(z, z).shape == (0, 0)
+
+
+@settings(max_examples=40, deadline=None)
+@given(a=_boxes(1, 8), b=_boxes(1, 8), t=st.sampled_from([-0.9, -0.5, -0.2, 0.0, 0.3]))
+def test_giou_candidates_never_miss_a_pair_above_threshold(a, b, t):
+    from trackkit.geometry.boxes3d import giou3d_candidates
+
+    a = a * np.array([4, 1, 4, 1, 1, 1, 1])  # spread the boxes out so some pairs are pruned
+    dense = giou3d_matrix(a, b)
+    i, j, g = giou3d_candidates(a, b, t)
+    np.testing.assert_allclose(g, dense[i, j], atol=1e-12)
+    kept = np.zeros_like(dense, dtype=bool)
+    kept[i, j] = True
+    assert not (dense >= t)[~kept].any()

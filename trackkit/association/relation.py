@@ -58,7 +58,7 @@ class RelationConfig:
     """
 
     radius: float | None = None
-    radius_scale: float = 6.0
+    radius_scale: float = 8.0
     center: bool = True
     relation_weight: float = 0.5
     min_similarity: float = 0.3

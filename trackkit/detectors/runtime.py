@@ -5,14 +5,15 @@ The runtime is chosen by the model file's suffix (:func:`load_runtime`):
 * ``.onnx`` -> :class:`OnnxRuntime` (onnxruntime; CPU by default, GPU execution providers first
   when the installed build has them and ``device`` is not ``"cpu"``).
 * ``.pt`` / ``.ts`` / ``.pth`` / ``.jit`` -> :class:`TorchRuntime` (a TorchScript archive, or a
-  pickled ``nn.Module`` saved with ``torch.save(model)``); an ``nn.Module`` object can be passed
-  directly too.
+  pickled ``nn.Module`` saved with ``torch.save(model)``); ``.pt2`` -> a ``torch.export``
+  program (``torch.export.save``); an ``nn.Module`` object can be passed directly too.
 
 Both are optional extras (``pip install trackkit[onnx]`` / ``trackkit[torch]``) and are imported
 only when a model of that kind is loaded.
 """
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, Protocol
@@ -24,7 +25,7 @@ from ..errors import InputError
 __all__ = ["Runtime", "OnnxRuntime", "TorchRuntime", "load_runtime", "ONNX_SUFFIXES", "TORCH_SUFFIXES"]
 
 ONNX_SUFFIXES = (".onnx",)
-TORCH_SUFFIXES = (".pt", ".ts", ".pth", ".jit", ".torchscript")
+TORCH_SUFFIXES = (".pt", ".ts", ".pth", ".jit", ".torchscript", ".pt2")
 
 # GPU-capable onnxruntime providers, in preference order
 _GPU_PROVIDERS = ("TensorrtExecutionProvider", "CUDAExecutionProvider", "ROCMExecutionProvider",
@@ -125,7 +126,10 @@ class TorchRuntime:
         if hasattr(model, "to"):
             model = model.to(self.device)
         if hasattr(model, "eval"):
-            model.eval()
+            try:
+                model.eval()
+            except NotImplementedError:  # torch.export modules refuse .eval(); they are in eval mode
+                pass
         self.model = model
         self.input_names = list(input_names)
         self.output_names = list(output_names or [])
@@ -134,8 +138,15 @@ class TorchRuntime:
         torch = self._torch
         if not path.exists():
             raise InputError("model file not found", path=path, field="model")
+        if path.suffix.lower() == ".pt2":
+            try:
+                return torch.export.load(str(path)).module()
+            except Exception as exc:
+                raise InputError(f"cannot load torch.export program: {exc}", path=path, field="model") from exc
         try:
-            return torch.jit.load(str(path), map_location=self.device)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", DeprecationWarning)  # torch 2.13 deprecates jit
+                return torch.jit.load(str(path), map_location=self.device)
         except (RuntimeError, ValueError):
             pass  # not a TorchScript archive: try a pickled module
         try:

@@ -42,7 +42,7 @@ __all__ = [
     "Frame", "wrap_angle", "bev_params", "bev_corners", "corners3d", "height_interval",
     "box_volume", "camera_to_lidar", "lidar_to_camera", "candidate_pairs",
     "bev_intersection_pairs", "bev_iou_matrix", "iou3d_matrix", "giou3d_matrix", "iou3d_pairs",
-    "giou3d_pairs", "bev_aabb", "centre_distance_matrix",
+    "giou3d_pairs", "giou3d_candidates", "bev_aabb", "centre_distance_matrix",
 ]
 
 Frame = Literal["camera", "lidar"]
@@ -392,3 +392,29 @@ def giou3d_matrix(a, b, frame: Frame = "camera") -> np.ndarray:
         return np.zeros((n, m))
     i, j = np.divmod(np.arange(n * m, dtype=np.int64), m)
     return giou3d_pairs(a, b, i, j, frame).reshape(n, m)
+
+
+def giou3d_candidates(a, b, threshold: float, frame: Frame = "camera"):
+    """Sparse 3D GIoU: ``(i, j, giou)`` for every pair that can reach ``giou >= threshold``.
+
+    Pairs left out provably have a lower GIoU: for BEV-disjoint boxes the GIoU is at most
+    ``(A_a + A_b) / H - 1`` with ``H`` the hull area, and ``H >= d (r_a + r_b)`` for centre
+    distance ``d`` and inscribed radii ``r = min(l, w) / 2`` (the hull holds the trapezoid
+    between the two diameters across the centre line). So only pairs within
+    ``d_max = (A_a + A_b,max) / ((1 + threshold)(r_a + r_b,min))`` are evaluated (sweep-and-prune
+    on AABBs grown by ``d_max``). Returned pairs may include some below ``threshold``.
+    """
+    a, b = _prep(a, b, frame)
+    n, m = a.shape[0], b.shape[0]
+    if n == 0 or m == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0)
+    if threshold <= -1.0:
+        i, j = np.divmod(np.arange(n * m, dtype=np.int64), m)
+    else:
+        area_a = a[:, 3] * a[:, 4]
+        r_a = np.minimum(a[:, 3], a[:, 4]) / 2.0
+        r_b = float(np.minimum(b[:, 3], b[:, 4]).min()) / 2.0
+        with np.errstate(divide="ignore"):
+            dmax = (area_a + float((b[:, 3] * b[:, 4]).max())) / ((1.0 + threshold) * (r_a + r_b))
+        i, j = candidate_pairs(bev_aabb(a, frame), bev_aabb(b, frame), margin=dmax)
+    return i, j, giou3d_pairs(a, b, i, j, frame)

@@ -235,8 +235,14 @@ def estimate_from_detections(prev_boxes: np.ndarray, cur_boxes: np.ndarray,
     ratio = s_cur[:, None] / np.maximum(s_prev[None, :], 1e-9)
     sim[(ratio > 3.0) | (ratio < 1.0 / 3.0)] = -np.inf
     k = min(top_k, n)
-    cand = np.argpartition(-sim, k - 1, axis=1)[:, :k]  # (m, k) previous-box candidates
-    rows = np.repeat(np.arange(m), k)
+    cand = np.argpartition(-sim, k - 1, axis=1)[:, :k]  # (m, k) relation/appearance candidates
+    # plus the k spatially nearest previous boxes (right whenever the motion is small)
+    cc = (cur_boxes[:, :2] + cur_boxes[:, 2:]) / 2.0
+    pc = (prev_boxes[:, :2] + prev_boxes[:, 2:]) / 2.0
+    dist = ((cc[:, None, :] - pc[None, :, :]) ** 2).sum(-1)
+    near = np.argpartition(dist, k - 1, axis=1)[:, :k]
+    cand = np.concatenate([cand, near], axis=1)
+    rows = np.repeat(np.arange(m), cand.shape[1])
     cols = cand.ravel()
     keep = np.isfinite(sim[rows, cols])
     rows, cols = rows[keep], cols[keep]

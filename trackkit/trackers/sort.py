@@ -29,16 +29,24 @@ class SORTConfig:
     class_aware: bool = False
 
 
-def sort_assignment(iou: np.ndarray, threshold: float) -> np.ndarray:
-    """SORT's association on a ``(dets, tracks)`` IoU matrix; returns accepted (det, track) pairs."""
+def sort_assignment(iou: np.ndarray, threshold: float) -> tuple[np.ndarray, np.ndarray]:
+    """SORT's association on a ``(dets, tracks)`` IoU matrix.
+
+    Returns accepted ``(det, track)`` pairs and the unmatched detections in SORT's order (never
+    assigned first, then those whose assignment fell below the threshold), which fixes the
+    order in which new ids are given out.
+    """
+    n_dets = iou.shape[0]
     if iou.size == 0:
-        return np.zeros((0, 2), dtype=np.int64)
+        return np.zeros((0, 2), dtype=np.int64), np.arange(n_dets)
     above = iou > threshold
     if above.sum(axis=1).max() == 1 and above.sum(axis=0).max() == 1:
         pairs = np.argwhere(above)
     else:
         pairs, _, _ = match(-iou, np.inf, "jv")
-    return pairs[iou[pairs[:, 0], pairs[:, 1]] >= threshold]
+    ok = iou[pairs[:, 0], pairs[:, 1]] >= threshold
+    never = np.setdiff1d(np.arange(n_dets), pairs[:, 0])
+    return pairs[ok], np.concatenate([never, pairs[~ok, 0]])
 
 
 class SORT(BoxTracker):
@@ -54,9 +62,8 @@ class SORT(BoxTracker):
         iou = iou_matrix(dets.boxes, predicted)
         if cfg.class_aware:
             iou = np.where(dets.classes[:, None] == bank.classes[None, :], iou, 0.0)
-        pairs = sort_assignment(iou, cfg.iou_threshold)
+        pairs, unmatched = sort_assignment(iou, cfg.iou_threshold)
         bank.update(pairs[:, 1], dets, pairs[:, 0], self.model)
-        unmatched = np.setdiff1d(np.arange(len(dets)), pairs[:, 0])
         bank.spawn(dets, unmatched, self.model)
         report = (bank.time_since_update < 1) & (
             (bank.hit_streak >= cfg.min_hits) | (self.frame_count <= cfg.min_hits))

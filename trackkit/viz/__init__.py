@@ -1,1 +1,9 @@
-"""trackkit.viz."""
+"""Drawing: track overlays on frames (:mod:`.overlay`), 3D boxes in bird's-eye view (:mod:`.bev`).
+
+Pure OpenCV; matplotlib is not needed here (metric plots live elsewhere).
+"""
+from .bev import BevView, draw_bev
+from .colors import id_colors
+from .overlay import TrailHistory, draw_tracks, render_tracks
+
+__all__ = ["BevView", "draw_bev", "id_colors", "TrailHistory", "draw_tracks", "render_tracks"]

@@ -1,0 +1,102 @@
+"""``trackkit track``: detections (file, sequence folder, dataset root, video) -> tracks."""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ..errors import InputError
+from ..io.mot import find_sequences, read_mot
+from ..trackers import available_trackers, make_tracker, track_mot_file
+
+
+def parse_settings(items: list[str] | None) -> dict[str, str]:
+    """``["key=value", ...]`` -> dict (values stay strings; the config dataclass types them)."""
+    out: dict[str, str] = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise InputError(f"expected key=value, got {item!r}", field="--set")
+        out[key.strip()] = value.strip()
+    return out
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "track", help="track detections from a MOT file, a dataset root, or a video",
+        description="Track MOTChallenge detection files (one file, a sequence folder with det.txt or "
+                    "det/det.txt, or a dataset root: one output file per sequence), KITTI detection "
+                    "files (--format kitti), or frames/video through a detector (--video/--frames).")
+    p.add_argument("dets", nargs="?", help="detection file, sequence folder or dataset root")
+    p.add_argument("-o", "--output", required=True,
+                   help="output file (single input file) or folder (one <SEQ>.txt per sequence)")
+    p.add_argument("--tracker", default=None,
+                   help=f"tracker name ({', '.join(available_trackers())}); default lmot (ab3d for kitti)")
+    p.add_argument("--set", dest="settings", action="append", metavar="KEY=VALUE",
+                   help="override a tracker config field, e.g. --set max_age=10 (repeatable)")
+    p.add_argument("--format", choices=("mot", "kitti"), default="mot", help="input format (default mot)")
+    p.add_argument("--seqs", help="comma-separated sequence names to track (dataset root mode)")
+    p.add_argument("--classes", default=None, help="KITTI classes to track (default Car,Pedestrian,Cyclist)")
+    p.add_argument("--allow-empty", action="store_true",
+                   help="accept detection files without rows (default: an error, usually a wrong file)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    try:
+        from ..detectors.pipeline import add_detector_arguments
+    except ImportError:
+        add_detector_arguments = None
+    if add_detector_arguments is not None:
+        add_detector_arguments(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    settings = parse_settings(args.settings)
+    progress = not args.no_progress and sys.stderr.isatty()
+    if getattr(args, "video", None) or getattr(args, "frames", None):
+        from ..detectors.pipeline import run_detector_tracking
+
+        return int(run_detector_tracking(args) or 0)
+    if not args.dets:
+        raise InputError("give a detection file or folder (or --video / --frames)", field="DETS")
+    if args.format == "kitti":
+        return _run_kitti(args, settings, progress)
+    name = args.tracker or "lmot"
+    src = Path(args.dets)
+    out = Path(args.output)
+    if src.is_file():
+        jobs = [(src, out, None)]
+    else:
+        seqs = find_sequences(src)
+        seqs = {k: v for k, v in seqs.items() if v.det is not None}
+        if args.seqs:
+            wanted = [s.strip() for s in args.seqs.split(",") if s.strip()]
+            missing = [s for s in wanted if s not in seqs]
+            if missing:
+                raise InputError(f"no detections for sequence(s) {', '.join(missing)}", path=src)
+            seqs = {k: seqs[k] for k in wanted}
+        if not seqs:
+            raise InputError("no sequences with det.txt or det/det.txt found", path=src)
+        if out.suffix == ".txt":
+            raise InputError("with several sequences, -o must be a folder", path=out)
+        jobs = [(sf.det, out / f"{seq}.txt", sf.length) for seq, sf in seqs.items()]
+    tracker = make_tracker(name, **settings)
+    # validate every input before writing any output
+    for det, _, _ in jobs:
+        if not len(read_mot(det, "det")) and not args.allow_empty:
+            raise InputError("no detection rows (empty file); pass --allow-empty to track it anyway",
+                             path=det)
+    for det, dest, last in jobs:
+        res = track_mot_file(tracker, det, dest, progress=progress, last_frame=last)
+        print(f"{det} -> {dest}: {len(res)} track boxes, {len(set(res.ids.tolist()))} tracks")
+    return 0
+
+
+def _run_kitti(args: argparse.Namespace, settings: dict[str, str], progress: bool) -> int:
+    try:
+        from ..trackers.kitti_run import track_kitti_path
+    except ImportError as exc:  # pragma: no cover - depends on the 3D module
+        raise InputError(f"KITTI tracking is not available: {exc}", field="--format") from None
+    classes = [c.strip() for c in (args.classes or "Car,Pedestrian,Cyclist").split(",") if c.strip()]
+    seqs = [s.strip() for s in args.seqs.split(",")] if args.seqs else None
+    return int(track_kitti_path(args.dets, args.output, tracker=args.tracker or "ab3d",
+                                classes=classes, seqs=seqs, settings=settings, progress=progress) or 0)

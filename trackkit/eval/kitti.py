@@ -1,0 +1,399 @@
+"""KITTI tracking evaluation (2D and 3D) with the devkit's per-class rules and AB3DMOT's sAMOTA.
+
+Per class, per frame, gt and predictions are matched by a minimum-cost assignment on ``1 - IoU``
+(3D IoU from :func:`trackkit.geometry.boxes3d.iou3d_matrix`, or 2D box IoU) gated at the
+threshold (pairs with ``1 - IoU > 1 - thr`` never match). Then the KITTI devkit's rules:
+
+* loaded gt: the class plus its neighbour class (Car + Van, Pedestrian + Person_sitting); gt rows
+  of the neighbour class, with occlusion > 2 or truncation > 0 are *ignored* (a match on them is
+  neither TP nor FN; unmatched they are not FN);
+* an unmatched prediction is ignored (not FP) if it is of the neighbour class, its 2D box is at
+  most 25 px high, or more than half of its 2D box lies in a ``DontCare`` region;
+* MOTA = 1 - (FN + FP + IDS) / (TP + FN); MOTP = mean IoU of matches; ID switches, fragments and
+  MT / PT / ML from each gt trajectory (devkit definitions: a switch needs the previous appearance
+  tracked too; ignored frames reset the "last id").
+
+AB3DMOT's recall sweep (Weng et al., "3D Multi-Object Tracking: A Baseline and New Evaluation
+Metrics", IROS 2020): every track is scored by the mean score of its rows; the scores of the
+matched predictions of an unthresholded pass pick 40 thresholds at recalls r = 1/40 .. 1;
+each threshold drops the tracks whose mean score is below it, and
+``sMOTA_r = clip(1 - (FP + FN + IDS - (1 - r) GT) / (r GT), 0, 1)``; sAMOTA / AMOTA / AMOTP are the
+sums of sMOTA_r / MOTA_r / MOTP_r over the reached recall points divided by 40 (unreached points
+count 0). The reported MOTA, MOTP, counts, MT / ML are those of the best-MOTA threshold.
+
+Quirks of AB3DMOT's evaluator reproduced on purpose (so numbers match its published tables):
+
+1. A prediction's "valid" flag (set when it is matched) is never reset between threshold passes:
+   once matched in any earlier pass (the first pass keeps every track) it can never be ignored
+   later, so an unmatched prediction inside a DontCare region or of the neighbour class counts as
+   FP in later passes. We carry the same sticky flag through the passes in the same order
+   (unthresholded, then thresholds by increasing recall, then the best threshold).
+2. MOTP's numerator includes the IoU of matches on ignored gt while its denominator (TP) does not.
+3. The gt count of the recall sweep (``GT``) is TP + FN of the unthresholded pass.
+4. MT / PT / ML are fractions of all loaded gt trajectories (neighbour class included) minus the
+   fully ignored ones; a trajectory whose first appearance is tracked counts it as tracked even if
+   that appearance is ignored.
+5. The first recall point (recall 0) is dropped; a best MOTA <= 0 keeps every track.
+6. DontCare regions are tested with the 2D box also in 3D evaluation (KITTI has no 3D DontCare).
+
+Deliberate differences: the sequence length is the last frame of gt *or* predictions (AB3DMOT
+reads it from a seqmap and silently skips predictions past the end); Hungarian ties are broken
+by scipy rather than the ``munkres`` package (identical optimum, rarely a different pairing).
+"""
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from ..errors import InputError
+from ..geometry.boxes2d import iou_matrix
+
+NEIGHBOUR = {"car": "van", "pedestrian": "person_sitting"}
+CLASS_NAMES = {"car": "Car", "pedestrian": "Pedestrian", "cyclist": "Cyclist"}
+NUM_RECALL_POINTS = 40
+_MAX_COST = 1e9
+
+
+@dataclass
+class KittiConfig:
+    """Devkit defaults: 3D IoU 0.25 (AB3DMOT) / 2D IoU 0.5, truncation 0, occlusion 2, 25 px."""
+
+    similarity: str = "iou3d"            # "iou3d" | "iou2d" | "bev"
+    threshold: float | None = None       # default 0.25 for 3D / BEV, 0.5 for 2D
+    max_truncation: int = 0
+    max_occlusion: int = 2
+    min_height: float = 25.0
+    recall_points: int = NUM_RECALL_POINTS
+
+    def min_overlap(self) -> float:
+        if self.threshold is not None:
+            return float(self.threshold)
+        return 0.5 if self.similarity == "iou2d" else 0.25
+
+
+@dataclass
+class _Seq:
+    """One sequence, one class, flattened per frame (frame f = list index)."""
+
+    name: str
+    gt_ids: list[np.ndarray]
+    gt_ign: list[np.ndarray]              # devkit ignore rule (neighbour / occlusion / truncation)
+    tr_ids: list[np.ndarray]
+    tr_rows: list[np.ndarray]             # global prediction row index (into the sticky flags)
+    tr_soft_ign: list[np.ndarray]         # neighbour class / height / DontCare (only if never matched)
+    sim: list[np.ndarray]
+    tr_track_score: dict[int, float]      # mean score per track id
+    n_gt_tracks: int
+    cache: dict = field(default_factory=dict)
+
+
+def _kitti_iou2d(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return iou_matrix(a, b)
+
+
+def _ioa(a: np.ndarray, regions: np.ndarray) -> np.ndarray:
+    """Intersection over the area of each ``a`` box, against each region (devkit ``criterion='a'``)."""
+    if len(a) == 0 or len(regions) == 0:
+        return np.zeros((len(a), len(regions)))
+    iw = np.minimum(a[:, None, 2], regions[None, :, 2]) - np.maximum(a[:, None, 0], regions[None, :, 0])
+    ih = np.minimum(a[:, None, 3], regions[None, :, 3]) - np.maximum(a[:, None, 1], regions[None, :, 1])
+    inter = np.where((iw > 0) & (ih > 0), iw * ih, 0.0)
+    area = ((a[:, 2] - a[:, 0]) * (a[:, 3] - a[:, 1]))[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(inter > 0, inter / area, 0.0)
+
+
+def _similarity(kind: str, gt, pred, gi: np.ndarray, pi: np.ndarray) -> np.ndarray:
+    if kind == "iou2d":
+        return _kitti_iou2d(gt.boxes2d[gi], pred.boxes2d[pi])
+    from ..geometry import boxes3d
+
+    if kind == "iou3d":
+        return boxes3d.iou3d_matrix(gt.boxes3d[gi], pred.boxes3d[pi])
+    if kind == "bev":
+        return boxes3d.bev_iou_matrix(gt.boxes3d[gi], pred.boxes3d[pi])
+    raise InputError(f"unknown KITTI similarity {kind!r} (iou3d, bev or iou2d)", field="similarity")
+
+
+def _prepare(name: str, gt, pred, cls: str, cfg: KittiConfig, row_offset: int) -> _Seq:
+    cls = cls.lower()
+    neighbour = NEIGHBOUR.get(cls)
+    wanted = {cls} | ({neighbour} if neighbour else set())
+    g_types = np.array([str(t).lower() for t in gt.types], dtype=object)
+    p_types = np.array([str(t).lower() for t in pred.types], dtype=object)
+    g_sel = np.isin(g_types, list(wanted)) & (np.asarray(gt.ids) != -1)
+    dc_sel = g_types == "dontcare"
+    p_sel = np.isin(p_types, list(wanted))
+    n_frames = int(max(np.max(gt.frames, initial=-1), np.max(pred.frames, initial=-1))) + 1
+    g_fr, p_fr, d_fr = np.asarray(gt.frames), np.asarray(pred.frames), np.asarray(gt.frames)
+    trunc = np.trunc(np.asarray(gt.truncated, float))
+    g_ign_all = ((np.asarray(gt.occluded) > cfg.max_occlusion) | (trunc > cfg.max_truncation)
+                 | (g_types == neighbour))
+    height = np.abs(pred.boxes2d[:, 3] - pred.boxes2d[:, 1])
+    p_soft_all = (p_types == neighbour) | (height <= cfg.min_height)
+    scores = np.asarray(pred.scores, float)
+    scores = np.where(np.isnan(scores), -1.0, scores)      # AB3DMOT: a result without score has -1
+    p_ids = np.asarray(pred.ids)
+    track_score: dict[int, float] = {}
+    for tid in np.unique(p_ids[p_sel]):
+        s = scores[p_sel & (p_ids == tid)]
+        track_score[int(tid)] = float(sum(s.tolist()) / float(len(s)))
+    g_by = _by_frame(g_fr, g_sel, n_frames)
+    p_by = _by_frame(p_fr, p_sel, n_frames)
+    d_by = _by_frame(d_fr, dc_sel, n_frames)
+    seq = _Seq(name, [], [], [], [], [], [], track_score, len(np.unique(np.asarray(gt.ids)[g_sel])))
+    for f in range(n_frames):
+        gi, pi, di = g_by[f], p_by[f], d_by[f]
+        seq.gt_ids.append(np.asarray(gt.ids)[gi].astype(np.int64))
+        seq.gt_ign.append(g_ign_all[gi])
+        seq.tr_ids.append(p_ids[pi].astype(np.int64))
+        seq.tr_rows.append(pi + row_offset)
+        in_dc = (_ioa(pred.boxes2d[pi], gt.boxes2d[di]) > 0.5).any(1) if len(di) else np.zeros(len(pi), bool)
+        seq.tr_soft_ign.append(p_soft_all[pi] | in_dc)
+        seq.sim.append(_similarity(cfg.similarity, gt, pred, gi, pi) if len(gi) and len(pi)
+                       else np.zeros((len(gi), len(pi))))
+    return seq
+
+
+def _by_frame(frames: np.ndarray, sel: np.ndarray, n: int) -> list[np.ndarray]:
+    idx = np.nonzero(sel)[0]
+    idx = idx[np.argsort(frames[idx], kind="stable")]
+    edges = np.searchsorted(frames[idx], np.arange(n + 1))
+    return [idx[edges[k]:edges[k + 1]] for k in range(n)]
+
+
+def _match(seq: _Seq, f: int, keep: np.ndarray, min_overlap: float):
+    """Assignment in frame ``f`` among the kept predictions (cached: passes share most frames)."""
+    key = (f, keep.tobytes())
+    hit = seq.cache.get(key)
+    if hit is not None:
+        return hit
+    cost = 1.0 - seq.sim[f][:, keep]
+    cost = np.where(cost <= 1.0 - min_overlap, cost, _MAX_COST)
+    rows, cols = linear_sum_assignment(cost) if cost.size else (np.zeros(0, int), np.zeros(0, int))
+    ok = cost[rows, cols] < _MAX_COST
+    out = (rows[ok], np.nonzero(keep)[0][cols[ok]], 1.0 - cost[rows[ok], cols[ok]])
+    seq.cache[key] = out
+    return out
+
+
+@dataclass
+class PassResult:
+    tp: int = 0
+    fn: int = 0
+    fp: int = 0
+    ids: int = 0
+    frag: int = 0
+    n_gt: int = 0
+    total_iou: float = 0.0
+    mt: float = 0.0
+    pt: float = 0.0
+    ml: float = 0.0
+    scores: list = field(default_factory=list)
+
+    def metrics(self, recall: float = 1.0) -> dict:
+        n_gt = self.n_gt
+        mota = 1 - (self.fn + self.fp + self.ids) / n_gt if n_gt else -np.inf
+        moda = 1 - (self.fn + self.fp) / n_gt if n_gt else -np.inf
+        smota = min(1.0, max(0.0, 1 - (self.fn + self.fp + self.ids - (1 - recall) * n_gt) / (recall * n_gt))) \
+            if n_gt else -np.inf
+        motp = self.total_iou / self.tp if self.tp else 0.0
+        if self.tp + self.fp == 0 or self.tp + self.fn == 0:
+            rec = prec = 0.0
+        else:
+            rec, prec = self.tp / (self.tp + self.fn), self.tp / (self.tp + self.fp)
+        f1 = 2 * prec * rec / (prec + rec) if prec + rec else 0.0
+        return dict(MOTA=mota, MODA=moda, sMOTA=smota, MOTP=motp, Recall=rec, Precision=prec, F1=f1,
+                    TP=self.tp, FP=self.fp, FN=self.fn, IDS=self.ids, FRAG=self.frag,
+                    MT=self.mt, PT=self.pt, ML=self.ml)
+
+
+def _run_pass(seqs: Sequence[_Seq], valid: np.ndarray, cfg: KittiConfig, threshold: float) -> PassResult:
+    """One evaluation pass at a track-score threshold. ``valid`` (sticky match flags) is updated."""
+    r = PassResult()
+    min_overlap = cfg.min_overlap()
+    n_ignored_tracks = 0
+    n_tracks = 0
+    mt = pt = ml = 0
+    for seq in seqs:
+        dropped = {t for t, s in seq.tr_track_score.items() if s < threshold}
+        trajectories: dict[int, list[int]] = {}
+        ignored: dict[int, list[bool]] = {}
+        drop_arr = np.fromiter(dropped, np.int64) if dropped else np.zeros(0, np.int64)
+        for f in range(len(seq.gt_ids)):
+            g_ids, g_ign = seq.gt_ids[f], seq.gt_ign[f]
+            t_ids = seq.tr_ids[f]
+            keep = ~np.isin(t_ids, drop_arr) if len(drop_arr) else np.ones(len(t_ids), bool)
+            rows, cols, ious = _match(seq, f, keep, min_overlap)
+            t_rows = seq.tr_rows[f]
+            valid[t_rows[cols]] = True
+            matched_tr = np.full(len(g_ids), -1, np.int64)
+            matched_tr[rows] = t_ids[cols]
+            r.total_iou += float(sum(ious.tolist()))
+            for c in cols:
+                r.scores.append(seq.tr_track_score[int(t_ids[c])])
+            # predictions ignored: never matched so far and neighbour class / small / in DontCare
+            n_ign_tr = int(np.count_nonzero(keep & seq.tr_soft_ign[f] & ~valid[t_rows]))
+            is_tp = matched_tr >= 0
+            ign_tp = int(np.count_nonzero(is_tp & g_ign))
+            ign_fn = int(np.count_nonzero(~is_tp & g_ign))
+            n_match = len(rows)
+            r.tp += n_match            # quirk: matches on ignored gt stay in TP (not in n_gt)
+            r.fn += len(g_ids) - n_match - ign_fn
+            r.fp += int(keep.sum()) - n_match - n_ign_tr
+            r.n_gt += len(g_ids) - ign_fn - ign_tp
+            for gid, tid, ign in zip(g_ids.tolist(), matched_tr.tolist(), g_ign.tolist()):
+                trajectories.setdefault(gid, []).append(tid)
+                ignored.setdefault(gid, []).append(ign)
+        n_tracks += seq.n_gt_tracks
+        for gid, g in trajectories.items():
+            ign_g = ignored[gid]
+            if all(ign_g):
+                n_ignored_tracks += 1
+                continue
+            if all(x == -1 for x in g):
+                ml += 1
+                continue
+            last_id = g[0]
+            tracked = 1 if g[0] >= 0 else 0
+            f = 0
+            for f in range(1, len(g)):
+                if ign_g[f]:
+                    last_id = -1
+                    continue
+                if last_id != g[f] and last_id != -1 and g[f] != -1 and g[f - 1] != -1:
+                    r.ids += 1
+                if f < len(g) - 1 and g[f - 1] != g[f] and last_id != -1 and g[f] != -1 and g[f + 1] != -1:
+                    r.frag += 1
+                if g[f] != -1:
+                    tracked += 1
+                    last_id = g[f]
+            if len(g) > 1 and g[f - 1] != g[f] and last_id != -1 and g[f] != -1 and not ign_g[f]:
+                r.frag += 1
+            ratio = tracked / float(len(g) - sum(ign_g))
+            if ratio > 0.8:
+                mt += 1
+            elif ratio < 0.2:
+                ml += 1
+            else:
+                pt += 1
+    denom = n_tracks - n_ignored_tracks
+    if denom:
+        r.mt, r.pt, r.ml = mt / denom, pt / denom, ml / denom
+    return r
+
+
+def recall_thresholds(scores: Iterable[float], num_gt: int, points: int = NUM_RECALL_POINTS):
+    """AB3DMOT's choice of score thresholds for recalls 1/points, 2/points, ... (as reached).
+
+    Walk the matched scores from high to low; a score becomes the threshold of the current recall
+    point when the recall after it is no nearer to the point than the recall at it.
+    """
+    s = np.sort(np.asarray(list(scores), float))[::-1]
+    current = 0.0
+    thresholds, recalls = [], []
+    for i, score in enumerate(s.tolist()):
+        left = (i + 1) / float(num_gt)
+        right = (i + 2) / float(num_gt) if i < len(s) - 1 else left
+        if (right - current) < (current - left) and i < len(s) - 1:
+            continue
+        thresholds.append(score)
+        recalls.append(current)
+        current += 1 / float(points)
+    return thresholds[1:], recalls[1:]
+
+
+def evaluate_kitti_class(seqs: Sequence[_Seq], cfg: KittiConfig) -> dict:
+    """sAMOTA / AMOTA / AMOTP and the best-threshold CLEAR numbers of one class (percent)."""
+    n_rows = 1 + max((int(r.max()) for s in seqs for r in s.tr_rows if len(r)), default=-1)
+    valid = np.zeros(n_rows, bool)
+    first = _run_pass(seqs, valid, cfg, -np.inf)
+    num_gt = first.tp + first.fn
+    curve = {"recall": [], "sMOTA": [], "MOTA": [], "MOTP": [], "threshold": []}
+    best_mota, best_thr = 0.0, -np.inf
+    if num_gt > 0 and first.scores:
+        thresholds, recalls = recall_thresholds(first.scores, num_gt, cfg.recall_points)
+        for thr, rec in zip(thresholds, recalls):
+            m = _run_pass(seqs, valid, cfg, thr).metrics(rec)
+            for k in ("sMOTA", "MOTA", "MOTP"):
+                curve[k].append(m[k])
+            curve["recall"].append(rec)
+            curve["threshold"].append(thr)
+            if m["MOTA"] > best_mota:
+                best_mota, best_thr = m["MOTA"], thr
+    best = _run_pass(seqs, valid, cfg, best_thr).metrics(1.0)
+    n = float(cfg.recall_points)
+    out = {"sAMOTA": 100 * sum(curve["sMOTA"]) / n, "AMOTA": 100 * sum(curve["MOTA"]) / n,
+           "AMOTP": 100 * sum(curve["MOTP"]) / n}
+    for k in ("MOTA", "MOTP", "MODA", "Recall", "Precision", "F1", "MT", "PT", "ML"):
+        out[k] = 100 * float(best[k])
+    for k in ("TP", "FP", "FN", "IDS", "FRAG"):
+        out[k] = int(best[k])
+    out["IDs"] = out["IDS"]
+    out["Frag"] = out["FRAG"]
+    out["GT"] = int(num_gt)
+    out["best_threshold"] = float(best_thr) if np.isfinite(best_thr) else None
+    out["curve"] = curve
+    return out
+
+
+def _classes(classes: str | Iterable[str]) -> list[str]:
+    if isinstance(classes, str):
+        classes = [c for c in classes.split(",") if c.strip()]
+    out = []
+    for c in classes:
+        key = c.strip().lower()
+        if key not in CLASS_NAMES:
+            raise InputError(f"unknown KITTI class {c!r} (Car, Pedestrian, Cyclist)", field="classes")
+        out.append(key)
+    return out
+
+
+def kitti_sequence_names(gt_dir: str | Path, pred_dir: str | Path | None = None) -> list[str]:
+    """Sequence names: the ``NNNN.txt`` files of the label folder."""
+    gt_dir = Path(gt_dir)
+    if not gt_dir.is_dir():
+        raise InputError("KITTI label folder not found", path=gt_dir)
+    return sorted(p.stem for p in gt_dir.glob("*.txt"))
+
+
+def evaluate_kitti(gt_dir: str | Path, pred_dir: str | Path, classes: str | Iterable[str] = "Car,Pedestrian,Cyclist",
+                   seqs: Sequence[str] | None = None, config: KittiConfig | None = None,
+                   per_sequence: bool = True) -> dict:
+    """Dataset mode: ``{"sequences": {SEQ: {Class: {...}}}, "combined": {Class: {...}}}`` (percent).
+
+    ``gt_dir`` holds KITTI ``label_02`` files ``NNNN.txt``; ``pred_dir`` result files of the same
+    names (all classes in one file, score in the 18th column). A missing result file is an error.
+    """
+    from ..io.kitti import read_kitti_labels
+
+    cfg = config or KittiConfig()
+    gt_dir, pred_dir = Path(gt_dir), Path(pred_dir)
+    names = list(seqs) if seqs is not None else kitti_sequence_names(gt_dir)
+    if not names:
+        raise InputError("no KITTI label files found", path=gt_dir)
+    tables = {}
+    for s in names:
+        g, p = gt_dir / f"{s}.txt", pred_dir / f"{s}.txt"
+        if not g.is_file():
+            raise InputError(f"no label file for sequence {s!r}", path=g)
+        if not p.is_file():
+            raise InputError(f"no result file for sequence {s!r}", path=p)
+        tables[s] = (read_kitti_labels(g), read_kitti_labels(p))
+    combined, per_seq = {}, {s: {} for s in names}
+    for cls in _classes(classes):
+        seq_data, offset = [], 0
+        for s in names:
+            g, p = tables[s]
+            seq_data.append(_prepare(s, g, p, cls, cfg, offset))
+            offset += len(p.ids)
+        label = CLASS_NAMES[cls]
+        combined[label] = evaluate_kitti_class(seq_data, cfg)
+        if per_sequence:
+            for sd in seq_data:
+                per_seq[sd.name][label] = evaluate_kitti_class([sd], cfg)
+    return {"sequences": per_seq if per_sequence else {}, "combined": combined}

@@ -1,0 +1,96 @@
+"""UAVMOT's adaptive motion filter: per-frame motion-mode selection (seed ``004_…`` §3.3, Alg. 1 l. 5-10).
+
+Each frame the tracks are Kalman-predicted and IoU-matched. If the matches reach ``p`` (0.6)
+as a ratio of the tracks that were seen in the previous frame, the camera moved smoothly
+(*normal* mode) and the IoU association stands; otherwise (*abnormal* mode: the UAV rotated,
+climbed or turned suddenly) the local relation filter decides instead
+(:func:`trackkit.association.relation.relation_association`).
+
+:func:`relation_stage` is that abnormal-mode stage as a reusable function over a
+:class:`~trackkit.lifecycle.TrackBank`, so any 2D tracker can call it. Beyond the seed, with
+``consistency=True`` the relation matches are checked for one global camera motion (RANSAC
+similarity fit, :func:`trackkit.motion.cmc.fit_transform`); when one is found, every track state
+is warped by it (camera-motion compensation from the detections alone) and the IoU association
+is redone on the compensated predictions, which also keeps the Kalman velocities sane.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import IntEnum
+
+import numpy as np
+
+from ..association.cascade import Association, associate
+from ..association.relation import RelationConfig, box_scale, relation_association
+from ..core import Detections
+from .cmc import fit_transform
+
+__all__ = ["MotionMode", "ModeConfig", "select_mode", "relation_stage", "RelationStageResult"]
+
+
+class MotionMode(IntEnum):
+    NORMAL = 0
+    ABNORMAL = 1
+
+
+@dataclass(frozen=True)
+class ModeConfig:
+    """Mode selection: ``threshold`` = the seed's ``p`` as a ratio of tracks; with fewer than
+    ``min_tracks`` reference tracks the ratio means little and the frame counts as normal."""
+
+    threshold: float = 0.6
+    min_tracks: int = 3
+
+
+def select_mode(n_matched: int, n_tracks: int, config: ModeConfig = ModeConfig()) -> MotionMode:
+    """Normal when ``n_matched >= threshold * n_tracks`` (or too few tracks to judge)."""
+    if n_tracks < config.min_tracks:
+        return MotionMode.NORMAL
+    return MotionMode.NORMAL if n_matched >= config.threshold * n_tracks else MotionMode.ABNORMAL
+
+
+@dataclass
+class RelationStageResult:
+    """What :func:`relation_stage` decided: the association, and the warp applied (or None)."""
+
+    association: Association
+    warp: np.ndarray | None
+
+
+def relation_stage(bank, model, predicted: np.ndarray, dets: Detections, track_rows: np.ndarray,
+                   det_rows: np.ndarray, relation: RelationConfig, reference: np.ndarray,
+                   iou_limit: float = 0.8, consistency: bool = True,
+                   consistency_scale: float = 0.5, min_inliers: int = 4,
+                   make_cost=None) -> RelationStageResult:
+    """The abnormal-mode association over ``track_rows`` x ``det_rows`` of a track bank.
+
+    Args:
+        bank, model: the tracker's :class:`~trackkit.lifecycle.TrackBank` and box model (states are
+            warped in place when a global motion is found).
+        predicted: ``(len(bank), 4)`` predicted boxes.
+        reference: ``(len(bank),)`` bool, tracks whose layout the detections can reproduce (seen in
+            the previous frame): the neighbours of the relation vectors.
+        make_cost: ``predicted -> CostFn`` building the IoU cost on compensated predictions
+            (required with ``consistency``).
+    """
+    emb_t = None if bank.embeddings is None else bank.embeddings[track_rows]
+    emb_d = None if dets.embeddings is None else dets.embeddings[det_rows]
+    if emb_t is not None and emb_d is not None and emb_t.shape[1] != emb_d.shape[1]:
+        emb_t = emb_d = None
+    pairs, ud, ut, _ = relation_association(
+        dets.boxes[det_rows], predicted[track_rows], emb_d, emb_t, dets.classes[det_rows],
+        bank.classes[track_rows], relation, trk_neighbours=reference[track_rows])
+    assoc = Association(np.column_stack([track_rows[pairs[:, 1]], det_rows[pairs[:, 0]]]).astype(np.int64),
+                        track_rows[ut], det_rows[ud])
+    if not consistency or len(pairs) < min_inliers or make_cost is None:
+        return RelationStageResult(assoc, None)
+    src = predicted[assoc.pairs[:, 0]]
+    dst = dets.boxes[assoc.pairs[:, 1]]
+    thr = consistency_scale * float(np.median(box_scale(dst)))
+    A, _ = fit_transform((src[:, :2] + src[:, 2:]) / 2.0, (dst[:, :2] + dst[:, 2:]) / 2.0, "similarity",
+                         threshold=max(thr, 1.0), min_inliers=min_inliers)
+    if A is None:
+        return RelationStageResult(assoc, None)
+    bank.x, bank.P = model.warp(bank.x, bank.P, A)
+    predicted = model.boxes(bank.x)
+    return RelationStageResult(associate(make_cost(predicted), track_rows, det_rows, iou_limit), A)

@@ -1,0 +1,277 @@
+"""AB3DMOT-class 3D tracker: 3D Kalman + 3D GIoU / IoU / distance + JV or greedy, per class.
+
+The baseline of Weng et al. (AB3DMOT, IROS 2020) composed from the shared core: the AB3DMOT
+constant-velocity model (:class:`~trackkit.motion.kalman3d.Box3DModel`), an affinity matrix
+between predicted tracks and detections, one assignment, and :class:`~trackkit.lifecycle.TrackBank`
+for birth / confirmation / deletion. Its published KITTI settings per class
+(:meth:`AB3DConfig.kitti`): Car GIoU >= -0.2 with Hungarian, min_hits 3, max_age 2;
+Pedestrian GIoU >= -0.4 greedy, min_hits 1, max_age 4; Cyclist centre distance <= 6 m
+Hungarian, min_hits 3, max_age 4. As in AB3DMOT, tracks are reported while
+``time_since_update < max_age`` (lost tracks with their predicted box) once they have
+``min_hits`` detections (counting the birth one), or during the first ``min_hits`` frames.
+
+Tracks are reported as :class:`~trackkit.core.Tracks` with ``boxes3d`` (the filtered or
+predicted box), ``boxes`` (the 2D box of the last detection the track was updated from),
+``velocities`` and ``det_index`` (the input row, -1 if not updated this frame). Detections of
+different classes are never associated (class-aware costs), so one tracker can take
+multi-class input; the per-class constants of the KITTI setting are applied by running one
+tracker per class (:class:`PerClassTracker3D`).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..association.matching import match
+from ..core import Detections, Tracks, TrackState
+from ..errors import InputError
+from ..geometry.boxes3d import Frame, candidate_pairs, giou3d_candidates, iou3d_pairs
+from ..lifecycle import LifecycleConfig, TrackBank
+from ..motion.kalman3d import Box3DModel, Box3DNoise
+from . import register_tracker
+
+__all__ = ["AB3DConfig", "AB3D", "Tracker3D", "PerClassTracker3D", "affinity_cost"]
+
+
+class _Dets3D:
+    """The view of :class:`Detections` the track bank sees: ``boxes`` are the 3D boxes."""
+
+    __slots__ = ("boxes", "scores", "classes", "index", "embeddings")
+
+    def __init__(self, dets: Detections) -> None:
+        self.boxes = dets.boxes3d
+        self.scores = dets.scores
+        self.classes = dets.classes
+        self.index = dets.index
+        self.embeddings = None
+
+
+class TrackBank3D(TrackBank):
+    """:class:`TrackBank` whose measurement is the 3D box; also keeps each track's last 2D box."""
+
+    _ROW_FIELDS = TrackBank._ROW_FIELDS + ("det_boxes2d",)
+
+    def __init__(self, first_id: int = 1) -> None:
+        super().__init__(Box3DModel.dim_x, embedding_dim=None, first_id=first_id)
+
+    def _alloc(self, n: int) -> None:
+        super()._alloc(n)
+        self.det_boxes = np.zeros((n, 7))
+        self.det_boxes2d = np.zeros((n, 4))
+
+    def update(self, rows, dets, det_rows, model, embedding_momentum=None) -> None:  # type: ignore[override]
+        super().update(rows, _Dets3D(dets), det_rows, model)
+        if rows.size:
+            self.det_boxes2d[rows] = dets.boxes[det_rows]
+
+    def spawn(self, dets, det_rows, model):  # type: ignore[override]
+        ids = super().spawn(_Dets3D(dets), det_rows, model)
+        if ids.size:
+            self.det_boxes2d = np.concatenate([self.det_boxes2d, dets.boxes[det_rows]])
+        return ids
+
+
+def affinity_cost(metric: str, tracks3d: np.ndarray, dets3d: np.ndarray, threshold: float,
+                  frame: Frame = "camera") -> tuple[np.ndarray, float]:
+    """``(cost, limit)``: a distance matrix (``inf`` = never match) and its admissible maximum.
+
+    ``giou3d`` / ``iou3d``: cost ``1 - affinity``, admissible when the affinity is ``>= threshold``
+    (limit ``1 - threshold``); ``dist3d``: centre distance, admissible when ``<= threshold``
+    metres. Only candidate pairs are evaluated (see
+    :func:`~trackkit.geometry.boxes3d.giou3d_candidates`); the rest stay ``inf``.
+    """
+    n, m = tracks3d.shape[0], dets3d.shape[0]
+    cost = np.full((n, m), np.inf)
+    limit = float(threshold) if metric == "dist3d" else 1.0 - float(threshold)
+    if n == 0 or m == 0:
+        return cost, limit
+    if metric == "giou3d":
+        i, j, g = giou3d_candidates(tracks3d, dets3d, threshold, frame)
+        ok = g >= threshold
+        cost[i[ok], j[ok]] = 1.0 - g[ok]
+    elif metric == "iou3d":
+        i, j, g = iou3d_pairs(tracks3d, dets3d, frame)
+        ok = (g >= threshold) & (g > 0)
+        cost[i[ok], j[ok]] = 1.0 - g[ok]
+    elif metric == "dist3d":
+        pt = tracks3d[:, :3]
+        pd = dets3d[:, :3]
+        i, j = candidate_pairs(np.column_stack([pt[:, 0], pt[:, 2], pt[:, 0], pt[:, 2]]),
+                               np.column_stack([pd[:, 0], pd[:, 2], pd[:, 0], pd[:, 2]]), margin=threshold)
+        d = np.sqrt(((pt[i] - pd[j]) ** 2).sum(axis=1))
+        ok = d <= threshold
+        cost[i[ok], j[ok]] = d[ok]
+    else:
+        raise InputError(f"unknown 3D metric {metric!r}; choose giou3d, iou3d or dist3d", field="metric")
+    return cost, limit
+
+
+@dataclass
+class AB3DConfig:
+    """AB3DMOT's settings (defaults: its KITTI Car configuration).
+
+    Attributes:
+        metric: "giou3d" | "iou3d" | "dist3d".
+        threshold: admissible affinity (GIoU/IoU ``>=``) or distance (``<=``, metres).
+        matcher: "jv" (optimal, as AB3DMOT's Hungarian) | "hungarian" | "greedy".
+        min_hits: detections (including the birth one) before a track is reported.
+        max_age: a track is kept (and reported) while unmatched for fewer than this many frames.
+        score_thresh: detections below are ignored (AB3DMOT: none, i.e. -inf).
+        frame: "camera" (KITTI) or "lidar" box frame for the geometry.
+        report_lost: report tracks not matched this frame with their predicted box (AB3DMOT: yes).
+    """
+
+    metric: str = "giou3d"
+    threshold: float = -0.2
+    matcher: str = "jv"
+    min_hits: int = 3
+    max_age: int = 2
+    score_thresh: float = -np.inf
+    frame: str = "camera"
+    report_lost: bool = True
+
+    @classmethod
+    def kitti(cls, class_name: str) -> AB3DConfig:
+        """AB3DMOT's published KITTI configuration for ``Car``, ``Pedestrian`` or ``Cyclist``."""
+        table = {
+            "Car": dict(metric="giou3d", threshold=-0.2, matcher="jv", min_hits=3, max_age=2),
+            "Pedestrian": dict(metric="giou3d", threshold=-0.4, matcher="greedy", min_hits=1, max_age=4),
+            "Cyclist": dict(metric="dist3d", threshold=6.0, matcher="jv", min_hits=3, max_age=4),
+        }
+        if class_name not in table:
+            raise InputError(f"no KITTI setting for class {class_name!r}", field="class")
+        return cls(**table[class_name])
+
+
+class Tracker3D:
+    """Shared frame loop of the 3D trackers: predict, associate (subclass), update, birth, report."""
+
+    config: AB3DConfig
+
+    def __init__(self, noise: Box3DNoise = Box3DNoise()) -> None:
+        self.model = Box3DModel(noise)
+        self.bank = TrackBank3D()
+        self.frame_count = 0
+
+    def reset(self) -> None:
+        self.bank.reset()
+        self.frame_count = 0
+
+    @property
+    def lifecycle(self) -> LifecycleConfig:
+        # TrackBank counts hits after birth and deletes when time_since_update > max_age
+        return LifecycleConfig(min_hits=max(self.config.min_hits - 1, 0), max_age=self.config.max_age - 1,
+                               tentative_max_age=self.config.max_age - 1)
+
+    def _cost(self, metric: str, threshold: float, track_rows: np.ndarray, dets: Detections,
+              det_rows: np.ndarray, predicted: np.ndarray) -> tuple[np.ndarray, float]:
+        cost, limit = affinity_cost(metric, predicted[track_rows], dets.boxes3d[det_rows], threshold,
+                             self.config.frame)  # type: ignore[arg-type]
+        same = self.bank.classes[track_rows][:, None] == dets.classes[det_rows][None, :]
+        return np.where(same, cost, np.inf), limit
+
+    def update(self, dets: Detections | None = None) -> Tracks:
+        """Advance one frame with this frame's detections (``boxes3d`` required; may be empty)."""
+        if dets is None:
+            dets = Detections.empty(with_3d=True)
+        if dets.boxes3d is None:
+            raise InputError("3D trackers need Detections.boxes3d", field="boxes3d")
+        self.frame_count += 1
+        if np.isfinite(self.config.score_thresh) and len(dets):
+            dets = dets.subset(dets.scores >= self.config.score_thresh)
+        bank = self.bank
+        bank.predict(self.model)
+        predicted = self.model.boxes(bank.x) if len(bank) else np.zeros((0, 7))
+        pairs, born = self._associate(dets, predicted)
+        bank.update(pairs[:, 0], dets, pairs[:, 1], self.model)
+        first_new = len(bank)
+        bank.spawn(dets, np.sort(born), self.model)
+        early = self.frame_count <= self.config.min_hits
+        if early:
+            bank.state[first_new:] = TrackState.CONFIRMED
+        bank.step_states(self.lifecycle)
+        report = bank.state != TrackState.TENTATIVE
+        if early:
+            report = np.ones(len(bank), dtype=bool)
+        if not self.config.report_lost:
+            report &= bank.time_since_update == 0
+        return self._report(report)
+
+    def _associate(self, dets: Detections, predicted: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        raise NotImplementedError  # pragma: no cover
+
+    def _report(self, mask: np.ndarray) -> Tracks:
+        bank = self.bank
+        rows = np.nonzero(mask)[0]
+        x = bank.x[rows]
+        return Tracks(bank.ids[rows], bank.det_boxes2d[rows], bank.scores[rows], bank.classes[rows],
+                      bank.state[rows], bank.det_index[rows], boxes3d=self.model.boxes(x),
+                      velocities=self.model.velocities(x))
+
+    def update_array(self, dets: np.ndarray) -> np.ndarray:
+        """``(N, 9)`` ``x, y, z, l, w, h, yaw, score, class`` in; ``(M, 10)`` ``x, y, z, l, w, h,
+        yaw, id, score, class`` out (class-aware, 3D only)."""
+        dets = np.asarray(dets, dtype=np.float64).reshape(-1, 9)
+        d = Detections(np.zeros((len(dets), 4)), dets[:, 7], dets[:, 8], boxes3d=dets[:, :7], has_2d=False)
+        t = self.update(d)
+        return np.column_stack([t.boxes3d, t.ids.astype(float), t.scores, t.classes.astype(float)])
+
+
+class AB3D(Tracker3D):
+    """AB3DMOT-class baseline: one assignment on the 3D affinity, every unmatched detection a new track."""
+
+    def __init__(self, config: AB3DConfig | None = None) -> None:
+        self.config = config or AB3DConfig()
+        super().__init__()
+
+    def _associate(self, dets, predicted):
+        cfg = self.config
+        rows = np.arange(len(self.bank))
+        cols = np.arange(len(dets))
+        cost, limit = self._cost(cfg.metric, cfg.threshold, rows, dets, cols, predicted)
+        pairs, _, unmatched = match(cost, limit, cfg.matcher)  # type: ignore[arg-type]
+        return pairs, unmatched
+
+
+class PerClassTracker3D:
+    """One tracker per class id (the per-class constants of AB3DMOT's KITTI setting).
+
+    ``factories`` maps a class id to a zero-argument tracker constructor; detections of other
+    classes are passed through untracked only if ``default`` is given. Ids stay unique across
+    classes (each class's ids are offset by ``class_id * id_stride``).
+    """
+
+    def __init__(self, factories: dict[int, object], default=None, id_stride: int = 10_000_000) -> None:
+        self.factories = dict(factories)
+        self.default = default
+        self.id_stride = id_stride
+        self.trackers: dict[int, Tracker3D] = {}
+        self.reset()
+
+    def reset(self) -> None:
+        self.trackers = {c: f() for c, f in self.factories.items()}  # type: ignore[operator]
+
+    def _tracker(self, c: int):
+        if c not in self.trackers:
+            if self.default is None:
+                raise InputError(f"no tracker for class {c}", field="classes")
+            self.trackers[c] = self.default()
+        return self.trackers[c]
+
+    def update(self, dets: Detections | None = None) -> Tracks:
+        dets = Detections.empty(with_3d=True) if dets is None else dets
+        present = set(np.unique(dets.classes).tolist()) | set(self.trackers)
+        out = []
+        for c in sorted(present):
+            tr = self._tracker(int(c))
+            t = tr.update(dets.subset(dets.classes == c))
+            out.append(Tracks(t.ids + int(c) * self.id_stride, t.boxes, t.scores, t.classes, t.states,
+                              t.det_index, t.boxes3d, t.velocities))
+        if not out:
+            return Tracks.empty(with_3d=True)
+        return Tracks(*(np.concatenate([getattr(t, f) for t in out]) for f in
+                        ("ids", "boxes", "scores", "classes", "states", "det_index", "boxes3d", "velocities")))
+
+
+register_tracker("ab3d", AB3D, AB3DConfig)
