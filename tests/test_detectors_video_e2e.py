@@ -79,7 +79,7 @@ def test_video_detector_tracker_eval(scene, models, runtime, source, tmp_path):
     out = tmp_path / "result.txt"
     write_mot_results(out, results)
     summary = evaluate_mot(scene["gt"], out)
-    assert summary["IDSW"] == 0
+    assert summary["IDs"] == 0 and summary["FP"] == 0
     assert summary["MOTA"] >= 100.0 * (1 - 1.0 / N_FRAMES) - 1e-9  # at most the first frame unconfirmed
     assert summary["IDF1"] >= 95.0
 
@@ -97,3 +97,21 @@ def test_cli_function_writes_mot_file(scene, models, tmp_path):
     assert run_detector_tracking(args) == 0
     rows = np.loadtxt(out, delimiter=",")
     assert rows.shape[1] == 10 and set(np.unique(rows[:, 1]).astype(int)) == {1, 2, 3}
+
+
+def test_trackkit_track_cli_on_frames_dir(scene, models, tmp_path):
+    from trackkit.cli import main
+    from trackkit.eval.mot import evaluate_mot
+
+    out = tmp_path / "cli_main.txt"
+    code = main(["track", "--frames", str(scene["frames"]), "--detector", "centernet",
+                 "--model", str(models["onnx"]), "--det-set", "score_threshold=0.3", "--no-progress",
+                 "-o", str(out)])
+    assert code == 0
+    s = evaluate_mot(scene["gt"], out)
+    assert s["IDs"] == 0 and s["MOTA"] >= 95.0
+    # a bad model path is reported as an error naming the file, and no output is written
+    bad = tmp_path / "none.txt"
+    assert main(["track", "--video", str(scene["video"]), "--model", str(tmp_path / "nope.onnx"),
+                 "-o", str(bad)]) == 1
+    assert not bad.exists()

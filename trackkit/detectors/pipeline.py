@@ -126,8 +126,8 @@ def run_detector_tracking(args: argparse.Namespace) -> int:
 
     Reads ``args.video``/``args.frames``, ``args.detector``, ``args.model``, ``args.input_size``,
     ``args.device``, ``args.det_set``, ``args.batch_size`` (from :func:`add_detector_arguments`),
-    ``args.tracker`` (default ``lmot``), ``args.set`` (tracker overrides ``KEY=VALUE``, optional),
-    ``args.output`` (or ``args.o``) and ``args.quiet`` (optional).
+    ``args.tracker`` (default ``lmot``), ``args.settings`` or ``args.set`` (tracker overrides
+    ``KEY=VALUE``, optional), ``args.output`` (or ``args.o``), ``args.no_progress``/``args.quiet``.
     """
     from ..io.mot import write_mot_results
     from ..trackers import make_tracker
@@ -140,13 +140,14 @@ def run_detector_tracking(args: argparse.Namespace) -> int:
         raise InputError("give -o OUT.txt for the MOT result file", field="output")
     detector = _build_detector(args)
     overrides = {}
-    for item in getattr(args, "set", None) or []:
+    for item in getattr(args, "settings", None) or getattr(args, "set", None) or []:
         if "=" not in item:
             raise InputError(f"expected KEY=VALUE, got {item!r}", field="--set")
         key, value = item.split("=", 1)
         overrides[key.strip()] = value  # make_tracker coerces strings to the config field types
     tracker = make_tracker(getattr(args, "tracker", None) or "lmot", **overrides)
-    results = track_video(source, detector, tracker, progress=not getattr(args, "quiet", False),
+    quiet = getattr(args, "quiet", False) or getattr(args, "no_progress", False)
+    results = track_video(source, detector, tracker, progress=not quiet,
                           batch_size=max(1, int(getattr(args, "batch_size", 1) or 1)))
     rows = write_mot_results(out, results)
     if not getattr(args, "quiet", False):

@@ -30,6 +30,7 @@ import numpy as np
 from .._atomic import atomic_write
 from ..errors import InputError
 from .features import FEATURE_NAMES, FeatureConfig, context_features
+from .features import feature_names as _feature_names
 
 __all__ = ["FPConfig", "FPModel", "make_pipeline", "train_fp_classifier", "leave_one_sequence_out",
            "loso_cross_validate", "FORMAT_VERSION"]
@@ -118,14 +119,15 @@ class FPModel:
         """Whether the model needs the detection-support feature (i.e. input detections)."""
         return "support" in self.feature_names
 
-    def features(self, frames, boxes, det_frames=None, det_boxes=None) -> np.ndarray:
+    def features(self, frames, boxes, det_frames=None, det_boxes=None, det_scores=None) -> np.ndarray:
         """Context features of output boxes, computed with the configuration the model was trained on."""
         if self.uses_support and (det_frames is None or det_boxes is None):
             raise InputError("this FP model was trained with the detection-support feature: "
                              "pass the tracker's input detections", field="dets")
         if not self.uses_support:
             det_frames = det_boxes = None
-        return context_features(frames, boxes, det_frames, det_boxes, self.feature_config)
+        return context_features(frames, boxes, det_frames, det_boxes, self.feature_config,
+                                det_scores if self.uses_support else None)
 
     def decision_function(self, X) -> np.ndarray:
         """RBF-SVM decision value per row (positive side = TP), evaluated in chunks of rows."""
@@ -211,7 +213,7 @@ def _subsample(y: np.ndarray, limit: int, seed: int) -> np.ndarray:
 
 
 def train_fp_classifier(X, y, config: FPConfig = FPConfig(),
-                        feature_names: Sequence[str] = FEATURE_NAMES, info: dict | None = None) -> FPModel:
+                        feature_names: Sequence[str] | None = None, info: dict | None = None) -> FPModel:
     """Fit the FP-SVM on features ``X`` ``(N, F)`` and labels ``y`` (1 TP, 0 FP, -1 ignored).
 
     Raises :class:`InputError` when the training set lacks one of the two classes.
@@ -220,7 +222,11 @@ def train_fp_classifier(X, y, config: FPConfig = FPConfig(),
     y = np.asarray(y).astype(np.int64, copy=False).reshape(-1)
     if X.ndim != 2 or X.shape[0] != y.shape[0]:
         raise InputError(f"{X.shape} features for {y.shape[0]} labels", field="features")
-    feature_names = tuple(feature_names)[: X.shape[1]]
+    if feature_names is None:
+        feature_names = _feature_names(config.features, with_dets=X.shape[1] != 3)
+    feature_names = tuple(feature_names)
+    if len(feature_names) != X.shape[1]:
+        raise InputError(f"{X.shape[1]} feature columns for names {list(feature_names)}", field="features")
     valid = y >= 0
     X, y = X[valid], y[valid]
     n_tp, n_fp = int((y == 1).sum()), int((y == 0).sum())
@@ -252,7 +258,7 @@ def leave_one_sequence_out(sequences: Sequence[str]) -> Iterator[tuple[str, list
 
 
 def loso_cross_validate(features: Mapping[str, np.ndarray], labels: Mapping[str, np.ndarray],
-                        config: FPConfig = FPConfig(), feature_names: Sequence[str] = FEATURE_NAMES
+                        config: FPConfig = FPConfig(), feature_names: Sequence[str] | None = None
                         ) -> dict[str, dict]:
     """Leave-one-sequence-out evaluation of the FP-SVM of one tracker.
 

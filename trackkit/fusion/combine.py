@@ -278,8 +278,9 @@ def svm_union(results: Sequence[ResultLike], models, detections=None, iou_thresh
         results: K result tables.
         models: K :class:`~trackkit.fusion.classifier.FPModel` (one per tracker, seed §3 trains them
             individually), or one model used for all.
-        detections: None, or K entries ``(det_frames, det_boxes xyxy)`` (or None), one per tracker:
-            the detections each tracker ran on; needed when the models use detection support.
+        detections: None, or K entries ``(det_frames, det_boxes xyxy[, det_scores])`` (or None), one
+            per tracker: the detections each tracker ran on; needed when the models use detection
+            support (scores too for the ``det_score`` feature).
     """
     K = len(results)
     models = list(models) if isinstance(models, (list, tuple)) else [models]
@@ -290,9 +291,9 @@ def svm_union(results: Sequence[ResultLike], models, detections=None, iou_thresh
     dets = [None] * K if detections is None else list(detections)
     if len(dets) != K:
         raise InputError(f"{len(dets)} detection sets for {K} trackers", field="dets")
-    dets = [(None, None) if d is None else tuple(d) for d in dets]
+    dets = [(None, None, None) if d is None else (tuple(d) + (None,))[:3] for d in dets]
     keep = []
-    for res, model, (df, db) in zip(results, models, dets):
+    for res, model, (df, db, ds) in zip(results, models, dets):
         frames, _, boxes, _ = _arrays(res, 0)
-        keep.append(model.keep(model.features(frames, boxes, df, db)))
+        keep.append(model.keep(model.features(frames, boxes, df, db, ds)))
     return combine(results, "svm-union", keep=keep, iou_threshold=iou_threshold)

@@ -21,6 +21,17 @@ state is not needed, so this works on any tracker's result file):
     1 if some input detection of the frame has IoU > 0.5 with the box, else 0 (§3, "detection
     support"). Omitted when no detections are given.
 
+Two options beyond the seed, off by default (``FeatureConfig``), both still computed from boxes and
+input detections only:
+
+* ``height="relative"``: the height divided by the median height of the sequence's output boxes.
+  Pixel heights do not transfer between cameras (MOT15 mixes 480p and 1080p sequences: with
+  leave-one-sequence-out training the SVM meets heights it never saw); the ratio does.
+* ``det_score=True``: adds ``det_score``, the highest score among the supporting detections
+  (0 when unsupported; the binary ``support`` column tells the two apart). Trackers that copy a
+  detection's box inherit its false alarms, and the detector's confidence is the best single cue
+  for those.
+
 Everything is vectorized over all boxes of all frames at once: within-frame pairs are enumerated
 with array arithmetic (``sum_f n_f^2`` pairs), never with a per-box Python loop.
 """
@@ -32,7 +43,8 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["FeatureConfig", "FEATURE_NAMES", "context_features", "frame_pairs", "pairwise_iou_rows"]
+__all__ = ["FeatureConfig", "FEATURE_NAMES", "context_features", "feature_names", "frame_pairs",
+           "pairwise_iou_rows"]
 
 FEATURE_NAMES = ("height", "overlap", "crowdedness", "support")
 
@@ -45,10 +57,24 @@ class FeatureConfig:
         sigma_scale: Gaussian spread of the crowdedness window in units of the box width (2 = "doubled
             width").
         support_iou: IoU a detection must exceed to support a box (0.5 in §3).
+        height: ``"pixels"`` (§3) or ``"relative"`` (over the sequence's median output height).
+        det_score: add the best supporting detection's score as a fifth feature (not in §3).
     """
 
     sigma_scale: float = 2.0
     support_iou: float = 0.5
+    height: str = "pixels"
+    det_score: bool = False
+
+    def __post_init__(self) -> None:
+        if self.height not in ("pixels", "relative"):
+            raise InputError(f"height must be 'pixels' or 'relative', got {self.height!r}", field="height")
+
+
+def feature_names(config: FeatureConfig = FeatureConfig(), with_dets: bool = True) -> tuple[str, ...]:
+    """Column names of :func:`context_features` for this configuration."""
+    names = FEATURE_NAMES if with_dets else FEATURE_NAMES[:3]
+    return names + (("det_score",) if with_dets and config.det_score else ())
 
 
 def _check_boxes(frames: np.ndarray, boxes: np.ndarray, what: str) -> tuple[np.ndarray, np.ndarray]:
@@ -104,7 +130,7 @@ def pairwise_iou_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def context_features(frames, boxes, det_frames=None, det_boxes=None,
-                     config: FeatureConfig = FeatureConfig()) -> np.ndarray:
+                     config: FeatureConfig = FeatureConfig(), det_scores=None) -> np.ndarray:
     """Context features of tracker output boxes (seed ``003`` §3).
 
     Args:
@@ -113,10 +139,11 @@ def context_features(frames, boxes, det_frames=None, det_boxes=None,
         det_frames, det_boxes: the tracker's input detections ``(D,)``, ``(D, 4)`` xyxy; when both are
             None the ``support`` column is left out.
         config: :class:`FeatureConfig`.
+        det_scores: ``(D,)`` detection scores, needed with ``config.det_score``.
 
     Returns:
-        ``(N, 4)`` float64 ``height, overlap, crowdedness, support`` in input row order (``(N, 3)``
-        without detections), the order of :data:`FEATURE_NAMES`.
+        ``(N, F)`` float64 in input row order, columns :func:`feature_names` (``height, overlap,
+        crowdedness, support`` by default; no ``support`` without detections).
     """
     frames, boxes = _check_boxes(frames, boxes, "boxes")
     with_dets = det_frames is not None or det_boxes is not None
@@ -145,13 +172,27 @@ def context_features(frames, boxes, det_frames=None, det_boxes=None,
         weight = np.where(sigma > 0, np.exp(-d2 / (2.0 * sigma ** 2)), (d2 == 0).astype(np.float64))
     crowd = np.bincount(rows, weights=weight, minlength=n)
 
+    if config.height == "relative" and n:
+        med = float(np.median(h))
+        h = h / med if med > 0 else h
     columns = [h, overlap, crowd]
     if with_dets:
         det_frames, det_boxes = _check_boxes(det_frames, det_boxes, "det_boxes")
         r, q = frame_pairs(frames, det_frames)
         iou = pairwise_iou_rows(boxes[r], det_boxes[q])
+        ok = iou > config.support_iou
         support = np.zeros(n)
-        np.maximum.at(support, r, (iou > config.support_iou).astype(np.float64))
+        support[r[ok]] = 1.0
         columns.append(support)
+        if config.det_score:
+            if det_scores is None:
+                raise InputError("det_score feature needs the detection scores", field="det_scores")
+            det_scores = np.asarray(det_scores, dtype=np.float64).reshape(-1)
+            if det_scores.shape[0] != det_boxes.shape[0]:
+                raise InputError(f"{det_scores.shape[0]} scores for {det_boxes.shape[0]} detections",
+                                 field="det_scores")
+            best = np.full(n, -np.inf)
+            np.maximum.at(best, r[ok], det_scores[q[ok]])
+            columns.append(np.where(support > 0, best, 0.0))
     return np.column_stack(columns) if n else np.zeros((0, len(columns)))
 

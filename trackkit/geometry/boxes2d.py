@@ -40,58 +40,78 @@ def cxcywh_to_xyxy(b: np.ndarray) -> np.ndarray:
 def xyxy_to_xysr(b: np.ndarray) -> np.ndarray:
     """Centre x, centre y, area, aspect ratio w/h (the SORT measurement, Bewley et al. 2016)."""
     b = np.asarray(b, dtype=np.float64)
+    out = np.empty(b.shape)
     w = b[..., 2] - b[..., 0]
     h = b[..., 3] - b[..., 1]
-    return np.stack([b[..., 0] + w / 2.0, b[..., 1] + h / 2.0, w * h, w / h], axis=-1)
+    out[..., 0] = b[..., 0] + w / 2.0
+    out[..., 1] = b[..., 1] + h / 2.0
+    out[..., 2] = w * h
+    out[..., 3] = w / h
+    return out
 
 
 def xysr_to_xyxy(z: np.ndarray) -> np.ndarray:
     """Inverse of :func:`xyxy_to_xysr`; a negative area product gives NaN as in SORT."""
     z = np.asarray(z, dtype=np.float64)
-    with np.errstate(invalid="ignore"):
-        w = np.sqrt(z[..., 2] * z[..., 3])
-        h = z[..., 2] / w
-    return np.stack([z[..., 0] - w / 2.0, z[..., 1] - h / 2.0, z[..., 0] + w / 2.0, z[..., 1] + h / 2.0],
-                    axis=-1)
+    sr = z[..., 2] * z[..., 3]
+    w = np.sqrt(sr, out=np.full(sr.shape, np.nan), where=sr >= 0)
+    h = z[..., 2] / w
+    out = np.empty(z.shape[:-1] + (4,))
+    out[..., 0] = z[..., 0] - w / 2.0
+    out[..., 1] = z[..., 1] - h / 2.0
+    out[..., 2] = z[..., 0] + w / 2.0
+    out[..., 3] = z[..., 1] + h / 2.0
+    return out
 
 
 def xyxy_to_xyah(b: np.ndarray) -> np.ndarray:
     """Centre x, centre y, aspect ratio w/h, height."""
     b = np.asarray(b, dtype=np.float64)
+    out = np.empty(b.shape)
     w = b[..., 2] - b[..., 0]
     h = b[..., 3] - b[..., 1]
-    return np.stack([b[..., 0] + w / 2.0, b[..., 1] + h / 2.0, w / h, h], axis=-1)
+    out[..., 0] = b[..., 0] + w / 2.0
+    out[..., 1] = b[..., 1] + h / 2.0
+    out[..., 2] = w / h
+    out[..., 3] = h
+    return out
 
 
 def xyah_to_xyxy(z: np.ndarray) -> np.ndarray:
     z = np.asarray(z, dtype=np.float64)
     h = z[..., 3]
     w = z[..., 2] * h
-    return np.stack([z[..., 0] - w / 2.0, z[..., 1] - h / 2.0, z[..., 0] + w / 2.0, z[..., 1] + h / 2.0],
-                    axis=-1)
+    out = np.empty(z.shape[:-1] + (4,))
+    out[..., 0] = z[..., 0] - w / 2.0
+    out[..., 1] = z[..., 1] - h / 2.0
+    out[..., 2] = z[..., 0] + w / 2.0
+    out[..., 3] = z[..., 1] + h / 2.0
+    return out
 
 
 def _pairwise(a: np.ndarray, b: np.ndarray):
     a = np.asarray(a, dtype=np.float64).reshape(-1, 4)
     b = np.asarray(b, dtype=np.float64).reshape(-1, 4)
-    ax1, ay1, ax2, ay2 = (a[:, i:i + 1] for i in range(4))
-    bx1, by1, bx2, by2 = (b[None, :, i] for i in range(4))
-    iw = np.minimum(ax2, bx2) - np.maximum(ax1, bx1)
-    ih = np.minimum(ay2, by2) - np.maximum(ay1, by1)
-    inter = np.clip(iw, 0.0, None) * np.clip(ih, 0.0, None)
-    area_a = (ax2 - ax1) * (ay2 - ay1)
-    area_b = (bx2 - bx1) * (by2 - by1)
-    union = area_a + area_b - inter
+    at = a.T[:, :, None]  # (4, n, 1): few large ufunc calls instead of many small ones
+    bt = b.T[:, None, :]  # (4, 1, m)
+    lo = np.maximum(at[:2], bt[:2])
+    hi = np.minimum(at[2:], bt[2:])
+    wh = np.maximum(hi - lo, 0.0)
+    inter = wh[0] * wh[1]
+    area_a = (a[:, 2] - a[:, 0]) * (a[:, 3] - a[:, 1])
+    area_b = (b[:, 2] - b[:, 0]) * (b[:, 3] - b[:, 1])
+    union = (area_a[:, None] + area_b[None, :]) - inter
     return a, b, inter, union
+
+
+def _safe_div(num: np.ndarray, den: np.ndarray) -> np.ndarray:
+    return np.divide(num, den, out=np.zeros(np.broadcast_shapes(num.shape, den.shape)), where=den > 0)
 
 
 def iou_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``(len(a), len(b))`` intersection over union of ``xyxy`` boxes (0 where the union is 0)."""
     _, _, inter, union = _pairwise(a, b)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        out = inter / union
-    out[~(union > 0)] = 0.0
-    return out
+    return _safe_div(inter, union)
 
 
 def _enclosing(a: np.ndarray, b: np.ndarray):
@@ -107,10 +127,7 @@ def giou_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     a, b, inter, union = _pairwise(a, b)
     ex1, ey1, ex2, ey2 = _enclosing(a, b)
     enclose = (ex2 - ex1) * (ey2 - ey1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        iou = np.where(union > 0, inter / union, 0.0)
-        out = iou - np.where(enclose > 0, (enclose - union) / enclose, 0.0)
-    return out
+    return _safe_div(inter, union) - _safe_div(enclose - union, enclose)
 
 
 def diou_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -123,10 +140,7 @@ def diou_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     bcx = (b[None, :, 0] + b[None, :, 2]) / 2.0
     bcy = (b[None, :, 1] + b[None, :, 3]) / 2.0
     d2 = (acx - bcx) ** 2 + (acy - bcy) ** 2
-    with np.errstate(divide="ignore", invalid="ignore"):
-        iou = np.where(union > 0, inter / union, 0.0)
-        out = iou - np.where(diag2 > 0, d2 / diag2, 0.0)
-    return out
+    return _safe_div(inter, union) - _safe_div(d2, diag2)
 
 
 def centers(b: np.ndarray) -> np.ndarray:

@@ -263,31 +263,66 @@ def _intersection_area(ca: np.ndarray, cb: np.ndarray) -> np.ndarray:
     return out
 
 
-def _hull_area(pts: np.ndarray) -> np.ndarray:
-    """Convex-hull area of ``pts (K, n, 2)`` per row (directed-edge test, vectorized)."""
-    K, n, _ = pts.shape
+def _hull_tables():
+    """Candidate hull edges of two quads (points 0-3 of A, 4-7 of B) and the points to test.
+
+    A hull edge is an edge of A with all of B on its left, an edge of B with all of A on its
+    left, or a bridge between a vertex of A and one of B with both polygons on its left. For a
+    convex polygon touching a line at one vertex, its two neighbours decide which side it is on,
+    so a bridge needs only four tests.
+    """
+    nxt = lambda k: (k + 1) % 4  # noqa: E731
+    prv = lambda k: (k + 3) % 4  # noqa: E731
+    ends, tests = [], []
+    for k in range(4):
+        ends.append((k, nxt(k)))
+        tests.append((4, 5, 6, 7))
+        ends.append((4 + k, 4 + nxt(k)))
+        tests.append((0, 1, 2, 3))
+    for i in range(4):
+        for j in range(4):
+            nb = (prv(i), nxt(i), 4 + prv(j), 4 + nxt(j))
+            ends.append((i, 4 + j))
+            tests.append(nb)
+            ends.append((4 + j, i))
+            tests.append(nb)
+    return np.array(ends), np.array(tests)
+
+
+_HULL_ENDS, _HULL_TESTS = _hull_tables()
+
+
+def _hull_area(ca: np.ndarray, cb: np.ndarray) -> np.ndarray:
+    """Convex-hull area of the union of paired CCW quads ``ca, cb (K, 4, 2)``.
+
+    Sum of ``cross(p_i, p_j) / 2`` over the directed hull edges (see :func:`_hull_tables`).
+    Degenerate configurations are resolved so each piece of the boundary counts once: a point
+    on an edge's line must lie within the edge (so only maximal collinear edges count), and
+    corners of B that coincide with corners of A are dropped (identical or touching boxes).
+    """
+    K = ca.shape[0]
     out = np.empty(K)
-    ii, jj = np.nonzero(~np.eye(n, dtype=bool))
-    for s in range(0, K, _CHUNK // 8):
-        p = pts[s:s + _CHUNK // 8]
-        p = p - p.mean(axis=1, keepdims=True)
-        scale = np.abs(p).max(axis=(1, 2))[:, None, None] + 1e-300
-        # points duplicating an earlier point are dropped (a duplicate would double an edge)
-        diff = np.abs(p[:, :, None, :] - p[:, None, :, :]).max(-1)  # (k, n, n)
-        earlier = np.tril(np.ones((n, n), dtype=bool), -1)
-        dup = ((diff <= 1e-12 * scale) & earlier[None]).any(axis=2)
+    ii, jj = _HULL_ENDS[:, 0], _HULL_ENDS[:, 1]
+    step = _CHUNK // 2
+    for s in range(0, K, step):
+        p = np.concatenate([ca[s:s + step], cb[s:s + step]], axis=1)
+        p = p - p[:, :4].mean(axis=1, keepdims=True)
+        scale = np.abs(p).max(axis=(1, 2)) + 1e-300
+        tol = (1e-12 * scale ** 2)[:, None, None]
+        dup = np.zeros(p.shape[:2], dtype=bool)
+        dup[:, 4:] = (np.abs(p[:, 4:, None, :] - p[:, None, :4, :]).max(-1)
+                      <= 1e-12 * scale[:, None, None]).any(axis=2)
         pi, pj = p[:, ii], p[:, jj]  # (k, E, 2)
         dvec = pj - pi
-        rel = p[:, None, :, :] - pi[:, :, None, :]  # (k, E, n, 2)
-        cr = _cross(dvec[:, :, None, 0], dvec[:, :, None, 1], rel[..., 0], rel[..., 1])
+        rel = p[:, _HULL_TESTS] - pi[:, :, None, :]  # (k, E, 4, 2)
+        cr = dvec[:, :, None, 0] * rel[..., 1] - dvec[:, :, None, 1] * rel[..., 0]
         dd = (dvec ** 2).sum(-1)
-        tol = 1e-12 * scale[:, :, 0] ** 2
-        dot = (dvec[:, :, None, 0] * rel[..., 0] + dvec[:, :, None, 1] * rel[..., 1])
-        within = (dot >= -tol[..., None]) & (dot <= dd[..., None] + tol[..., None])
-        ok_pt = (cr > tol[..., None]) | ((np.abs(cr) <= tol[..., None]) & within) | dup[:, None, :]
-        edge = ok_pt.all(axis=2) & (dd > tol) & ~dup[:, ii] & ~dup[:, jj]
-        contrib = _cross(pi[..., 0], pi[..., 1], pj[..., 0], pj[..., 1])
-        out[s:s + _CHUNK // 8] = 0.5 * np.where(edge, contrib, 0.0).sum(axis=1)
+        dot = dvec[:, :, None, 0] * rel[..., 0] + dvec[:, :, None, 1] * rel[..., 1]
+        within = (dot >= -tol) & (dot <= dd[..., None] + tol)
+        ok = (cr > tol) | ((np.abs(cr) <= tol) & within) | dup[:, _HULL_TESTS]
+        edge = ok.all(axis=2) & (dd > tol[:, :, 0]) & ~dup[:, ii] & ~dup[:, jj]
+        contrib = pi[..., 0] * pj[..., 1] - pi[..., 1] * pj[..., 0]
+        out[s:s + step] = 0.5 * np.where(edge, contrib, 0.0).sum(axis=1)
     return out
 
 
@@ -378,7 +413,7 @@ def giou3d_pairs(a, b, i, j, frame: Frame = "camera") -> np.ndarray:
     if ov.any():
         inter[ov] = _intersection_area(ca[ov], cb[ov]) * hov[ov]
     union = box_volume(a)[i] + box_volume(b)[j] - inter
-    hull = _hull_area(np.concatenate([ca, cb], axis=1)) * span
+    hull = _hull_area(ca, cb) * span
     with np.errstate(divide="ignore", invalid="ignore"):
         iou = np.where(union > 0, inter / union, 0.0)
         return iou - np.where(hull > 0, (hull - union) / hull, 0.0)

@@ -108,7 +108,8 @@ class VideoWriter:
     """Write BGR frames to a video; the file appears (atomically renamed) only on a clean close.
 
     The codec follows the suffix: ``.avi`` MJPG, ``.mp4`` mp4v, ``.mkv`` FFV1 (lossless), or pass
-    ``fourcc``. Frame size is taken from the first frame.
+    ``fourcc``. Frame size is taken from the first frame; an odd width or height is padded with
+    one black row/column (the codecs' chroma planes need even sizes, and would otherwise crop).
     """
 
     def __init__(self, path: str | Path, fps: float = 30.0, fourcc: str | None = None) -> None:
@@ -128,7 +129,12 @@ class VideoWriter:
         self.frames = 0
 
     def write(self, image: np.ndarray) -> None:
+        if image.ndim == 2:
+            image = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
         h, w = image.shape[:2]
+        if h % 2 or w % 2:
+            image = cv2.copyMakeBorder(image, 0, h % 2, 0, w % 2, cv2.BORDER_CONSTANT, value=(0, 0, 0))
+            h, w = image.shape[:2]
         if self._writer is None:
             self._size = (w, h)
             self._writer = cv2.VideoWriter(str(self._tmp), cv2.VideoWriter_fourcc(*self.fourcc), self.fps, (w, h))
@@ -137,8 +143,6 @@ class VideoWriter:
         elif (w, h) != self._size:
             raise InputError(f"frame size {(w, h)} differs from the first frame's {self._size}",
                              path=self.path, field="output")
-        if image.ndim == 2:
-            image = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
         self._writer.write(np.ascontiguousarray(image, dtype=np.uint8))
         self.frames += 1
 
@@ -147,6 +151,9 @@ class VideoWriter:
             self._writer.release()
             self._writer = None
         if ok and self.frames:
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(self._tmp, 0o666 & ~umask)  # mkstemp makes 0600 files
             os.replace(self._tmp, self.path)
         else:
             with contextlib.suppress(FileNotFoundError):

@@ -50,6 +50,9 @@ class BatchKalman:
         self.dim_z = self.H.shape[0]
         self.Q = np.eye(self.dim_x) if Q is None else np.asarray(Q, dtype=np.float64)
         self.R = np.eye(self.dim_z) if R is None else np.asarray(R, dtype=np.float64)
+        # H = [I 0] (the state's first dim_z entries are measured): slices replace products
+        self._selects = bool(np.array_equal(self.H, np.eye(self.dim_z, self.dim_x)))
+        self._eye = np.eye(self.dim_x)
 
     def predict(self, x: np.ndarray, P: np.ndarray, Q: np.ndarray | None = None):
         """``x = F x``, ``P = F P F^T + Q`` for all rows."""
@@ -70,14 +73,24 @@ class BatchKalman:
         if x.shape[0] == 0:
             return x, P
         R = self.R if R is None else R
-        H = self.H
-        PHT = P @ H.T
-        S = H @ PHT + R
+        m = self.dim_z
+        if self._selects:
+            PHT = P[:, :, :m]
+            S = P[:, :m, :m] + R
+            y = z - x[:, :m]
+        else:
+            PHT = P @ self.H.T
+            S = self.H @ PHT + R
+            y = z - x @ self.H.T
         K = PHT @ np.linalg.inv(S)
-        y = z - x @ H.T
-        x = x + np.einsum("nij,nj->ni", K, y)
-        I_KH = np.eye(self.dim_x) - K @ H
-        P = I_KH @ P @ np.swapaxes(I_KH, -1, -2) + K @ R @ np.swapaxes(K, -1, -2)
+        x = x + (K @ y[:, :, None])[:, :, 0]
+        if self._selects:
+            I_KH = np.repeat(self._eye[None], x.shape[0], axis=0)
+            I_KH[:, :, :m] -= K
+        else:
+            I_KH = self._eye - K @ self.H
+        KT = np.swapaxes(K, -1, -2)
+        P = I_KH @ P @ np.swapaxes(I_KH, -1, -2) + K @ R @ KT
         return x, P
 
     def gating_distance(self, x: np.ndarray, P: np.ndarray, z: np.ndarray,

@@ -45,8 +45,9 @@ def sort_assignment(iou: np.ndarray, threshold: float) -> tuple[np.ndarray, np.n
     else:
         pairs, _, _ = match(-iou, np.inf, "jv")
     ok = iou[pairs[:, 0], pairs[:, 1]] >= threshold
-    never = np.setdiff1d(np.arange(n_dets), pairs[:, 0])
-    return pairs[ok], np.concatenate([never, pairs[~ok, 0]])
+    assigned = np.zeros(n_dets, dtype=bool)
+    assigned[pairs[:, 0]] = True
+    return pairs[ok], np.concatenate([np.flatnonzero(~assigned), pairs[~ok, 0]])
 
 
 class SORT(BoxTracker):

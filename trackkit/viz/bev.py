@@ -72,9 +72,9 @@ def draw_bev(boxes3d: np.ndarray, ids: np.ndarray | None = None, frame: str = "l
     for k in range(len(boxes3d)):
         color = tuple(int(v) for v in cols[k])
         pts = np.round(corners[k]).astype(np.int32).reshape(-1, 1, 2)
-        cv2.polylines(canvas, [pts], True, color, thickness, cv2.LINE_AA)
+        cv2.polylines(canvas, [pts], True, color, thickness, cv2.LINE_8)
         a, b = np.round(c_px[k]).astype(int), np.round(f_px[k]).astype(int)
-        cv2.line(canvas, (int(a[0]), int(a[1])), (int(b[0]), int(b[1])), color, thickness, cv2.LINE_AA)
+        cv2.line(canvas, (int(a[0]), int(a[1])), (int(b[0]), int(b[1])), color, thickness, cv2.LINE_8)
         if labels:
             cv2.putText(canvas, str(int(ids[k])), (int(a[0]) + 4, int(a[1]) - 4), cv2.FONT_HERSHEY_SIMPLEX,
                         0.4, color, 1, cv2.LINE_AA)

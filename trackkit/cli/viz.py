@@ -1,0 +1,102 @@
+"""``trackkit viz``: draw tracks of a MOT result file on frames or a video, or 3D tracks in bird's-eye view.
+
+Examples::
+
+    trackkit viz result.txt --video in.mp4 -o overlay.mp4          # video out
+    trackkit viz result.txt --frames seq/img1 -o overlay_frames/   # PNG frames out
+    trackkit viz kitti_result.txt --bev -o bev/                    # KITTI tracking file, BEV PNGs
+"""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+
+VIDEO_SUFFIXES = (".mp4", ".avi", ".mkv", ".mov")
+
+
+def register(sub) -> None:
+    p = sub.add_parser("viz", help="draw tracks on frames / video, or 3D boxes in BEV",
+                       description=__doc__.splitlines()[0])
+    p.add_argument("result", type=Path, help="MOT result file (frame,id,x,y,w,h,score,...) or, with --bev, "
+                                            "a KITTI tracking label/result file")
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("--video", type=Path, help="input video")
+    src.add_argument("--frames", type=Path, help="input frames directory")
+    p.add_argument("-o", "--output", type=Path, required=True,
+                   help=f"video file ({', '.join(VIDEO_SUFFIXES)}) or a directory for PNG frames")
+    p.add_argument("--trail", type=int, default=30, help="trail length in frames (0: none)")
+    p.add_argument("--thickness", type=int, default=2)
+    p.add_argument("--score", action="store_true", help="print the score next to the id")
+    p.add_argument("--fps", type=float, default=None, help="output video fps (default: the input's, else 30)")
+    p.add_argument("--bev", action="store_true", help="bird's-eye view of 3D boxes (KITTI tracking file)")
+    p.add_argument("--bev-frame", choices=("camera", "lidar"), default="camera",
+                   help="coordinate frame of the 3D boxes (KITTI files: camera)")
+    p.add_argument("--range", type=float, nargs=4, metavar=("FWD_MIN", "FWD_MAX", "LAT_MIN", "LAT_MAX"),
+                   default=(-5.0, 60.0, -30.0, 30.0), help="BEV window in metres")
+    p.set_defaults(func=run)
+
+
+def _sink(out: Path, fps: float):
+    """A writer of ``(frame, image)`` pairs: a video file or a PNG directory."""
+    from ..io.video import VideoWriter, write_frames
+
+    if out.suffix.lower() in VIDEO_SUFFIXES:
+        def write(pairs) -> int:
+            with VideoWriter(out, fps=fps) as w:
+                for _, img in pairs:
+                    w.write(img)
+                return w.frames
+        return write
+    if out.suffix:
+        raise InputError(f"output must be a video ({', '.join(VIDEO_SUFFIXES)}) or a directory", path=out,
+                         field="output")
+    return lambda pairs: write_frames(out, pairs)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.bev:
+        return _run_bev(args)
+    from ..io.mot import read_mot
+    from ..io.video import open_frames
+    from ..viz.overlay import render_tracks
+
+    source = args.video or args.frames
+    if source is None:
+        raise InputError("give --video or --frames to draw on (or --bev for 3D results)", field="source")
+    table = read_mot(args.result, kind="result")
+    frames = open_frames(source)
+    n = _sink(args.output, args.fps or frames.fps)(
+        render_tracks(frames, table, trail=args.trail, thickness=args.thickness, show_score=args.score))
+    print(f"{n} frames -> {args.output}")
+    return 0
+
+
+def _run_bev(args: argparse.Namespace) -> int:
+    from ..io.kitti import read_kitti_labels
+    from ..viz.bev import BevView, draw_bev
+
+    table = read_kitti_labels(args.result)
+    table = table.subset(table.ids >= 0)  # DontCare rows have no box to draw
+    fmin, fmax, lmin, lmax = args.range
+    view = BevView(forward=(fmin, fmax), lateral=(lmin, lmax))
+    by_frame = table.by_frame()
+    first, last = (min(by_frame), max(by_frame)) if by_frame else (0, -1)
+
+    def pairs():
+        import cv2
+
+        for f in range(first, last + 1):
+            part = by_frame.get(f)
+            boxes = np.zeros((0, 7)) if part is None else part.boxes3d
+            ids = np.zeros(0, np.int64) if part is None else part.ids
+            img = draw_bev(boxes, ids, frame=args.bev_frame, view=view, thickness=args.thickness)
+            cv2.putText(img, f"frame {f}", (8, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (220, 220, 220), 1)
+            yield f, img
+
+    n = _sink(args.output, args.fps or 10.0)(pairs())
+    print(f"{n} BEV frames -> {args.output}")
+    return 0
