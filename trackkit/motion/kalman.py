@@ -107,6 +107,7 @@ class BoxMotionModel:
     """What a 2D tracker needs from a motion model: boxes in, boxes out, batched."""
 
     kf: BatchKalman
+    scale_velocity_index: int  # state entry holding the box-size velocity
 
     def initiate(self, boxes: np.ndarray):  # pragma: no cover - interface
         raise NotImplementedError
@@ -138,6 +139,8 @@ class SortNoise:
 
 class SortBoxModel(BoxMotionModel):
     """SORT's constant-velocity model on ``[u, v, s, r]`` (centre, area, aspect ratio)."""
+
+    scale_velocity_index = 6
 
     def __init__(self, noise: SortNoise = SortNoise()) -> None:
         # state order [u, v, s, r, u', v', s']: area moves, aspect does not
@@ -187,6 +190,8 @@ class XYAHNoise:
 
 class XYAHBoxModel(BoxMotionModel):
     """Constant velocity on ``[cx, cy, a, h]`` with noise proportional to the box height."""
+
+    scale_velocity_index = 7
 
     def __init__(self, noise: XYAHNoise = XYAHNoise()) -> None:
         F, H = constant_velocity_matrices(n_pos=4)
