@@ -54,11 +54,11 @@ def _torch_centernet(hm, wh, reg, K):
         heat = torch.sigmoid(h)
         keep = (F.max_pool2d(heat, 3, 1, 1) == heat).float()
         heat = heat * keep
-        B, C, H, W = heat.shape
-        scores, inds = torch.topk(heat.view(B, -1), K)
+        B, _C, H, W = heat.shape
+        _scores, inds = torch.topk(heat.view(B, -1), K)
         pos = inds % (H * W)
         ys, xs = (pos // W).float(), (pos % W).float()
-        g = lambda f: torch.gather(f.view(B, f.shape[1], -1), 2, pos.unsqueeze(1).expand(-1, f.shape[1], -1))  # noqa: E731
+        g = lambda f: torch.gather(f.view(B, f.shape[1], -1), 2, pos.unsqueeze(1).expand(-1, f.shape[1], -1))
         s, o = g(w_), g(r)
         cx, cy = xs + o[:, 0], ys + o[:, 1]
         return torch.stack([cx - s[:, 0] / 2, cy - s[:, 1] / 2, cx + s[:, 0] / 2, cy + s[:, 1] / 2], 2) * 4
@@ -78,19 +78,20 @@ def main(argv=None) -> int:
         hm, wh, reg, ids = _heads(H, W, args.objects, id_dim)
         cfg = CenterNetConfig(top_k=top_k, score_threshold=0.1)
         n = len(decode_centernet(hm, wh, reg, None, ids, cfg)[0].scores)
-        med, p90 = _time(lambda: decode_centernet(hm, wh, reg, None, ids, cfg), args.repeat)
-        records.append(dict(decoder="centernet", impl="trackkit numpy", output=f"1x1x{H}x{W}",
-                            heads="hm,wh,reg" + (f",id{id_dim}" if id_dim else ""), top_k=top_k,
-                            detections=n, ms_median=round(med, 3), ms_p90=round(p90, 3)))
+        med, p90 = _time(lambda hm=hm, wh=wh, reg=reg, ids=ids, cfg=cfg: decode_centernet(hm, wh, reg, None, ids, cfg),
+                         args.repeat)
+        records.append({"decoder": "centernet", "impl": "trackkit numpy", "output": f"1x1x{H}x{W}",
+                            "heads": "hm,wh,reg" + (f",id{id_dim}" if id_dim else ""), "top_k": top_k,
+                            "detections": n, "ms_median": round(med, 3), "ms_p90": round(p90, 3)})
     try:
         import torch
 
         torch.set_num_threads(1)  # a fair single-thread comparison (the NumPy decode is single-threaded)
         hm, wh, reg, _ = _heads(H, W, args.objects, 0)
         med, p90 = _time(_torch_centernet(hm, wh, reg, 128), args.repeat)
-        records.append(dict(decoder="centernet", impl="CenterNet torch decode (CPU)", output=f"1x1x{H}x{W}",
-                            heads="hm,wh,reg", top_k=128, detections=128, ms_median=round(med, 3),
-                            ms_p90=round(p90, 3)))
+        records.append({"decoder": "centernet", "impl": "CenterNet torch decode (CPU)", "output": f"1x1x{H}x{W}",
+                            "heads": "hm,wh,reg", "top_k": 128, "detections": 128, "ms_median": round(med, 3),
+                            "ms_p90": round(p90, 3)})
     except ImportError:
         pass
     rng = np.random.default_rng(1)
@@ -103,9 +104,9 @@ def main(argv=None) -> int:
     for f, name in ((None, "cls,bbox"), (feats, "cls,bbox,query_feats256")):
         cfg = PetrConfig(max_num=300)
         n = len(decode_petr(logits, preds, f, cfg)[0].scores)
-        med, p90 = _time(lambda: decode_petr(logits, preds, f, cfg), args.repeat)
-        records.append(dict(decoder="petr", impl="trackkit numpy", output=f"1x{Q}x{C} + 1x{Q}x10",
-                            heads=name, top_k=300, detections=n, ms_median=round(med, 3), ms_p90=round(p90, 3)))
+        med, p90 = _time(lambda f=f, cfg=cfg: decode_petr(logits, preds, f, cfg), args.repeat)
+        records.append({"decoder": "petr", "impl": "trackkit numpy", "output": f"1x{Q}x{C} + 1x{Q}x10",
+                            "heads": name, "top_k": 300, "detections": n, "ms_median": round(med, 3), "ms_p90": round(p90, 3)})
     cols = ["decoder", "impl", "output", "heads", "top_k", "detections", "ms_median", "ms_p90"]
     widths = [max(len(c), *(len(str(r[c])) for r in records)) for c in cols]
     print("| " + " | ".join(c.ljust(w) for c, w in zip(cols, widths)) + " |")

@@ -88,15 +88,20 @@ class Timing:
     """Accumulated passes of one tracker on one workload."""
 
     passes: list[np.ndarray] = field(default_factory=list)  # per pass: per-frame ns over all seqs
-    out_rows: int = 0
+    out_rows: list[int] = field(default_factory=list)
+    truncated: bool = False
     error: str | None = None
 
 
-def run_pass(name: str, sequences: dict[str, list[np.ndarray]]) -> tuple[np.ndarray, int]:
-    """One timed pass over all sequences (fresh tracker each); per-frame ns and output rows."""
+def run_pass(name: str, sequences: dict[str, list[np.ndarray]], budget_s: float = np.inf
+             ) -> tuple[np.ndarray, int, bool]:
+    """One timed pass over all sequences (fresh tracker each): per-frame ns, output rows, and
+    whether the pass was cut short because the tracker's own update time exceeded ``budget_s``."""
     times = []
     rows = 0
     clock = time.perf_counter_ns
+    budget_ns = budget_s * 1e9
+    spent = 0
     for frames in sequences.values():
         adapter = make_adapter(name)
         native = [adapter.prepare(f) for f in frames]
@@ -108,9 +113,14 @@ def run_pass(name: str, sequences: dict[str, list[np.ndarray]]) -> tuple[np.ndar
             r = step(x)
             ns[i] = clock() - t0
             raw.append(r)
+            spent += ns[i]
+            if spent > budget_ns:
+                break
         rows += sum(len(adapter.to_array(r)) for r in raw)
-        times.append(ns)
-    return np.concatenate(times) if times else np.zeros(0, dtype=np.int64), rows
+        times.append(ns[:len(raw)])
+        if spent > budget_ns:
+            return np.concatenate(times), rows, True
+    return np.concatenate(times) if times else np.zeros(0, dtype=np.int64), rows, False
 
 
 def warm_up(name: str, workload: Workload, frames: int) -> None:
@@ -170,8 +180,9 @@ def main(argv: list[str] | None = None) -> int:
                     help=f"comma-separated (default all: {','.join(adapter_names())})")
     ap.add_argument("--repeat", type=int, default=3, help="timed passes per tracker and dataset (best kept)")
     ap.add_argument("--warmup", type=int, default=50, help="untimed warm-up frames")
-    ap.add_argument("--max-seconds", type=float, default=120.0,
-                    help="stop repeating a tracker on a dataset once one pass took longer than this")
+    ap.add_argument("--max-seconds", type=float, default=60.0,
+                    help="per-pass budget of a tracker's update time on a dataset: a pass over it is cut "
+                         "there (record 'truncated', frames = frames timed) and not repeated")
     ap.add_argument("--check-sort-parity", action="store_true",
                     help="also compare trackkit.sort with sort.reference on the MOT15 sequences")
     ap.add_argument("--json", default=None, help="write the records here (JSON list)")
@@ -212,26 +223,28 @@ def main(argv: list[str] | None = None) -> int:
         for rep in range(args.repeat):
             for n in active:
                 t = results[(n, w.name)]
-                if t.error or (t.passes and t.passes[-1].sum() / 1e9 > args.max_seconds):
+                if t.error or t.truncated:  # a tracker over budget is timed once
                     continue
                 gc.collect()
                 try:
-                    ns, rows = run_pass(n, w.sequences)
+                    ns, rows, cut = run_pass(n, w.sequences, args.max_seconds)
                 except Exception as exc:  # noqa: BLE001
                     t.error = f"{type(exc).__name__}: {exc}"
                     continue
                 t.passes.append(ns)
-                t.out_rows = rows
+                t.out_rows.append(rows)
+                t.truncated = cut
                 print(f"  pass {rep + 1} {n:20s} {ns.sum() / max(len(ns), 1) / 1e3:10.1f} us/frame",
                       file=sys.stderr)
 
     records = []
     for w in workloads:
-        best = {}
+        best, best_rows = {}, {}
         for n in active:
             t = results[(n, w.name)]
             if t.passes:
-                best[n] = min(t.passes, key=lambda p: p.sum())
+                k = int(np.argmin([p.sum() / max(len(p), 1) for p in t.passes]))
+                best[n], best_rows[n] = t.passes[k], t.out_rows[k]
         peers = {n: p.sum() / len(p) / 1e3 for n, p in best.items() if not n.startswith("trackkit.")}
         fastest = min(peers, key=peers.get) if peers else None
         for n in names:
@@ -246,12 +259,13 @@ def main(argv: list[str] | None = None) -> int:
             else:
                 p = best[n]
                 us = p.sum() / len(p) / 1e3
-                rec.update(status="ok", us_per_frame=round(us, 2),
+                rec.update(status="ok", us_per_frame=round(us, 2), frames=len(p),
                            ratio_to_fastest_peer=round(us / peers[fastest], 4) if fastest else None,
                            p50_us=round(float(np.percentile(p, 50)) / 1e3, 2),
                            p95_us=round(float(np.percentile(p, 95)) / 1e3, 2),
-                           tracks_per_frame=round(results[(n, w.name)].out_rows / max(w.frames, 1), 2),
-                           repeats=len(results[(n, w.name)].passes))
+                           tracks_per_frame=round(best_rows[n] / max(len(p), 1), 2),
+                           repeats=len(results[(n, w.name)].passes),
+                           truncated=results[(n, w.name)].truncated)
             records.append(rec)
 
     print_table(records, [w.name for w in workloads], names)
@@ -289,11 +303,14 @@ def print_table(records: list[dict], datasets: list[str], names: list[str]) -> N
             else:
                 ratio = r["ratio_to_fastest_peer"]
                 txt = f"{r['us_per_frame']:.1f} ({ratio:.3f}x)" if ratio is not None else f"{r['us_per_frame']:.1f}"
+                txt += "*" if r.get("truncated") else ""
             row += f"{txt:>{width}s}"
         print(row)
     fastest = {d: cell[(names[0], d)]["fastest_peer"] for d in datasets} if names else {}
     print("us/frame (ratio to the fastest peer); fastest peer: "
           + ", ".join(f"{d}: {p}" for d, p in fastest.items()))
+    if any(r.get("truncated") for r in records):
+        print("* pass cut at the --max-seconds budget: timed on the first frames only, once")
     for r in records:
         if r["status"] != "ok" and r["dataset"] == datasets[0]:
             print(f"{r['tracker']}: {r['status']}: {r['reason']}")

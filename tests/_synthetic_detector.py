@@ -52,7 +52,7 @@ N_FRAMES = 20
 
 def paint(image: np.ndarray, box: np.ndarray) -> None:
     """Paint one encoded object (BGR order) into ``image`` in place."""
-    x1, y1, x2, y2 = (int(round(v)) for v in box)
+    x1, y1, x2, y2 = (round(v) for v in box)
     w, h = x2 - x1, y2 - y1
     cx, cy = (x1 + x2) / 2, (y1 + y2) / 2
     ys, xs = np.mgrid[y1:y2, x1:x2]

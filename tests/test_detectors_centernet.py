@@ -18,14 +18,14 @@ def _torch_reference(hm, wh, reg, K, stride, ltrb=False):
     heat = torch.sigmoid(torch.from_numpy(hm).double())
     hmax = F.max_pool2d(heat, 3, stride=1, padding=1)
     heat = heat * (hmax == heat).double()
-    B, C, H, W = heat.shape
+    B, _C, H, W = heat.shape
     scores, inds = torch.topk(heat.view(B, -1), K)
     cls = inds // (H * W)
     pos = inds % (H * W)
     ys, xs = (pos // W).double(), (pos % W).double()
     whf = torch.from_numpy(wh).double().view(B, wh.shape[1], -1)
     regf = torch.from_numpy(reg).double().view(B, 2, -1)
-    g = lambda f: torch.gather(f, 2, pos.unsqueeze(1).expand(-1, f.shape[1], -1))  # noqa: E731
+    g = lambda f: torch.gather(f, 2, pos.unsqueeze(1).expand(-1, f.shape[1], -1))
     r, s = g(regf), g(whf)
     cx, cy = xs + r[:, 0], ys + r[:, 1]
     if ltrb:
@@ -99,7 +99,7 @@ def test_known_objects_all_heads():
 
 
 def test_threshold_and_top_k():
-    objs, hm, wh, reg, *_ = _heads_with_objects()
+    _objs, hm, wh, reg, *_ = _heads_with_objects()
     (d,) = decode_centernet(hm, wh, reg, config=CenterNetConfig(score_threshold=0.6))
     assert sorted(d.scores.round(6).tolist()) == [0.7, 0.9]
     (d,) = decode_centernet(hm, wh, reg, config=CenterNetConfig(score_threshold=0.3, top_k=1))
@@ -113,7 +113,7 @@ def test_threshold_and_top_k():
 def test_no_offset_head_and_empty():
     objs, hm, wh, *_ = _heads_with_objects()
     (d,) = decode_centernet(hm, wh, None, config=CenterNetConfig(score_threshold=0.3))
-    c, x, y, w, h = objs[0][:5]
+    _c, x, y, w, h = objs[0][:5]
     np.testing.assert_allclose(d.boxes[0], np.array([x - w / 2, y - h / 2, x + w / 2, y + h / 2]) * 4)
     (e,) = decode_centernet(np.full((1, 1, 8, 8), -20.0), np.zeros((1, 2, 8, 8)))
     assert e.boxes.shape == (0, 4) and e.scores.shape == (0,)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 torch = pytest.importorskip("torch")
-from trackkit.detectors.losses import GBFLoss, small_object_weight  # noqa: E402
+from trackkit.detectors.losses import GBFLoss, small_object_weight
 
 
 def _gaussian_target(C=2, H=24, W=32, centres=((0, 5, 6), (1, 20, 12), (0, 25, 18))):

@@ -48,7 +48,7 @@ def _torch_nms_free_decode(logits, preds, pc_range, max_num):
 
 
 def test_parity_with_nms_free_coder():
-    *_, logits, preds, feats = _known_queries()
+    *_, logits, preds, _feats = _known_queries()
     cfg = PetrConfig(max_num=300, post_center_range=None)
     ref_boxes, ref_scores, ref_labels, ref_vel = _torch_nms_free_decode(logits[0], preds[0], cfg.pc_range, 300)
     (d,) = decode_petr(logits, preds, None, cfg)
@@ -72,7 +72,7 @@ def test_known_boxes_and_embeddings():
 
 
 def test_layers_post_center_range_and_metric_layout():
-    boxes, vel, qidx, cls, score, logits, preds, feats = _known_queries()
+    boxes, vel, qidx, _cls, _score, logits, preds, _feats = _known_queries()
     stacked_l, stacked_p = np.stack([logits * 0, logits]), np.stack([preds * 0, preds])  # (L, B, Q, .)
     (d,) = decode_petr(stacked_l, stacked_p, None, PetrConfig(score_threshold=0.5))
     np.testing.assert_allclose(d.boxes3d, boxes, atol=1e-9)
@@ -111,7 +111,7 @@ def _onnx_constant_model(path, outputs):
 
 
 def test_petr_detector_onnx_and_torch(tmp_path):
-    boxes, vel, qidx, cls, score, logits, preds, feats = _known_queries()
+    boxes, _vel, _qidx, cls, score, logits, preds, feats = _known_queries()
     path = _onnx_constant_model(tmp_path / "petr.onnx", {"cls_logits": logits, "bbox_preds": preds,
                                                           "query_feats": feats})
     frame = np.zeros((32, 32, 3), np.uint8)

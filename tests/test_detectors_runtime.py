@@ -14,7 +14,7 @@ from trackkit.detectors import (
     load_runtime,
     make_detector,
 )
-from trackkit.detectors.hog import HogDetector, hog_available
+from trackkit.detectors.hog import hog_available
 from trackkit.errors import InputError
 
 
@@ -58,7 +58,7 @@ def test_torch_runtime_forms(tmp_path):
     ep = torch.export.export(module, (torch.zeros(1, 3, 160, 256),))
     torch.export.save(ep, str(tmp_path / "m.pt2"))
     det = make_detector("centernet", str(tmp_path / "m.pt2"), input_size=(160, 256))
-    ids, boxes = gt_boxes(1)
+    _ids, boxes = gt_boxes(1)
     got = det(render_frame(1))
     np.testing.assert_allclose(got.boxes[np.argsort(got.boxes[:, 0])], boxes[np.argsort(boxes[:, 0])])
 
@@ -125,16 +125,24 @@ def test_matnet_candidates(tmp_path):
 def test_hog_people_on_kitti_frame(kitti_root):
     import cv2
 
-    img = cv2.imread(str(kitti_root / "images" / "0016" / "000007.png"))
-    det = HogDetector()
-    d = det(img)
+    from trackkit.detectors.hog import HogConfig
+    from trackkit.geometry.boxes2d import iou_matrix
+
+    img = cv2.imread(str(kitti_root / "images" / "0016" / "000007.png"))  # pedestrians crossing
+    d = make_detector("hog", resize=1.5)(img)
+    # the same windows straight from OpenCV, mapped back from the 1.5x image
     hog = cv2.HOGDescriptor()
     hog.setSVMDetector(cv2.HOGDescriptor_getDefaultPeopleDetector())
-    rects, weights = hog.detectMultiScale(img, winStride=(8, 8), padding=(8, 8), scale=1.05)
-    assert 0 < len(d) <= len(rects)
-    # every kept box is one of OpenCV's windows, with its margin as the logistic score
-    raw = np.column_stack([rects[:, :2], rects[:, :2] + rects[:, 2:]]).astype(float)
-    for b, s in zip(d.boxes, d.scores):
-        k = np.flatnonzero(np.all(np.isclose(raw, np.clip(b, 0, None)) | (b == 0), axis=1))
-        assert k.size
+    big = cv2.resize(img, (round(img.shape[1] * 1.5), round(img.shape[0] * 1.5)), interpolation=cv2.INTER_LINEAR)
+    rects, weights = hog.detectMultiScale(big, winStride=(8, 8), padding=(8, 8), scale=1.05)
+    rects = np.asarray(rects, float).reshape(-1, 4)
+    raw = np.column_stack([rects[:, :2], rects[:, :2] + rects[:, 2:]]) / 1.5
+    raw[:, 0::2] = raw[:, 0::2].clip(0, img.shape[1])
+    raw[:, 1::2] = raw[:, 1::2].clip(0, img.shape[0])
+    assert len(d) >= 2 and len(d) <= len(raw)
+    for b, s in zip(d.boxes, d.scores):  # every kept box is an OpenCV window with its logistic margin
+        k = np.flatnonzero(np.isclose(raw, b).all(axis=1))
+        assert k.size and np.isclose(s, 1 / (1 + np.exp(-np.asarray(weights).ravel()[k[0]])))
     assert (d.boxes[:, 3] - d.boxes[:, 1] > d.boxes[:, 2] - d.boxes[:, 0]).all()  # upright people
+    ious = iou_matrix(d.boxes, d.boxes)
+    assert (ious[~np.eye(len(d), dtype=bool)] <= HogConfig().nms_iou + 1e-9).all()  # NMS applied

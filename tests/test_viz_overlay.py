@@ -13,7 +13,7 @@ KITTI_TRACKS = {1: (166.0, 206.0, 348.0, 303.0), 2: (787.0, 185.0, 1003.0, 333.0
 
 
 def _outline_mask(shape, box, t):
-    x1, y1, x2, y2 = (int(round(v)) for v in box)
+    x1, y1, x2, y2 = (round(v) for v in box)
     m = np.zeros(shape[:2], bool)
     m[y1:y2 + 1, x1:x2 + 1] = True
     m[y1 + t:y2 + 1 - t, x1 + t:x2 + 1 - t] = False

@@ -17,6 +17,9 @@ import numpy as np
 from .core import Detections, Tracks, TrackState
 from .motion.kalman import BoxMotionModel
 
+# plain ints for the hot path (IntEnum attribute access costs a Python call each time)
+_TENTATIVE, _CONFIRMED, _LOST = int(TrackState.TENTATIVE), int(TrackState.CONFIRMED), int(TrackState.LOST)
+
 
 @dataclass
 class LifecycleConfig:
@@ -70,7 +73,7 @@ class TrackBank:
 
     @property
     def confirmed(self) -> np.ndarray:
-        return self.state != TrackState.TENTATIVE
+        return self.state != _TENTATIVE
 
     # -- the frame's operations ------------------------------------------------------------
     def predict(self, model: BoxMotionModel) -> None:
@@ -120,7 +123,7 @@ class TrackBank:
         self.hit_streak = np.concatenate([self.hit_streak, zeros])
         self.age = np.concatenate([self.age, zeros])
         self.time_since_update = np.concatenate([self.time_since_update, zeros])
-        self.state = np.concatenate([self.state, np.full(n, TrackState.TENTATIVE, dtype=np.int8)])
+        self.state = np.concatenate([self.state, np.full(n, _TENTATIVE, dtype=np.int8)])
         self.det_index = np.concatenate([self.det_index, dets.index[det_rows]])
         self.det_boxes = np.concatenate([self.det_boxes, dets.boxes[det_rows]])
         if self.embeddings is not None:
@@ -141,17 +144,18 @@ class TrackBank:
 
     def step_states(self, cfg: LifecycleConfig) -> None:
         """Confirm, lose and delete tracks after this frame's updates (call once per frame)."""
-        matched = self.time_since_update == 0
-        tentative = self.state == TrackState.TENTATIVE
-        self.state[tentative & (self.hits >= cfg.min_hits)] = TrackState.CONFIRMED
-        self.state[(self.state == TrackState.LOST) & matched] = TrackState.CONFIRMED
-        self.state[(self.state == TrackState.CONFIRMED) & ~matched] = TrackState.LOST
-        dead = np.where(self.state == TrackState.TENTATIVE,
-                        self.time_since_update > cfg.tentative_max_age,
-                        self.time_since_update > cfg.max_age)
-        # a track whose prediction became non-finite can never be matched again
-        dead |= ~np.isfinite(self.x).all(axis=1)
-        self.remove(dead)
+        if not len(self):
+            return
+        tsu, state = self.time_since_update, self.state
+        matched = tsu == 0
+        tentative = state == _TENTATIVE
+        state[tentative & (self.hits >= cfg.min_hits)] = _CONFIRMED
+        established = state != _TENTATIVE
+        state[established & matched] = _CONFIRMED
+        state[established & ~matched] = _LOST
+        dead = tsu > np.where(state == _TENTATIVE, cfg.tentative_max_age, cfg.max_age)
+        if dead.any():
+            self.remove(dead)
 
     # -- reporting ---------------------------------------------------------------------------
     def report(self, model: BoxMotionModel, mask: np.ndarray, detection_boxes: bool = False) -> Tracks:

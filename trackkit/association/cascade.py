@@ -33,7 +33,7 @@ def associate(cost_fn: CostFn, track_rows: np.ndarray, det_rows: np.ndarray, lim
     if track_rows.size == 0 or det_rows.size == 0:
         return Association(np.zeros((0, 2), dtype=np.int64), track_rows, det_rows)
     pairs, ut, ud = match(cost_fn(track_rows, det_rows), limit, method)
-    return Association(np.column_stack([track_rows[pairs[:, 0]], det_rows[pairs[:, 1]]]),
+    return Association(np.stack([track_rows[pairs[:, 0]], det_rows[pairs[:, 1]]], axis=1),
                        track_rows[ut], det_rows[ud])
 
 

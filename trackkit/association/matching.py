@@ -66,9 +66,10 @@ def _lapjv(cost: np.ndarray, admissible: np.ndarray, limit: float) -> np.ndarray
         big = np.abs(cost[admissible]).max() * 4.0 + 1.0
         c = np.where(admissible, cost, big)
         _, x, _ = lap.lapjv(c, extend_cost=True)
-    rows = np.nonzero(x >= 0)[0]
-    pairs = np.column_stack([rows, x[rows]])
-    return pairs[admissible[pairs[:, 0], pairs[:, 1]]]
+    rows = np.flatnonzero(x >= 0)
+    cols = x[rows]
+    keep = admissible[rows, cols]
+    return np.stack([rows[keep], cols[keep]], axis=1)
 
 
 def _hungarian(cost: np.ndarray, admissible: np.ndarray, limit: float) -> np.ndarray:

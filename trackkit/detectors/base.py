@@ -20,7 +20,7 @@ import numpy as np
 from ..core import Detections
 from ..errors import InputError
 
-__all__ = ["Detector", "DetectorOutput", "InputSpec", "Letterbox", "preprocess", "as_frame_list"]
+__all__ = ["Detector", "DetectorOutput", "InputSpec", "Letterbox", "as_frame_list", "preprocess"]
 
 
 @dataclass(frozen=True)

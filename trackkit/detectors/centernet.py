@@ -30,7 +30,7 @@ from ..errors import InputError
 from .base import BaseDetector, DetectorOutput, InputSpec, as_frame_list, preprocess
 from .runtime import load_runtime
 
-__all__ = ["CenterNetConfig", "CenterNetDecoded", "decode_centernet", "maxpool_peaks", "CenterNetDetector"]
+__all__ = ["CenterNetConfig", "CenterNetDecoded", "CenterNetDetector", "decode_centernet", "maxpool_peaks"]
 
 
 @dataclass(frozen=True)
@@ -125,7 +125,7 @@ def decode_centernet(hm: np.ndarray, wh: np.ndarray, reg: np.ndarray | None = No
         id_feat = None if id_feat is None else np.asarray(id_feat)[None]
     if hm.ndim != 4:
         raise InputError(f"heatmap must be (B, C, H, W), got {hm.shape}", field=config.hm)
-    B, C, H, W = hm.shape
+    B, _C, H, W = hm.shape
     wh = np.asarray(wh)
     if wh.shape[0] != B or wh.shape[1] not in (2, 4) or wh.shape[2:] != (H, W):
         raise InputError(f"size head must be (B, 2|4, {H}, {W}), got {wh.shape}", field=config.wh)

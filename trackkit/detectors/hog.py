@@ -44,8 +44,9 @@ class HogConfig:
         win_stride, padding, scale: as in ``cv2.HOGDescriptor.detectMultiScale``.
         hit_threshold: SVM margin threshold inside OpenCV.
         nms_iou: IoU above which a lower-scored window is suppressed (None: keep all windows).
-        max_side: frames whose longer side exceeds this are downscaled first (speed); boxes are
-            mapped back.
+        resize: scale frames by this before detection (boxes are mapped back). The SVM window is
+            64x128 pixels, so people shorter than ~100 px need ``resize > 1`` (KITTI: 1.5).
+        max_side: cap on the longer side after ``resize`` (speed).
         min_score: drop detections whose score is below this.
     """
 
@@ -54,6 +55,7 @@ class HogConfig:
     scale: float = 1.05
     hit_threshold: float = 0.0
     nms_iou: float | None = 0.45
+    resize: float = 1.0
     max_side: int | None = None
     min_score: float = 0.0
 
@@ -79,11 +81,12 @@ class HogDetector(BaseDetector):
         results = []
         for f in frame_list:
             img = np.ascontiguousarray(f, dtype=np.uint8)
-            k = 1.0
-            if cfg.max_side is not None and max(img.shape[:2]) > cfg.max_side:
+            k = float(cfg.resize)
+            if cfg.max_side is not None and max(img.shape[:2]) * k > cfg.max_side:
                 k = cfg.max_side / max(img.shape[:2])
+            if k != 1.0:
                 img = cv2.resize(img, (round(img.shape[1] * k), round(img.shape[0] * k)),
-                                 interpolation=cv2.INTER_AREA)
+                                 interpolation=cv2.INTER_AREA if k < 1 else cv2.INTER_LINEAR)
             rects, weights = self.hog.detectMultiScale(img, hitThreshold=cfg.hit_threshold,
                                                        winStride=cfg.win_stride, padding=cfg.padding,
                                                        scale=cfg.scale)

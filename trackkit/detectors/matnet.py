@@ -23,7 +23,7 @@ from ..errors import InputError
 from .base import BaseDetector, DetectorOutput, InputSpec, as_frame_list, preprocess
 from .runtime import load_runtime
 
-__all__ = ["MatnetConfig", "MatnetDecoded", "decode_matnet", "MatnetDetector"]
+__all__ = ["MatnetConfig", "MatnetDecoded", "MatnetDetector", "decode_matnet"]
 
 
 @dataclass(frozen=True)

@@ -30,7 +30,7 @@ from ..errors import InputError
 from .base import BaseDetector, DetectorOutput, InputSpec, as_frame_list, preprocess
 from .runtime import load_runtime
 
-__all__ = ["PetrConfig", "PetrDecoded", "decode_petr", "encode_petr_boxes", "PetrDetector"]
+__all__ = ["PetrConfig", "PetrDecoded", "PetrDetector", "decode_petr", "encode_petr_boxes"]
 
 
 @dataclass(frozen=True)

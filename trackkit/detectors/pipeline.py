@@ -19,8 +19,13 @@ import numpy as np
 from ..core import Detections, Tracks
 from ..errors import InputError
 
-__all__ = ["detect_frames", "track_video", "add_detector_arguments", "run_detector_tracking",
-           "parse_detector_options"]
+__all__ = [
+    "add_detector_arguments",
+    "detect_frames",
+    "parse_detector_options",
+    "run_detector_tracking",
+    "track_video",
+]
 
 
 def detect_frames(source: Any, detector: Any, batch_size: int = 1) -> Iterator[tuple[int, Detections]]:

@@ -14,7 +14,7 @@ from typing import Any
 from ..errors import InputError
 from .base import Detector, InputSpec
 
-__all__ = ["DETECTORS", "register_detector", "make_detector", "available_detectors", "NEEDS_MODEL"]
+__all__ = ["DETECTORS", "NEEDS_MODEL", "available_detectors", "make_detector", "register_detector"]
 
 DETECTORS: dict[str, Callable[..., Detector]] = {}
 NEEDS_MODEL: dict[str, bool] = {}

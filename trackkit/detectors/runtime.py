@@ -22,7 +22,7 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["Runtime", "OnnxRuntime", "TorchRuntime", "load_runtime", "ONNX_SUFFIXES", "TORCH_SUFFIXES"]
+__all__ = ["ONNX_SUFFIXES", "TORCH_SUFFIXES", "OnnxRuntime", "Runtime", "TorchRuntime", "load_runtime"]
 
 ONNX_SUFFIXES = (".onnx",)
 TORCH_SUFFIXES = (".pt", ".ts", ".pth", ".jit", ".torchscript", ".pt2")

@@ -86,9 +86,26 @@ class _Seq:
     tr_rows: list[np.ndarray]             # global prediction row index (into the sticky flags)
     tr_soft_ign: list[np.ndarray]         # neighbour class / height / DontCare (only if never matched)
     sim: list[np.ndarray]
-    tr_track_score: dict[int, float]      # mean score per track id
+    tr_track_rows: dict[int, list]        # raw scores of each track's rows, in frame order
     n_gt_tracks: int
     cache: dict = field(default_factory=dict)
+    flat: dict = field(default_factory=dict)
+
+    def finish(self) -> None:
+        """Flat per-row arrays used by the passes (gt rows and prediction rows in frame order)."""
+        cat = lambda xs, dt: np.concatenate(xs).astype(dt) if xs else np.zeros(0, dt)  # noqa: E731
+        g_id, p_id = cat(self.gt_ids, np.int64), cat(self.tr_ids, np.int64)
+        tracks = np.array(sorted(self.tr_track_rows), dtype=np.int64)
+        order = np.argsort(g_id, kind="stable")
+        _, first = np.unique(g_id[order], return_index=True)
+        bounds = np.append(first, len(order))
+        self.flat = dict(
+            g_id=g_id, g_ign=cat(self.gt_ign, bool), p_id=p_id, p_row=cat(self.tr_rows, np.int64),
+            p_soft=cat(self.tr_soft_ign, bool), tracks=tracks, p_track=np.searchsorted(tracks, p_id),
+            g_start=np.cumsum([0] + [len(x) for x in self.gt_ids]),
+            p_start=np.cumsum([0] + [len(x) for x in self.tr_ids]),
+            active=[f for f in range(len(self.gt_ids)) if len(self.gt_ids[f]) and len(self.tr_ids[f])],
+            traj_order=order, traj_bounds=list(zip(bounds[:-1].tolist(), bounds[1:].tolist())))
 
 
 def _kitti_iou2d(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -138,14 +155,14 @@ def _prepare(name: str, gt, pred, cls: str, cfg: KittiConfig, row_offset: int) -
     scores = np.asarray(pred.scores, float)
     scores = np.where(np.isnan(scores), -1.0, scores)      # AB3DMOT: a result without score has -1
     p_ids = np.asarray(pred.ids)
-    track_score: dict[int, float] = {}
-    for tid in np.unique(p_ids[p_sel]):
-        s = scores[p_sel & (p_ids == tid)]
-        track_score[int(tid)] = float(sum(s.tolist()) / float(len(s)))
+    order = np.argsort(np.asarray(pred.frames), kind="stable")
+    track_rows: dict[int, list] = {}
+    for k in order[p_sel[order]].tolist():
+        track_rows.setdefault(int(p_ids[k]), []).append(float(scores[k]))
     g_by = _by_frame(g_fr, g_sel, n_frames)
     p_by = _by_frame(p_fr, p_sel, n_frames)
     d_by = _by_frame(d_fr, dc_sel, n_frames)
-    seq = _Seq(name, [], [], [], [], [], [], track_score, len(np.unique(np.asarray(gt.ids)[g_sel])))
+    seq = _Seq(name, [], [], [], [], [], [], track_rows, len(np.unique(np.asarray(gt.ids)[g_sel])))
     for f in range(n_frames):
         gi, pi, di = g_by[f], p_by[f], d_by[f]
         seq.gt_ids.append(np.asarray(gt.ids)[gi].astype(np.int64))
@@ -156,6 +173,7 @@ def _prepare(name: str, gt, pred, cls: str, cfg: KittiConfig, row_offset: int) -
         seq.tr_soft_ign.append(p_soft_all[pi] | in_dc)
         seq.sim.append(_similarity(cfg.similarity, gt, pred, gi, pi) if len(gi) and len(pi)
                        else np.zeros((len(gi), len(pi))))
+    seq.finish()
     return seq
 
 
@@ -212,68 +230,71 @@ class PassResult:
                     MT=self.mt, PT=self.pt, ML=self.ml)
 
 
-def _run_pass(seqs: Sequence[_Seq], valid: np.ndarray, cfg: KittiConfig, threshold: float) -> PassResult:
-    """One evaluation pass at a track-score threshold. ``valid`` (sticky match flags) is updated."""
+def _track_scores(seq: _Seq, state: dict) -> dict[int, float]:
+    """Each track's mean score *as AB3DMOT recomputes it in every pass* (quirk 7): the first pass
+    averages the raw scores and overwrites every row with the mean; later passes average those
+    overwritten rows again, so ``sum([m] * n) / n`` drifts from ``m`` by a few ulps per pass."""
+    prev = state.get(seq.name)
+    if prev is None:
+        cur = {t: sum(v) / float(len(v)) for t, v in seq.tr_track_rows.items()}
+    else:
+        cur = {t: sum([prev[t]] * len(v)) / float(len(v)) for t, v in seq.tr_track_rows.items()}
+    state[seq.name] = cur
+    return cur
+
+
+def _run_pass(seqs: Sequence[_Seq], valid: np.ndarray, cfg: KittiConfig, threshold: float,
+              state: dict) -> PassResult:
+    """One evaluation pass at a track-score threshold; ``valid`` (sticky match flags) and
+    ``state`` (the drifting track means) carry over to the next pass, as in AB3DMOT."""
     r = PassResult()
     min_overlap = cfg.min_overlap()
-    n_ignored_tracks = 0
-    n_tracks = 0
+    n_ignored_tracks = n_tracks = 0
     mt = pt = ml = 0
     for seq in seqs:
-        dropped = {t for t, s in seq.tr_track_score.items() if s < threshold}
-        trajectories: dict[int, list[int]] = {}
-        ignored: dict[int, list[bool]] = {}
-        drop_arr = np.fromiter(dropped, np.int64) if dropped else np.zeros(0, np.int64)
-        for f in range(len(seq.gt_ids)):
-            g_ids, g_ign = seq.gt_ids[f], seq.gt_ign[f]
-            t_ids = seq.tr_ids[f]
-            keep = ~np.isin(t_ids, drop_arr) if len(drop_arr) else np.ones(len(t_ids), bool)
-            rows, cols, ious = _match(seq, f, keep, min_overlap)
-            t_rows = seq.tr_rows[f]
-            valid[t_rows[cols]] = True
-            matched_tr = np.full(len(g_ids), -1, np.int64)
-            matched_tr[rows] = t_ids[cols]
-            r.total_iou += float(sum(ious.tolist()))
-            for c in cols:
-                r.scores.append(seq.tr_track_score[int(t_ids[c])])
-            # predictions ignored: never matched so far and neighbour class / small / in DontCare
-            n_ign_tr = int(np.count_nonzero(keep & seq.tr_soft_ign[f] & ~valid[t_rows]))
-            is_tp = matched_tr >= 0
-            ign_tp = int(np.count_nonzero(is_tp & g_ign))
-            ign_fn = int(np.count_nonzero(~is_tp & g_ign))
-            n_match = len(rows)
-            r.tp += n_match            # quirk: matches on ignored gt stay in TP (not in n_gt)
-            r.fn += len(g_ids) - n_match - ign_fn
-            r.fp += int(keep.sum()) - n_match - n_ign_tr
-            r.n_gt += len(g_ids) - ign_fn - ign_tp
-            for gid, tid, ign in zip(g_ids.tolist(), matched_tr.tolist(), g_ign.tolist()):
-                trajectories.setdefault(gid, []).append(tid)
-                ignored.setdefault(gid, []).append(ign)
+        fl = seq.flat
+        cur = _track_scores(seq, state)
+        track_score = np.array([cur[t] for t in fl["tracks"].tolist()])
+        keep = ~(track_score[fl["p_track"]] < threshold)
+        g_start, p_start = fl["g_start"], fl["p_start"]
+        mg, mp, mi = [], [], []
+        for f in fl["active"]:
+            rows, cols, ious = _match(seq, f, keep[p_start[f]:p_start[f + 1]], min_overlap)
+            if len(rows):
+                mg.append(rows + g_start[f])
+                mp.append(cols + p_start[f])
+                mi.append(ious)
+        mg = np.concatenate(mg) if mg else np.zeros(0, np.int64)
+        mp = np.concatenate(mp) if mp else np.zeros(0, np.int64)
+        valid[fl["p_row"][mp]] = True
+        r.total_iou += float(sum(np.concatenate(mi).tolist())) if mi else 0.0
+        r.scores.extend(track_score[fl["p_track"][mp]].tolist())
+        g_ign = fl["g_ign"]
+        matched = np.full(len(g_ign), -1, np.int64)
+        matched[mg] = fl["p_id"][mp]
+        n_match = len(mg)
+        ign_tp = int(np.count_nonzero(g_ign[mg]))
+        ign_fn = int(np.count_nonzero(g_ign & (matched < 0)))
+        # predictions ignored: never matched so far and neighbour class / small / in DontCare
+        n_ign_tr = int(np.count_nonzero(keep & fl["p_soft"] & ~valid[fl["p_row"]]))
+        r.tp += n_match            # quirk: matches on ignored gt stay in TP (not in n_gt)
+        r.fn += len(g_ign) - n_match - ign_fn
+        r.fp += int(keep.sum()) - n_match - n_ign_tr
+        r.n_gt += len(g_ign) - ign_fn - ign_tp
         n_tracks += seq.n_gt_tracks
-        for gid, g in trajectories.items():
-            ign_g = ignored[gid]
+        tids = matched[fl["traj_order"]].tolist()
+        igns = g_ign[fl["traj_order"]].tolist()
+        for lo, hi in fl["traj_bounds"]:
+            g, ign_g = tids[lo:hi], igns[lo:hi]
             if all(ign_g):
                 n_ignored_tracks += 1
                 continue
             if all(x == -1 for x in g):
                 ml += 1
                 continue
-            last_id = g[0]
-            tracked = 1 if g[0] >= 0 else 0
-            f = 0
-            for f in range(1, len(g)):
-                if ign_g[f]:
-                    last_id = -1
-                    continue
-                if last_id != g[f] and last_id != -1 and g[f] != -1 and g[f - 1] != -1:
-                    r.ids += 1
-                if f < len(g) - 1 and g[f - 1] != g[f] and last_id != -1 and g[f] != -1 and g[f + 1] != -1:
-                    r.frag += 1
-                if g[f] != -1:
-                    tracked += 1
-                    last_id = g[f]
-            if len(g) > 1 and g[f - 1] != g[f] and last_id != -1 and g[f] != -1 and not ign_g[f]:
-                r.frag += 1
+            ids, frag, tracked = _trajectory(g, ign_g)
+            r.ids += ids
+            r.frag += frag
             ratio = tracked / float(len(g) - sum(ign_g))
             if ratio > 0.8:
                 mt += 1
@@ -285,6 +306,29 @@ def _run_pass(seqs: Sequence[_Seq], valid: np.ndarray, cfg: KittiConfig, thresho
     if denom:
         r.mt, r.pt, r.ml = mt / denom, pt / denom, ml / denom
     return r
+
+
+def _trajectory(g: list, ign_g: list) -> tuple[int, int, int]:
+    """Devkit ID switches, fragmentations and tracked count of one gt trajectory (its appearances:
+    matched tracker id or -1, ignored flags)."""
+    ids = frag = 0
+    last_id = g[0]
+    tracked = 1 if g[0] >= 0 else 0
+    f = 0
+    for f in range(1, len(g)):
+        if ign_g[f]:
+            last_id = -1
+            continue
+        if last_id != g[f] and last_id != -1 and g[f] != -1 and g[f - 1] != -1:
+            ids += 1
+        if f < len(g) - 1 and g[f - 1] != g[f] and last_id != -1 and g[f] != -1 and g[f + 1] != -1:
+            frag += 1
+        if g[f] != -1:
+            tracked += 1
+            last_id = g[f]
+    if len(g) > 1 and g[f - 1] != g[f] and last_id != -1 and g[f] != -1 and not ign_g[f]:
+        frag += 1
+    return ids, frag, tracked
 
 
 def recall_thresholds(scores: Iterable[float], num_gt: int, points: int = NUM_RECALL_POINTS):
@@ -311,21 +355,22 @@ def evaluate_kitti_class(seqs: Sequence[_Seq], cfg: KittiConfig) -> dict:
     """sAMOTA / AMOTA / AMOTP and the best-threshold CLEAR numbers of one class (percent)."""
     n_rows = 1 + max((int(r.max()) for s in seqs for r in s.tr_rows if len(r)), default=-1)
     valid = np.zeros(n_rows, bool)
-    first = _run_pass(seqs, valid, cfg, -np.inf)
+    state: dict = {}
+    first = _run_pass(seqs, valid, cfg, -np.inf, state)
     num_gt = first.tp + first.fn
     curve = {"recall": [], "sMOTA": [], "MOTA": [], "MOTP": [], "threshold": []}
     best_mota, best_thr = 0.0, -np.inf
     if num_gt > 0 and first.scores:
         thresholds, recalls = recall_thresholds(first.scores, num_gt, cfg.recall_points)
         for thr, rec in zip(thresholds, recalls):
-            m = _run_pass(seqs, valid, cfg, thr).metrics(rec)
+            m = _run_pass(seqs, valid, cfg, thr, state).metrics(rec)
             for k in ("sMOTA", "MOTA", "MOTP"):
                 curve[k].append(m[k])
             curve["recall"].append(rec)
             curve["threshold"].append(thr)
             if m["MOTA"] > best_mota:
                 best_mota, best_thr = m["MOTA"], thr
-    best = _run_pass(seqs, valid, cfg, best_thr).metrics(1.0)
+    best = _run_pass(seqs, valid, cfg, best_thr, state).metrics(1.0)
     n = float(cfg.recall_points)
     out = {"sAMOTA": 100 * sum(curve["sMOTA"]) / n, "AMOTA": 100 * sum(curve["MOTA"]) / n,
            "AMOTP": 100 * sum(curve["MOTP"]) / n}

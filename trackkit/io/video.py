@@ -20,8 +20,15 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["IMAGE_SUFFIXES", "FrameSource", "open_frames", "iter_frames", "list_frame_files", "VideoWriter",
-           "write_frames"]
+__all__ = [
+    "IMAGE_SUFFIXES",
+    "FrameSource",
+    "VideoWriter",
+    "iter_frames",
+    "list_frame_files",
+    "open_frames",
+    "write_frames",
+]
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")
 _FOURCC = {".avi": "MJPG", ".mp4": "mp4v", ".mkv": "FFV1", ".mov": "mp4v"}

@@ -15,8 +15,8 @@ import numpy as np
 
 from ..association.cascade import two_stage
 from ..association.costs import COST_FUNCTIONS, fuse_score, gate_classes
-from ..core import Detections, Tracks, TrackState
-from ..lifecycle import LifecycleConfig
+from ..core import Detections, Tracks
+from ..lifecycle import _CONFIRMED, _LOST, LifecycleConfig
 from .base import BoxTracker, make_motion_model
 
 
@@ -93,7 +93,7 @@ class LMOT(BoxTracker):
     def _step(self, dets: Detections, frame: np.ndarray | None) -> Tracks:
         cfg, bank = self.config, self.bank
         if cfg.freeze_lost_scale:
-            bank.x[bank.state == TrackState.LOST, self.model.scale_velocity_index] = 0.0
+            bank.x[bank.state == _LOST, self.model.scale_velocity_index] = 0.0
         predicted = self.predict_tracks()
         high = dets.scores >= cfg.high_thresh
         low = ~high & (dets.scores >= cfg.low_thresh)
@@ -112,11 +112,11 @@ class LMOT(BoxTracker):
         first_new = len(bank)
         bank.spawn(dets, np.sort(born), self.model)
         if self.frame_count <= cfg.min_hits:  # as SORT: no warm-up delay at the sequence start
-            bank.state[first_new:] = TrackState.CONFIRMED
+            bank.state[first_new:] = _CONFIRMED
         bank.step_states(self.lifecycle)
-        report = (bank.state == TrackState.CONFIRMED) & (bank.time_since_update == 0)
+        report = (bank.state == _CONFIRMED) & (bank.time_since_update == 0)
         if self.frame_count > cfg.min_hits:
             report &= bank.hit_streak >= cfg.report_streak
         if cfg.output_lost:
-            report |= bank.state == TrackState.LOST
+            report |= bank.state == _LOST
         return bank.report(self.model, report, cfg.output_detection_boxes)

@@ -6,4 +6,4 @@ from .bev import BevView, draw_bev
 from .colors import id_colors
 from .overlay import TrailHistory, draw_tracks, render_tracks
 
-__all__ = ["BevView", "draw_bev", "id_colors", "TrailHistory", "draw_tracks", "render_tracks"]
+__all__ = ["BevView", "TrailHistory", "draw_bev", "draw_tracks", "id_colors", "render_tracks"]

@@ -13,7 +13,7 @@ import numpy as np
 
 from .colors import id_colors
 
-__all__ = ["draw_tracks", "TrailHistory", "render_tracks"]
+__all__ = ["TrailHistory", "draw_tracks", "render_tracks"]
 
 
 class TrailHistory:
