@@ -49,9 +49,9 @@ from trackkit.trackers import make_tracker
 # scores or the sigmoid of PointRCNN's logits; LMOT applies its own two thresholds (0.3 / 0.1).
 MEMBERS = {
     "kitti": {"sort": ("sort", {}, 0.5), "sort-age3": ("sort", {"max_age": 3, "min_hits": 1}, 0.5),
-              "lmot": ("lmot", {}, 0.0), "lmot-sortkf": ("lmot", {"motion": "sort"}, 0.0)},
+              "lmot": ("lmot", {}, 0.0), "lmot-xyah": ("lmot", {"motion": "xyah"}, 0.0)},
     "mot15": {"sort": ("sort", {}, -np.inf), "sort-age3": ("sort", {"max_age": 3, "min_hits": 1}, -np.inf),
-              "lmot": ("lmot", {}, -np.inf), "lmot-sortkf": ("lmot", {"motion": "sort"}, -np.inf)},
+              "lmot": ("lmot", {}, -np.inf), "lmot-xyah": ("lmot", {"motion": "xyah"}, -np.inf)},
 }
 FEATURE_SETS = {"seed": FeatureConfig(), "relative": FeatureConfig(height="relative"),
                 "score": FeatureConfig(det_score=True),

@@ -35,7 +35,7 @@ TRACKERS = {
     "lmot": ("lmot", {}, False),
     "amf": ("amf", {}, True),
     "amf+cmc": ("amf", {"cmc": "ecc"}, True),
-    "amf-seed": ("amf", {"consistency": False}, True),      # the paper's AMF, no global-motion check
+    "amf-seed": ("amf", {"consistency": False, "refine_motion": False}, True),  # the paper's AMF
     "amf-noapp": ("amf", {"appearance": "none"}, False),    # relation filter without appearance
     "amf+cmc-dets": ("amf", {"cmc": "detections"}, False),  # CMC from detections only, no frames
 }

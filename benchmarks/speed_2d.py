@@ -9,7 +9,9 @@ Method: every tracker runs in this one process on the same pre-converted inputs 
 native input is built before timing, see ``benchmarks/peers``); a fresh tracker per sequence; a
 warm-up pass on a prefix of the first sequence of each workload; then ``--repeat`` timed passes,
 interleaved across trackers so that load on the (shared) machine hits all of them alike. Each
-``update()`` call is timed with ``perf_counter_ns``; a pass's time is the sum over its frames; the
+``update()`` call is timed with the process CPU clock (``--clock cpu``, default: time the process
+spends running, so other jobs on a shared machine count far less than with a wall clock; ``--clock
+wall`` for ``perf_counter``), minus the clock's own measured overhead; a pass's time is the sum over its frames; the
 reported ``us_per_frame`` is the best pass (total time / frames); ``p50_us``/``p95_us`` are per-frame
 percentiles of that pass. ``ratio_to_fastest_peer`` = us_per_frame / that of the fastest non-trackkit
 tracker on the same dataset (< 1 means faster than every peer).
@@ -93,13 +95,26 @@ class Timing:
     error: str | None = None
 
 
-def run_pass(name: str, sequences: dict[str, list[np.ndarray]], budget_s: float = np.inf
-             ) -> tuple[np.ndarray, int, bool]:
+CLOCKS = {"cpu": time.process_time_ns, "wall": time.perf_counter_ns}
+
+
+def clock_overhead_ns(clock, n: int = 20000) -> int:
+    """Median cost of one timed empty call with ``clock`` (subtracted from every sample)."""
+    noop = int
+    samples = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        t0 = clock()
+        noop()
+        samples[i] = clock() - t0
+    return int(np.median(samples))
+
+
+def run_pass(name: str, sequences: dict[str, list[np.ndarray]], budget_s: float = np.inf,
+             clock=time.process_time_ns, overhead_ns: int = 0) -> tuple[np.ndarray, int, bool]:
     """One timed pass over all sequences (fresh tracker each): per-frame ns, output rows, and
     whether the pass was cut short because the tracker's own update time exceeded ``budget_s``."""
     times = []
     rows = 0
-    clock = time.perf_counter_ns
     budget_ns = budget_s * 1e9
     spent = 0
     for frames in sequences.values():
@@ -117,7 +132,7 @@ def run_pass(name: str, sequences: dict[str, list[np.ndarray]], budget_s: float 
             if spent > budget_ns:
                 break
         rows += sum(len(adapter.to_array(r)) for r in raw)
-        times.append(ns[:len(raw)])
+        times.append(np.maximum(ns[:len(raw)] - overhead_ns, 0))
         if spent > budget_ns:
             return np.concatenate(times), rows, True
     return np.concatenate(times) if times else np.zeros(0, dtype=np.int64), rows, False
@@ -183,6 +198,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--max-seconds", type=float, default=60.0,
                     help="per-pass budget of a tracker's update time on a dataset: a pass over it is cut "
                          "there (record 'truncated', frames = frames timed) and not repeated")
+    ap.add_argument("--clock", choices=sorted(CLOCKS), default="cpu",
+                    help="cpu: process CPU time (robust on a shared machine, default); wall: perf_counter")
     ap.add_argument("--check-sort-parity", action="store_true",
                     help="also compare trackkit.sort with sort.reference on the MOT15 sequences")
     ap.add_argument("--json", default=None, help="write the records here (JSON list)")
@@ -211,6 +228,9 @@ def main(argv: list[str] | None = None) -> int:
     for n, reason in skipped.items():
         print(f"skipped {n}: {reason}", file=sys.stderr)
 
+    clock = CLOCKS[args.clock]
+    overhead = clock_overhead_ns(clock)
+    print(f"clock {args.clock}: {overhead} ns per timed call subtracted", file=sys.stderr)
     results: dict[tuple[str, str], Timing] = {(n, w.name): Timing() for n in active for w in workloads}
     for w in workloads:
         print(f"[{w.name}] {len(w.sequences)} sequence(s), {w.frames} frames, "
@@ -227,7 +247,7 @@ def main(argv: list[str] | None = None) -> int:
                     continue
                 gc.collect()
                 try:
-                    ns, rows, cut = run_pass(n, w.sequences, args.max_seconds)
+                    ns, rows, cut = run_pass(n, w.sequences, args.max_seconds, clock, overhead)
                 except Exception as exc:  # noqa: BLE001
                     t.error = f"{type(exc).__name__}: {exc}"
                     continue
@@ -251,7 +271,8 @@ def main(argv: list[str] | None = None) -> int:
             rec = {"tracker": n, "dataset": w.name, "us_per_frame": None, "frames": w.frames,
                    "ratio_to_fastest_peer": None, "fastest_peer": fastest,
                    "dets_per_frame": round(w.detections / max(w.frames, 1), 2),
-                   "sequences": len(w.sequences), "version": package_version(n)}
+                   "sequences": len(w.sequences), "version": package_version(n), "clock": args.clock,
+                   "clock_overhead_ns": overhead}
             if n in skipped:
                 rec.update(status="skipped", reason=skipped[n])
             elif n not in best:

@@ -146,3 +146,9 @@ def test_hog_people_on_kitti_frame(kitti_root):
     assert (d.boxes[:, 3] - d.boxes[:, 1] > d.boxes[:, 2] - d.boxes[:, 0]).all()  # upright people
     ious = iou_matrix(d.boxes, d.boxes)
     assert (ious[~np.eye(len(d), dtype=bool)] <= HogConfig().nms_iou + 1e-9).all()  # NMS applied
+
+
+@pytest.mark.skipif(hog_available(), reason="this OpenCV build has the HOG detector")
+def test_hog_missing_is_a_clear_error():
+    with pytest.raises(InputError, match="opencv-contrib-python-headless"):
+        make_detector("hog")

@@ -115,3 +115,15 @@ def test_trackkit_track_cli_on_frames_dir(scene, models, tmp_path):
     assert main(["track", "--video", str(scene["video"]), "--model", str(tmp_path / "nope.onnx"),
                  "-o", str(bad)]) == 1
     assert not bad.exists()
+
+
+def test_batched_detection_matches_frame_by_frame(scene, models):
+    from trackkit.detectors.pipeline import detect_frames
+
+    det = make_detector("centernet", str(models["onnx"]), score_threshold=0.3)  # batch-1 ONNX input
+    one = list(detect_frames(scene["video"], det, batch_size=1))
+    many = list(detect_frames(scene["video"], det, batch_size=6))  # 20 frames: 3 full batches + 2
+    assert [f for f, _ in many] == [f for f, _ in one]
+    for (_, a), (_, b) in zip(one, many):
+        np.testing.assert_array_equal(a.boxes, b.boxes)
+        np.testing.assert_array_equal(a.scores, b.scores)

@@ -96,12 +96,9 @@ def color_histogram_embeddings(frame: np.ndarray, boxes: np.ndarray,
         frame = cv2.resize(frame, (max(1, round(W * f)), max(1, round(H * f))),
                            interpolation=cv2.INTER_AREA)
     h, w = frame.shape[:2]
-    bins = _bin_map(frame, config)
-    # integral histogram: one (h+1, w+1) cumulative plane per bin
-    onehot = np.zeros((config.dim, h + 1, w + 1), dtype=np.int32)
-    rr, cc = np.indices((h, w))
-    onehot[bins, rr + 1, cc + 1] = 1
-    integral = onehot.cumsum(axis=1).cumsum(axis=2)
+    bins = _bin_map(frame, config).astype(np.uint8)
+    # integral histogram: one (h+1, w+1) cumulative plane per bin (cv2.integral, C speed)
+    integral = np.stack([cv2.integral((bins == k).view(np.uint8)) for k in range(config.dim)])
     # inner box in downscaled pixel coordinates, clipped; integer edges [x1, x2)
     c = (boxes[:, :2] + boxes[:, 2:]) / 2.0
     half = (boxes[:, 2:] - boxes[:, :2]) * (config.inner / 2.0)

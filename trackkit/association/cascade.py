@@ -13,9 +13,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from .matching import Method, match
+from .sparse import match_sparse
 
-# cost(track_rows, det_rows) -> (len(track_rows), len(det_rows)) matrix
+# cost(track_rows, det_rows) -> (len(track_rows), len(det_rows)) matrix. A cost function may also
+# carry ``.sparse(track_rows, det_rows) -> (i, j, cost)`` listing every pair whose cost can be
+# within any limit below 1 (e.g. the overlapping pairs for IoU distance); large problems use it.
 CostFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+SPARSE_MIN_PAIRS = 4096  # track x detection pairs from which the sparse path is used
 
 
 @dataclass
@@ -32,7 +37,13 @@ def associate(cost_fn: CostFn, track_rows: np.ndarray, det_rows: np.ndarray, lim
     """One stage: match ``track_rows`` x ``det_rows`` with ``cost_fn`` under ``limit``."""
     if track_rows.size == 0 or det_rows.size == 0:
         return Association(np.zeros((0, 2), dtype=np.int64), track_rows, det_rows)
-    pairs, ut, ud = match(cost_fn(track_rows, det_rows), limit, method)
+    sparse = getattr(cost_fn, "sparse", None)
+    if (sparse is not None and method == "jv" and limit < 1.0
+            and track_rows.size * det_rows.size >= SPARSE_MIN_PAIRS):
+        i, j, c = sparse(track_rows, det_rows)
+        pairs, ut, ud = match_sparse(i, j, c, track_rows.size, det_rows.size, limit)
+    else:
+        pairs, ut, ud = match(cost_fn(track_rows, det_rows), limit, method)
     return Association(np.stack([track_rows[pairs[:, 0]], det_rows[pairs[:, 1]]], axis=1),
                        track_rows[ut], det_rows[ud])
 

@@ -104,19 +104,20 @@ def relation_vectors(points: np.ndarray, radius: float, neighbour_mask: np.ndarr
     q_idx = np.nonzero(nb)[0]
     if q.shape[0] == 0:
         return v, valid
+    q2 = (q ** 2).sum(axis=1)
+    r2 = float(radius) ** 2
     for s in range(0, n, _CHUNK):  # chunks of rows bound memory at _CHUNK x N
-        rows = slice(s, min(n, s + _CHUNK))
-        d = p[rows, None, :] - q[None, :, :]  # (r, k, 2) offsets point -> neighbour (negated)
-        dist = np.sqrt((d ** 2).sum(axis=-1))
-        inside = (dist <= radius) & (q_idx[None, :] != np.arange(rows.start, rows.stop)[:, None])
+        rows = np.arange(s, min(n, s + _CHUNK))
+        pr = p[rows]
+        d2 = (pr ** 2).sum(axis=1)[:, None] + q2[None, :] - 2.0 * (pr @ q.T)  # squared distances (BLAS)
+        inside = (d2 <= r2 * (1 + 1e-9) + 1e-9) & (q_idx[None, :] != rows[:, None])
         ok = inside.any(axis=1)
-        near = np.where(inside, dist, np.inf).argmin(axis=1)
-        far = np.where(inside, dist, -np.inf).argmax(axis=1)
-        r = np.arange(d.shape[0])
-        a = -d[r, near]  # vector to the nearest neighbour
-        b = -d[r, far]
-        la = dist[r, near]
-        lb = dist[r, far]
+        near = np.where(inside, d2, np.inf).argmin(axis=1)
+        far = np.where(inside, d2, -np.inf).argmax(axis=1)
+        a = q[near] - pr  # vector to the nearest neighbour (exact, not from the expansion)
+        b = q[far] - pr
+        la = np.sqrt((a ** 2).sum(axis=1))
+        lb = np.sqrt((b ** 2).sum(axis=1))
         with np.errstate(invalid="ignore", divide="ignore"):
             cos = (a * b).sum(axis=1) / (la * lb)
         theta = np.arccos(np.clip(np.nan_to_num(cos, nan=1.0), -1.0, 1.0))

@@ -49,6 +49,8 @@ class CenterNetConfig:
             ``d^(t,t-1)``, §III-D) or ``"previous_minus_current"`` (CenterTrack's ``tracking``).
         normalize_embeddings: L2-normalise ID embeddings (FairMOT's ``F.normalize``).
         hm_is_logit: False when the model already applies the sigmoid.
+        size_multiple: without a declared input size, frames are padded up to a multiple of
+            this (32: DLA-34 downsamples to 1/32 before upsampling back to 1/4).
     """
 
     stride: int = 4
@@ -64,6 +66,7 @@ class CenterNetConfig:
     displacement: str = "current_minus_previous"
     normalize_embeddings: bool = True
     hm_is_logit: bool = True
+    size_multiple: int = 32
 
 
 @dataclass
@@ -188,12 +191,13 @@ class CenterNetDetector(BaseDetector):
         model: ``.onnx`` / ``.pt`` / ``.ts`` path, a torch module, or a runtime.
         config: output names, stride, top-K, threshold (:class:`CenterNetConfig`).
         input_spec: network input; by default the ONNX model's static input size (else the
-            frame size), letterboxed, RGB in ``[0, 1]``.
-        device: ``cpu`` (default), ``gpu`` or ``auto``.
+            frame size padded up to a multiple of ``config.size_multiple``), letterboxed, RGB in
+            ``[0, 1]``.
+        device: ``auto`` (default: GPU when the runtime has one), ``cpu`` or ``gpu``.
     """
 
     def __init__(self, model: Any, config: CenterNetConfig = CenterNetConfig(),
-                 input_spec: InputSpec | None = None, device: str = "cpu") -> None:
+                 input_spec: InputSpec | None = None, device: str = "auto") -> None:
         self.config = config
         self.runtime = load_runtime(model, device=device, output_names=list(config.output_order))
         self.input_spec = input_spec or InputSpec(size=_static_hw(self.runtime))
@@ -211,9 +215,9 @@ class CenterNetDetector(BaseDetector):
         frame_list, _ = as_frame_list(frames)
         spec = self.input_spec
         if spec.size is None and spec.letterbox:
-            # feed frames at their own size, padded up to a multiple of the stride
+            # feed frames at their own size, padded up to a multiple of size_multiple
             h, w = frame_list[0].shape[:2]
-            s = self.config.stride
+            s = max(self.config.size_multiple, self.config.stride)
             spec = replace(spec, size=(-(-h // s) * s, -(-w // s) * s))
         batch, lbs = preprocess(frame_list, spec)
         outs = self.run(batch)

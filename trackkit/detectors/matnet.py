@@ -89,7 +89,7 @@ class MatnetDetector(BaseDetector):
     """
 
     def __init__(self, model: Any, config: MatnetConfig = MatnetConfig(), input_spec: InputSpec | None = None,
-                 device: str = "cpu") -> None:
+                 device: str = "auto") -> None:
         self.config = config
         self.runtime = load_runtime(model, device=device, output_names=[config.boxes, config.scores])
         self.input_spec = input_spec or InputSpec()

@@ -159,7 +159,7 @@ class PetrDetector(BaseDetector):
     """
 
     def __init__(self, model: Any, config: PetrConfig = PetrConfig(), input_spec: InputSpec | None = None,
-                 device: str = "cpu") -> None:
+                 device: str = "auto") -> None:
         self.config = config
         self.runtime = load_runtime(model, device=device,
                                     output_names=[config.cls_logits, config.bbox_preds, config.query_feats])

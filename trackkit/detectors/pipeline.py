@@ -107,8 +107,9 @@ def add_detector_arguments(parser: argparse.ArgumentParser) -> None:
                    help="model file; the suffix picks the runtime: .onnx onnxruntime, .pt/.ts torch")
     g.add_argument("--input-size", type=int, nargs=2, metavar=("H", "W"), default=None,
                    help="network input size (default: the ONNX model's static size, else the frame's)")
-    g.add_argument("--device", default="cpu", choices=("cpu", "gpu", "auto"),
-                   help="runtime device (default cpu; gpu uses CUDA/TensorRT providers when installed)")
+    g.add_argument("--device", default="auto", choices=("cpu", "gpu", "auto"),
+                   help="runtime device: auto (default) uses GPU execution providers / CUDA when the "
+                        "installed onnxruntime / torch has them, else the CPU; cpu forces the CPU")
     g.add_argument("--det-set", action="append", default=[], metavar="KEY=VALUE",
                    help="detector config option, e.g. score_threshold=0.2, stride=4, top_k=100 (repeatable)")
     g.add_argument("--batch-size", type=int, default=1, help="frames per detector call")
@@ -143,6 +144,9 @@ def run_detector_tracking(args: argparse.Namespace) -> int:
     out = getattr(args, "output", None) or getattr(args, "o", None)
     if out is None:
         raise InputError("give -o OUT.txt for the MOT result file", field="output")
+    from ..io.video import open_frames
+
+    open_frames(source)  # a missing or unreadable source is reported before any model is loaded
     detector = _build_detector(args)
     overrides = {}
     for item in getattr(args, "settings", None) or getattr(args, "set", None) or []:

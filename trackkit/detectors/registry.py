@@ -50,7 +50,7 @@ def _centernet(model: Any, **options: Any) -> Detector:
     from .centernet import CenterNetConfig, CenterNetDetector
 
     cfg, options = _split(CenterNetConfig, options)
-    spec, device = _spec(options), options.pop("device", "cpu")
+    spec, device = _spec(options), options.pop("device", "auto")
     _leftover("centernet", options)
     return CenterNetDetector(model, cfg, spec, device=device)
 
@@ -59,7 +59,7 @@ def _petr(model: Any, **options: Any) -> Detector:
     from .petr import PetrConfig, PetrDetector
 
     cfg, options = _split(PetrConfig, options)
-    spec, device = _spec(options), options.pop("device", "cpu")
+    spec, device = _spec(options), options.pop("device", "auto")
     _leftover("petr", options)
     return PetrDetector(model, cfg, spec, device=device)
 
@@ -68,7 +68,7 @@ def _matnet(model: Any, **options: Any) -> Detector:
     from .matnet import MatnetConfig, MatnetDetector
 
     cfg, options = _split(MatnetConfig, options)
-    spec, device = _spec(options), options.pop("device", "cpu")
+    spec, device = _spec(options), options.pop("device", "auto")
     _leftover("matnet", options)
     return MatnetDetector(model, cfg, spec, device=device)
 

@@ -2,8 +2,8 @@
 
 The runtime is chosen by the model file's suffix (:func:`load_runtime`):
 
-* ``.onnx`` -> :class:`OnnxRuntime` (onnxruntime; CPU by default, GPU execution providers first
-  when the installed build has them and ``device`` is not ``"cpu"``).
+* ``.onnx`` -> :class:`OnnxRuntime` (onnxruntime; the CPU provider, with GPU execution providers
+  put first when the installed build has them, unless ``device="cpu"``).
 * ``.pt`` / ``.ts`` / ``.pth`` / ``.jit`` -> :class:`TorchRuntime` (a TorchScript archive, or a
   pickled ``nn.Module`` saved with ``torch.save(model)``); ``.pt2`` -> a ``torch.export``
   program (``torch.export.save``); an ``nn.Module`` object can be passed directly too.
@@ -46,13 +46,13 @@ class OnnxRuntime:
 
     Args:
         path: ``.onnx`` file.
-        device: ``"cpu"`` (default), ``"gpu"`` (GPU providers first, CPU fallback) or ``"auto"``
-            (GPU providers when the installed onnxruntime has them).
+        device: ``"auto"`` (default: GPU providers first when the installed onnxruntime has
+            them, CPU fallback), ``"gpu"`` (the same) or ``"cpu"`` (CPU provider only).
         providers: explicit provider list (overrides ``device``).
         threads: intra-op threads (0: onnxruntime's default).
     """
 
-    def __init__(self, path: str | Path, device: str = "cpu", providers: Sequence[str] | None = None,
+    def __init__(self, path: str | Path, device: str = "auto", providers: Sequence[str] | None = None,
                  threads: int = 0) -> None:
         try:
             import onnxruntime as ort
@@ -104,11 +104,11 @@ class TorchRuntime:
         model: path or ``nn.Module``.
         output_names: names for positional outputs (required when the model returns a tuple).
         input_names: names of the positional inputs (default ``["image"]``).
-        device: ``"cpu"``, ``"cuda"``, ``"auto"`` (CUDA when available).
+        device: ``"auto"`` (default: CUDA when available), ``"cpu"``, ``"cuda"``.
     """
 
     def __init__(self, model: Any, output_names: Sequence[str] | None = None,
-                 input_names: Sequence[str] = ("image",), device: str = "cpu") -> None:
+                 input_names: Sequence[str] = ("image",), device: str = "auto") -> None:
         try:
             import torch
         except ImportError as exc:  # pragma: no cover - depends on the install
@@ -183,11 +183,11 @@ class TorchRuntime:
         return {k: v.detach().float().cpu().numpy() for k, v in named.items()}
 
 
-def load_runtime(model: Any, *, device: str = "cpu", output_names: Sequence[str] | None = None,
+def load_runtime(model: Any, *, device: str = "auto", output_names: Sequence[str] | None = None,
                  input_names: Sequence[str] | None = None) -> Runtime:
     """Open ``model`` with the runtime its suffix names (or wrap a torch module / a runtime).
 
-    ``device``: ``cpu`` (default), ``gpu``/``cuda`` or ``auto``.
+    ``device``: ``auto`` (default: a GPU when the runtime has one), ``cpu``, ``gpu``/``cuda``.
     """
     if hasattr(model, "run") and hasattr(model, "output_names"):
         return model  # already a runtime

@@ -376,10 +376,10 @@ def evaluate_kitti_class(seqs: Sequence[_Seq], cfg: KittiConfig) -> dict:
            "AMOTP": 100 * sum(curve["MOTP"]) / n}
     for k in ("MOTA", "MOTP", "MODA", "Recall", "Precision", "F1", "MT", "PT", "ML"):
         out[k] = 100 * float(best[k])
-    for k in ("TP", "FP", "FN", "IDS", "FRAG"):
+    for k in ("TP", "FP", "FN"):
         out[k] = int(best[k])
-    out["IDs"] = out["IDS"]
-    out["Frag"] = out["FRAG"]
+    out["IDs"] = int(best["IDS"])
+    out["Frag"] = int(best["FRAG"])
     out["GT"] = int(num_gt)
     out["best_threshold"] = float(best_thr) if np.isfinite(best_thr) else None
     out["curve"] = curve
@@ -411,19 +411,23 @@ def evaluate_kitti(gt_dir: str | Path, pred_dir: str | Path, classes: str | Iter
                    per_sequence: bool = True) -> dict:
     """Dataset mode: ``{"sequences": {SEQ: {Class: {...}}}, "combined": {Class: {...}}}`` (percent).
 
-    ``gt_dir`` holds KITTI ``label_02`` files ``NNNN.txt``; ``pred_dir`` result files of the same
+    ``gt_dir`` / ``pred_dir`` may also be one label file and one result file. ``gt_dir`` holds KITTI ``label_02`` files ``NNNN.txt``; ``pred_dir`` result files of the same
     names (all classes in one file, score in the 18th column). A missing result file is an error.
     """
     from ..io.kitti import read_kitti_labels
 
     cfg = config or KittiConfig()
     gt_dir, pred_dir = Path(gt_dir), Path(pred_dir)
-    names = list(seqs) if seqs is not None else kitti_sequence_names(gt_dir)
+    if gt_dir.is_file():                      # file mode: one sequence
+        names, files = [gt_dir.stem], {gt_dir.stem: (gt_dir, pred_dir)}
+    else:
+        names = list(seqs) if seqs is not None else kitti_sequence_names(gt_dir)
+        files = {s: (gt_dir / f"{s}.txt", pred_dir / f"{s}.txt") for s in names}
     if not names:
         raise InputError("no KITTI label files found", path=gt_dir)
     tables = {}
     for s in names:
-        g, p = gt_dir / f"{s}.txt", pred_dir / f"{s}.txt"
+        g, p = files[s]
         if not g.is_file():
             raise InputError(f"no label file for sequence {s!r}", path=g)
         if not p.is_file():

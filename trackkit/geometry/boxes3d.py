@@ -311,7 +311,7 @@ def _hull_area(ca: np.ndarray, cb: np.ndarray) -> np.ndarray:
         tol = (1e-12 * scale ** 2)[:, None, None]
         dup = np.zeros(p.shape[:2], dtype=bool)
         dup[:, 4:] = (np.abs(p[:, 4:, None, :] - p[:, None, :4, :]).max(-1)
-                      <= 1e-12 * scale[:, None, None]).any(axis=2)
+                      <= 1e-9 * scale[:, None, None]).any(axis=2)
         pi, pj = p[:, ii], p[:, jj]  # (k, E, 2)
         dvec = pj - pi
         rel = p[:, _HULL_TESTS] - pi[:, :, None, :]  # (k, E, 4, 2)

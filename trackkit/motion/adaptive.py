@@ -25,7 +25,8 @@ from ..association.relation import RelationConfig, box_scale, relation_associati
 from ..core import Detections
 from .cmc import fit_transform
 
-__all__ = ["MotionMode", "ModeConfig", "select_mode", "relation_stage", "RelationStageResult"]
+__all__ = ["MotionMode", "ModeConfig", "select_mode", "relation_stage", "refine_global_motion",
+           "RelationStageResult"]
 
 
 class MotionMode(IntEnum):
@@ -57,12 +58,46 @@ class RelationStageResult:
     warp: np.ndarray | None
 
 
+def refine_global_motion(bank, model, predicted: np.ndarray, dets: Detections, assoc: Association,
+                         track_rows: np.ndarray, det_rows: np.ndarray, make_cost, iou_limit: float,
+                         min_inliers: int = 4, threshold_scale: float = 0.5,
+                         min_shift: float = 0.1) -> RelationStageResult | None:
+    """Normal-mode refinement (beyond the seed): fit one global motion to the IoU matches.
+
+    A camera that rotates or zooms steadily leaves IoU matches near the image centre but loses the
+    objects far from it. The matched pairs' predicted -> detected centres are fitted with a RANSAC
+    similarity; if it moves some matched box by more than ``min_shift`` of the median box size,
+    all states are warped by it and the IoU stage is redone. Returns None when nothing changed.
+    """
+    if len(assoc.pairs) < min_inliers:
+        return None
+    src = predicted[assoc.pairs[:, 0]]
+    dst = dets.boxes[assoc.pairs[:, 1]]
+    size = float(np.median(box_scale(dst)))
+    cs, cd = (src[:, :2] + src[:, 2:]) / 2.0, (dst[:, :2] + dst[:, 2:]) / 2.0
+    A, inl = fit_transform(cs, cd, "similarity", threshold=max(threshold_scale * size, 1.0),
+                           min_inliers=min_inliers)
+    if A is None:
+        return None
+    shift = np.linalg.norm(cs @ A[:, :2].T + A[:, 2] - cs, axis=1)
+    if shift.max(initial=0.0) <= min_shift * size:
+        return None
+    bank.x, bank.P = model.warp(bank.x, bank.P, A)
+    redone = associate(make_cost(model.boxes(bank.x)), track_rows, det_rows, iou_limit)
+    return RelationStageResult(redone, A)
+
+
 def relation_stage(bank, model, predicted: np.ndarray, dets: Detections, track_rows: np.ndarray,
                    det_rows: np.ndarray, relation: RelationConfig, reference: np.ndarray,
                    iou_limit: float = 0.8, consistency: bool = True,
                    consistency_scale: float = 0.5, min_inliers: int = 4,
-                   make_cost=None) -> RelationStageResult:
+                   make_cost=None, iou_first: Association | None = None) -> RelationStageResult:
     """The abnormal-mode association over ``track_rows`` x ``det_rows`` of a track bank.
+
+    Without ``consistency`` the relation filter decides alone (the seed). With it, a global
+    motion consistent with the relation matches is looked for: found, the states are warped and
+    IoU re-associates; not found, the IoU matches ``iou_first`` stand and the relation filter
+    decides only among the tracks and detections they left unmatched.
 
     Args:
         bank, model: the tracker's :class:`~trackkit.lifecycle.TrackBank` and box model (states are
@@ -82,15 +117,23 @@ def relation_stage(bank, model, predicted: np.ndarray, dets: Detections, track_r
         bank.classes[track_rows], relation, trk_neighbours=reference[track_rows])
     assoc = Association(np.column_stack([track_rows[pairs[:, 1]], det_rows[pairs[:, 0]]]).astype(np.int64),
                         track_rows[ut], det_rows[ud])
-    if not consistency or len(pairs) < min_inliers or make_cost is None:
+    if not consistency or make_cost is None:
         return RelationStageResult(assoc, None)
-    src = predicted[assoc.pairs[:, 0]]
-    dst = dets.boxes[assoc.pairs[:, 1]]
-    thr = consistency_scale * float(np.median(box_scale(dst)))
-    A, _ = fit_transform((src[:, :2] + src[:, 2:]) / 2.0, (dst[:, :2] + dst[:, 2:]) / 2.0, "similarity",
-                         threshold=max(thr, 1.0), min_inliers=min_inliers)
+    A = None
+    if len(pairs) >= min_inliers:
+        src = predicted[assoc.pairs[:, 0]]
+        dst = dets.boxes[assoc.pairs[:, 1]]
+        thr = consistency_scale * float(np.median(box_scale(dst)))
+        A, _ = fit_transform((src[:, :2] + src[:, 2:]) / 2.0, (dst[:, :2] + dst[:, 2:]) / 2.0, "similarity",
+                             threshold=max(thr, 1.0), min_inliers=min_inliers)
     if A is None:
-        return RelationStageResult(assoc, None)
+        if iou_first is None or not len(iou_first.pairs):
+            return RelationStageResult(assoc, None)
+        rest = relation_stage(bank, model, predicted, dets, iou_first.unmatched_tracks,
+                              iou_first.unmatched_dets, relation, reference, consistency=False)
+        a = rest.association
+        return RelationStageResult(Association(np.concatenate([iou_first.pairs, a.pairs]),
+                                               a.unmatched_tracks, a.unmatched_dets), None)
     bank.x, bank.P = model.warp(bank.x, bank.P, A)
     predicted = model.boxes(bank.x)
     return RelationStageResult(associate(make_cost(predicted), track_rows, det_rows, iou_limit), A)

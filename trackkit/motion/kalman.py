@@ -85,12 +85,13 @@ class BatchKalman:
         K = PHT @ np.linalg.inv(S)
         x = x + (K @ y[:, :, None])[:, :, 0]
         if self._selects:
-            I_KH = np.repeat(self._eye[None], x.shape[0], axis=0)
-            I_KH[:, :, :m] -= K
+            # Joseph form (I-KH) P (I-KH)^T + K R K^T expanded with K S = P H^T: P - K H P.
+            # Equal to filterpy's Joseph update to rounding (parity-tested), 3x fewer products.
+            P = P - K @ np.swapaxes(PHT, -1, -2)
+            P = (P + np.swapaxes(P, -1, -2)) * 0.5
         else:
             I_KH = self._eye - K @ self.H
-        KT = np.swapaxes(K, -1, -2)
-        P = I_KH @ P @ np.swapaxes(I_KH, -1, -2) + K @ R @ KT
+            P = I_KH @ P @ np.swapaxes(I_KH, -1, -2) + K @ R @ np.swapaxes(K, -1, -2)
         return x, P
 
     def gating_distance(self, x: np.ndarray, P: np.ndarray, z: np.ndarray,

@@ -30,8 +30,8 @@ from ..association.cascade import associate
 from ..association.relation import RelationConfig
 from ..core import Detections, Tracks, TrackState
 from ..errors import InputError
-from ..motion.adaptive import ModeConfig, MotionMode, relation_stage, select_mode
-from ..motion.cmc import IDENTITY, CameraMotionCompensator, CMCConfig
+from ..motion.adaptive import ModeConfig, MotionMode, refine_global_motion, relation_stage, select_mode
+from ..motion.cmc import IDENTITY, CameraMotionCompensator, CMCConfig, compose
 from . import register_tracker
 from .lmot import LMOT, LMOTConfig
 
@@ -52,6 +52,8 @@ class AMFConfig(LMOTConfig):
         relation_min_similarity: fused similarity below this never matches.
         min_appearance: appearance similarity below this never matches (when embeddings exist).
         consistency: global-motion check of relation matches + IoU re-association (beyond seed).
+        refine_motion: in normal mode, fit one global motion to the IoU matches and re-associate
+            when it is not negligible (beyond seed; :func:`~trackkit.motion.adaptive.refine_global_motion`).
         cmc: "none" | "ecc" | "orb" | "detections": compensate every frame (beyond seed).
         cmc_model: "translation" | "similarity" | "affine" | "homography" (frame-based CMC).
         cmc_scale: frame downscale for CMC.
@@ -67,9 +69,10 @@ class AMFConfig(LMOTConfig):
     relation_min_similarity: float = 0.3
     min_appearance: float = 0.5
     consistency: bool = True
+    refine_motion: bool = True
     cmc: str = "none"
     cmc_model: str = "affine"
-    cmc_scale: float = 0.5
+    cmc_scale: float = 0.35
     appearance: str = "auto"
     embedding_momentum: float = 0.8
 
@@ -155,14 +158,20 @@ class AMF(LMOT):
                           cfg.match_thresh_high, cfg.matcher)  # type: ignore[arg-type]
         n_matched = int(reference[first.pairs[:, 0]].sum())
         self.last_mode = select_mode(n_matched, int(reference.sum()), self.modes)
+        make_cost = lambda pred: self.cost_function(pred, dets, cfg.fuse_score)  # noqa: E731
+        res = None
         if self.last_mode == MotionMode.ABNORMAL and high_rows.size:
             res = relation_stage(bank, self.model, predicted, dets, rows, high_rows, self.relation,
                                  reference, iou_limit=cfg.match_thresh_high, consistency=cfg.consistency,
-                                 make_cost=lambda pred: self.cost_function(pred, dets, cfg.fuse_score))
+                                 make_cost=make_cost, iou_first=first)
+        elif cfg.refine_motion:
+            res = refine_global_motion(bank, self.model, predicted, dets, first, rows, high_rows, make_cost,
+                                       cfg.match_thresh_high)
+        if res is not None:
             first = res.association
             if res.warp is not None:
                 predicted = self.model.boxes(bank.x)
-                self.last_warp = res.warp
+                self.last_warp = compose(res.warp, self.last_warp)
         pool = np.concatenate([low_rows, first.unmatched_dets])
         second = associate(self.cost_function(predicted, dets, False), first.unmatched_tracks, pool,
                            cfg.match_thresh_low, cfg.matcher)  # type: ignore[arg-type]

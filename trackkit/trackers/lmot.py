@@ -15,6 +15,7 @@ import numpy as np
 
 from ..association.cascade import two_stage
 from ..association.costs import COST_FUNCTIONS, fuse_score, gate_classes
+from ..association.sparse import sparse_iou_distance
 from ..core import Detections, Tracks
 from ..lifecycle import _CONFIRMED, _LOST, LifecycleConfig
 from .base import BoxTracker, make_motion_model
@@ -88,6 +89,17 @@ class LMOT(BoxTracker):
                 c = gate_classes(c, bank.classes[track_rows], dets.classes[det_rows])
             return c
 
+        if cfg.cost == "iou":
+            def sparse(track_rows: np.ndarray, det_rows: np.ndarray):
+                i, j, c = sparse_iou_distance(predicted[track_rows], dets.boxes[det_rows])
+                if fuse:
+                    c = 1.0 - (1.0 - c) * dets.scores[det_rows[j]]
+                if cfg.class_aware:
+                    same = bank.classes[track_rows[i]] == dets.classes[det_rows[j]]
+                    i, j, c = i[same], j[same], c[same]
+                return i, j, c
+
+            cost.sparse = sparse  # type: ignore[attr-defined]
         return cost
 
     def _step(self, dets: Detections, frame: np.ndarray | None) -> Tracks:

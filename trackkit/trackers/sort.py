@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..association.matching import match
+from ..association.sparse import match_sparse, sparse_iou_distance
 from ..core import Detections, Tracks
 from ..geometry.boxes2d import iou_matrix
 from ..motion.kalman import SortBoxModel
@@ -50,6 +51,28 @@ def sort_assignment(iou: np.ndarray, threshold: float) -> tuple[np.ndarray, np.n
     return pairs[ok], np.concatenate([np.flatnonzero(~assigned), pairs[~ok, 0]])
 
 
+SPARSE_MIN_PAIRS = 4096
+
+
+def sort_assignment_sparse(dets: np.ndarray, tracks: np.ndarray, threshold: float):
+    """SORT's association for large frames: the same maximum-total-IoU assignment, solved on the
+    overlapping pairs only (``1 - IoU`` under a limit just below 1 equals maximising total IoU)."""
+    i, j, c = sparse_iou_distance(dets, tracks)
+    pairs, _, _ = match_sparse(i, j, c, len(dets), len(tracks), np.nextafter(1.0, 0.0))
+    ok = c_of(pairs, i, j, c, len(tracks)) <= 1.0 - threshold
+    assigned = np.zeros(len(dets), dtype=bool)
+    assigned[pairs[:, 0]] = True
+    return pairs[ok], np.concatenate([np.flatnonzero(~assigned), pairs[~ok, 0]])
+
+
+def c_of(pairs: np.ndarray, i: np.ndarray, j: np.ndarray, c: np.ndarray, n_cols: int) -> np.ndarray:
+    """Look up the sparse costs of ``pairs`` (all of which are listed in ``(i, j)``)."""
+    keys = i * n_cols + j
+    order = np.argsort(keys)
+    pos = np.searchsorted(keys[order], pairs[:, 0] * n_cols + pairs[:, 1])
+    return c[order[pos]]
+
+
 class SORT(BoxTracker):
     """SORT: the classic baseline, reproducible against published numbers."""
 
@@ -60,10 +83,13 @@ class SORT(BoxTracker):
     def _step(self, dets: Detections, frame: np.ndarray | None) -> Tracks:
         cfg, bank = self.config, self.bank
         predicted = self.predict_tracks()
-        iou = iou_matrix(dets.boxes, predicted)
-        if cfg.class_aware:
-            iou = np.where(dets.classes[:, None] == bank.classes[None, :], iou, 0.0)
-        pairs, unmatched = sort_assignment(iou, cfg.iou_threshold)
+        if len(dets) * len(predicted) >= SPARSE_MIN_PAIRS and not cfg.class_aware:
+            pairs, unmatched = sort_assignment_sparse(dets.boxes, predicted, cfg.iou_threshold)
+        else:
+            iou = iou_matrix(dets.boxes, predicted)
+            if cfg.class_aware:
+                iou = np.where(dets.classes[:, None] == bank.classes[None, :], iou, 0.0)
+            pairs, unmatched = sort_assignment(iou, cfg.iou_threshold)
         bank.update(pairs[:, 1], dets, pairs[:, 0], self.model)
         bank.spawn(dets, unmatched, self.model)
         report = (bank.time_since_update < 1) & (

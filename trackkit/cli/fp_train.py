@@ -1,0 +1,83 @@
+"""``trackkit fp-train``: train a tracker's FP-SVM on its MOT results labelled against ground truth.
+
+Breuers et al., seed ``003_dfee718529244d9b.txt`` §3: the classifier is trained per tracker, on boxes
+labelled TP / FP by the CLEAR matching at IoU 0.5 (:mod:`trackkit.fusion.labels`).
+"""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..fusion import FeatureConfig, FPConfig, context_features, loso_cross_validate, train_fp_classifier
+from ..fusion.features import feature_names
+from ..fusion.labels import label_mot
+from ..io.mot import read_mot
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "fp-train", help="train a tracker's false-positive classifier (FP-SVM) for svm-union",
+        description="Train the bounding-box-context FP-SVM of one tracker from its MOT result files on "
+                    "sequences with ground truth (one --pred, --gt and optional --dets per sequence, in "
+                    "the same order). Writes a pickle-free .npz model for trackkit fuse --model.")
+    p.add_argument("--pred", nargs="+", required=True, help="the tracker's MOT result files")
+    p.add_argument("--gt", nargs="+", required=True, help="ground-truth files (MOTChallenge gt format)")
+    p.add_argument("--dets", nargs="+", default=None,
+                   help="detection files the tracker ran on (adds the detection-support feature)")
+    p.add_argument("-o", "--output", required=True, help="model file to write (.npz)")
+    p.add_argument("--C", type=float, default=1.0, help="SVM regularisation (default 1)")
+    p.add_argument("--gamma", default="scale", help="RBF gamma: a number or 'scale' (default)")
+    p.add_argument("--relative-height", action="store_true",
+                   help="height feature relative to the sequence's median box height (transfers across cameras)")
+    p.add_argument("--det-score", action="store_true",
+                   help="add the best supporting detection's score as a feature (needs --dets)")
+    p.add_argument("--max-train", type=int, default=6000, help="subsample larger training sets (default 6000)")
+    p.add_argument("--loso", action="store_true",
+                   help="also report leave-one-sequence-out FP removal / TP loss per sequence")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    n = len(args.pred)
+    if len(args.gt) != n:
+        raise InputError(f"{n} --pred files but {len(args.gt)} --gt files (one per sequence)", field="--gt")
+    if args.dets is not None and len(args.dets) != n:
+        raise InputError(f"{n} --pred files but {len(args.dets)} --dets files", field="--dets")
+    if args.det_score and args.dets is None:
+        raise InputError("--det-score needs --dets", field="--det-score")
+    gamma = args.gamma if args.gamma == "scale" else float(args.gamma)
+    fcfg = FeatureConfig(height="relative" if args.relative_height else "pixels", det_score=args.det_score)
+    cfg = FPConfig(C=args.C, gamma=gamma, max_train=args.max_train, features=fcfg)
+    names = feature_names(fcfg, args.dets is not None)
+    feats, labels = {}, {}
+    for k in range(n):
+        res = read_mot(args.pred[k], "result")
+        gt = read_mot(args.gt[k], "gt")
+        det = read_mot(args.dets[k], "det") if args.dets is not None else None
+        key = f"{k}:{args.pred[k]}"
+        feats[key] = context_features(res.frames, res.boxes, None if det is None else det.frames,
+                                      None if det is None else det.boxes, fcfg,
+                                      None if det is None else det.scores)
+        labels[key] = label_mot(gt, res)
+        print(f"{args.pred[k]}: {int((labels[key] == 1).sum())} TP, {int((labels[key] == 0).sum())} FP, "
+              f"{int((labels[key] == -1).sum())} ignored")
+    if args.loso:
+        if n < 2:
+            raise InputError("--loso needs at least two sequences", field="--loso")
+        cv = loso_cross_validate(feats, labels, cfg, names)
+        for key, r in cv.items():
+            print(f"  held out {key.split(':', 1)[1]}: FP removed {r['fp_removed_pct']:.1f}%, "
+                  f"TP lost {r['tp_lost_pct']:.1f}%")
+        print(f"  mean: FP removed {np.mean([r['fp_removed_pct'] for r in cv.values()]):.1f}%, "
+              f"TP lost {np.mean([r['tp_lost_pct'] for r in cv.values()]):.1f}%")
+    X = np.concatenate(list(feats.values()))
+    y = np.concatenate(list(labels.values()))
+    model = train_fp_classifier(X, y, cfg, names, info={"trained_on": list(args.pred)})
+    model.save(Path(args.output))
+    print(f"model ({', '.join(names)}; {model.support_vectors.shape[0]} support vectors): training FP removed "
+          f"{model.info['train_fp_removed_pct']:.1f}%, TP lost {model.info['train_tp_lost_pct']:.1f}% "
+          f"-> {args.output}")
+    return 0

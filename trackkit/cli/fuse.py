@@ -1,0 +1,89 @@
+"""``trackkit fuse``: combine several trackers' MOT result files (Union / Intersection / SVM-Union).
+
+Breuers et al., seed ``003_dfee718529244d9b.txt`` §4 and Algorithm 1; see :mod:`trackkit.fusion`.
+"""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from ..core import Tracks
+from ..errors import InputError
+from ..fusion import METHODS, FPModel, combine
+from ..io.mot import read_mot, write_mot_results
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "fuse", help="combine several trackers' results (union, intersection, svm-union)",
+        description="Combine MOT result files of several trackers on the same sequence: boxes of different "
+                    "trackers with IoU > 0.5 are grouped greedily and averaged; a combined id lives while any "
+                    "member keeps its id. svm-union first drops each tracker's boxes its FP-SVM "
+                    "(trackkit fp-train) classifies as false positives.")
+    p.add_argument("preds", nargs="+", metavar="PRED", help="MOT result files, one per tracker")
+    p.add_argument("-o", "--output", required=True, help="output MOT result file")
+    p.add_argument("--method", choices=METHODS, default="svm-union", help="combination (default svm-union)")
+    p.add_argument("--model", action="append", metavar="M",
+                   help="FP-SVM model (.npz from fp-train): once for all trackers or once per PRED, in order")
+    p.add_argument("--dets", action="append", metavar="DETS",
+                   help="MOT detection file the trackers ran on (once, or once per PRED); needed by models "
+                        "trained with detection support")
+    p.add_argument("--iou", type=float, default=0.5, help="grouping IoU threshold (default 0.5)")
+    p.set_defaults(func=run)
+
+
+def _per_pred(values: list[str] | None, n: int, what: str) -> list[str | None]:
+    if not values:
+        return [None] * n
+    if len(values) == 1:
+        return values * n
+    if len(values) != n:
+        raise InputError(f"give {what} once or once per PRED ({n}), got {len(values)}", field=f"--{what}")
+    return values
+
+
+def fused_frames(fused, with_support: bool = False):
+    """``(frame, Tracks)`` pairs of a :class:`~trackkit.fusion.Fused` result (for the MOT writers)."""
+    cuts = np.flatnonzero(np.diff(fused.frames)) + 1
+    for s, e in zip(np.concatenate([[0], cuts]), np.concatenate([cuts, [len(fused)]])):
+        if e <= s:
+            continue
+        n = e - s
+        yield int(fused.frames[s]), Tracks(fused.ids[s:e], fused.boxes[s:e], fused.scores[s:e],
+                                           np.zeros(n, np.int64), np.ones(n, np.int8), np.full(n, -1, np.int64))
+
+
+def run(args: argparse.Namespace) -> int:
+    if not 0.0 <= args.iou < 1.0:
+        raise InputError(f"--iou must be in [0, 1), got {args.iou}", field="--iou")
+    preds = [read_mot(p, "result") for p in args.preds]
+    n = len(preds)
+    keep = None
+    if args.method == "svm-union":
+        if not args.model:
+            raise InputError("svm-union needs --model (train one per tracker with trackkit fp-train)",
+                             field="--model")
+        models = [FPModel.load(m) for m in _per_pred(args.model, n, "model")]
+        det_paths = _per_pred(args.dets, n, "dets")
+        det_cache: dict[str, object] = {}
+        keep = []
+        for k, (res, model, dpath) in enumerate(zip(preds, models, det_paths)):
+            if model.uses_support and dpath is None:
+                raise InputError(f"model {args.model[min(k, len(args.model) - 1)]} uses detection support: "
+                                 "pass --dets", field="--dets")
+            det = None
+            if dpath is not None and model.uses_support:
+                det = det_cache.get(dpath) or read_mot(dpath, "det")
+                det_cache[dpath] = det
+            feats = model.features(res.frames, res.boxes, None if det is None else det.frames,
+                                   None if det is None else det.boxes, None if det is None else det.scores)
+            keep.append(model.keep(feats))
+            print(f"{args.preds[k]}: FP-SVM keeps {int(keep[-1].sum())} of {len(res)} boxes")
+    elif args.model:
+        raise InputError(f"--model is only used by svm-union, not {args.method}", field="--model")
+    fused = combine(preds, args.method, keep=keep, iou_threshold=args.iou)
+    rows = write_mot_results(Path(args.output), fused_frames(fused))
+    print(f"{args.method} of {n} trackers: {rows} boxes, {len(np.unique(fused.ids))} ids -> {args.output}")
+    return 0
