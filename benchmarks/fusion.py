@@ -179,7 +179,8 @@ def experiment(test: list[Seq], train: list[Seq] | None, members: dict, fcfg: Fe
                 if fitted is None or train is None:
                     X = np.concatenate([cache[id(s), tname][2] for s in tr])
                     y = np.concatenate([cache[id(s), tname][1] for s in tr])
-                    fitted = train_fp_classifier(X, y, svm, feature_names(fcfg, True))
+                    groups = np.concatenate([np.full(len(cache[id(s), tname][1]), i) for i, s in enumerate(tr)])
+                    fitted = train_fp_classifier(X, y, svm, feature_names(fcfg, True), groups=groups)
                 keep[id(seq), tname] = fitted.keep(cache[id(seq), tname][2])
     log(f"  FP-SVMs trained in {time.perf_counter() - t0:.1f} s")
     names = list(members)
@@ -284,6 +285,9 @@ def main(argv=None) -> int:
     ap.add_argument("--features", choices=sorted(FEATURE_SETS), default="relative+score")
     ap.add_argument("--C", type=float, default=1.0)
     ap.add_argument("--max-train", type=int, default=4000)
+    ap.add_argument("--max-tp-loss", type=float, default=None,
+                    help="operating point: threshold at this quantile of out-of-fold training TP decisions "
+                         "(default: the SVM boundary)")
     ap.add_argument("--members", default=None, help="comma list of member names (default: all)")
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
@@ -299,7 +303,7 @@ def main(argv=None) -> int:
         members = {k: members[k] for k in args.members.split(",")}
     loso = train_root.resolve() == root.resolve()
     fcfg = FEATURE_SETS[args.features]
-    svm = replace(FPConfig(), C=args.C, max_train=args.max_train, features=fcfg)
+    svm = replace(FPConfig(), C=args.C, max_train=args.max_train, features=fcfg, max_tp_loss=args.max_tp_loss)
     print(f"fusion benchmark: {kind} root {root}, classes {classes}, members {list(members)}, "
           f"features {args.features} {feature_names(fcfg)}, training "
           f"{'leave-one-sequence-out' if loso else f'on {train_root}'}")
@@ -309,11 +313,10 @@ def main(argv=None) -> int:
     agg = aggregate(recs)
     print_tables(agg)
     if args.json:
-        meta = {"root": str(root), "train_root": str(train_root), "loso": loso, "features": args.features,
-                "C": args.C, "max_train": args.max_train, "members": {k: [v[0], v[1], v[2]] for k, v in members.items()}}
         flat = [{k: v for k, v in r.items() if k != "_raw"} for r in recs] + agg
         for r in flat:
-            r.update(train_root=meta["train_root"], loso=loso, features=args.features)
+            r.update(train_root=str(train_root), loso=loso, features=args.features, C=args.C,
+                     max_tp_loss=args.max_tp_loss)
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(flat, indent=1, default=float))
         print(f"\nwrote {len(flat)} records to {args.json}")

@@ -49,7 +49,11 @@ class FPConfig:
         class_weight: ``None`` or ``"balanced"`` (FPs are the minority class).
         threshold: decision value below which a box is dropped (0 = the SVM's own boundary).
         max_tp_loss: if set, the threshold is instead lowered/raised so that this fraction of the
-            *training* TPs falls below it (a recall-preserving operating point; seed Table 2 loses ~5%).
+            training TPs falls below it (a recall-preserving operating point; seed Table 2 loses ~5%).
+            With ``groups`` (the sequence of each row) and ``calibrate_folds >= 2``, the TP decision
+            values come from a grouped k-fold over the training sequences (out-of-sample, so the
+            loss on new sequences is what was asked for); otherwise from the fitted model itself.
+        calibrate_folds: number of sequence-grouped folds of that calibration (0 = in-sample).
         max_train: largest training set; bigger sets are subsampled (stratified, seeded) to bound the
             SVC's O(n^2) fit.
         seed: subsampling seed.
@@ -61,6 +65,7 @@ class FPConfig:
     class_weight: str | None = None
     threshold: float = 0.0
     max_tp_loss: float | None = None
+    calibrate_folds: int = 3
     max_train: int = 6000
     seed: int = 0
     features: FeatureConfig = field(default_factory=FeatureConfig)
@@ -212,11 +217,40 @@ def _subsample(y: np.ndarray, limit: int, seed: int) -> np.ndarray:
     return np.sort(np.concatenate(picked))
 
 
+def _fit(X: np.ndarray, y: np.ndarray, config: FPConfig, feature_names, threshold: float) -> FPModel:
+    sel = _subsample(y, config.max_train, config.seed)
+    pipe = make_pipeline(config)
+    pipe.fit(X[sel], y[sel])
+    model = FPModel.from_pipeline(pipe, threshold=threshold, feature_names=feature_names,
+                                  feature_config=config.features)
+    model.info["n_fit"] = int(sel.size)
+    return model
+
+
+def _out_of_fold_tp_decisions(X, y, groups, config: FPConfig, feature_names) -> np.ndarray | None:
+    """Decision values of the training TPs from models fitted without their sequence (grouped k-fold)."""
+    uniq = np.unique(groups)
+    k = min(config.calibrate_folds, uniq.size)
+    if k < 2:
+        return None
+    fold_of = {g: i % k for i, g in enumerate(uniq)}
+    fold = np.array([fold_of[g] for g in groups])
+    out = []
+    for f in range(k):
+        tr, te = fold != f, (fold == f) & (y == 1)
+        if not te.any() or (y[tr] == 1).sum() == 0 or (y[tr] == 0).sum() == 0:
+            continue
+        out.append(_fit(X[tr], y[tr], config, feature_names, 0.0).decision_function(X[te]))
+    return np.concatenate(out) if out else None
+
+
 def train_fp_classifier(X, y, config: FPConfig = FPConfig(),
-                        feature_names: Sequence[str] | None = None, info: dict | None = None) -> FPModel:
+                        feature_names: Sequence[str] | None = None, info: dict | None = None,
+                        groups=None) -> FPModel:
     """Fit the FP-SVM on features ``X`` ``(N, F)`` and labels ``y`` (1 TP, 0 FP, -1 ignored).
 
-    Raises :class:`InputError` when the training set lacks one of the two classes.
+    ``groups`` (optional, ``(N,)``): the sequence of each row, used by the ``max_tp_loss``
+    calibration. Raises :class:`InputError` when the training set lacks one of the two classes.
     """
     X = np.asarray(X, dtype=np.float64)
     y = np.asarray(y).astype(np.int64, copy=False).reshape(-1)
@@ -229,20 +263,29 @@ def train_fp_classifier(X, y, config: FPConfig = FPConfig(),
         raise InputError(f"{X.shape[1]} feature columns for names {list(feature_names)}", field="features")
     valid = y >= 0
     X, y = X[valid], y[valid]
+    if groups is not None:
+        groups = np.asarray(groups).reshape(-1)
+        if groups.shape[0] != valid.shape[0]:
+            raise InputError(f"{groups.shape[0]} groups for {valid.shape[0]} rows", field="groups")
+        groups = groups[valid]
     n_tp, n_fp = int((y == 1).sum()), int((y == 0).sum())
     if n_tp == 0 or n_fp == 0:
         raise InputError(f"training needs both TP and FP boxes (got {n_tp} TP, {n_fp} FP)", field="labels")
-    sel = _subsample(y, config.max_train, config.seed)
-    pipe = make_pipeline(config)
-    pipe.fit(X[sel], y[sel])
-    model = FPModel.from_pipeline(pipe, threshold=config.threshold, feature_names=feature_names,
-                                  feature_config=config.features)
+    model = _fit(X, y, config, feature_names, config.threshold)
+    calibration = None
     if config.max_tp_loss is not None:
-        dec = model.decision_function(X[y == 1])
+        dec = None
+        if groups is not None and config.calibrate_folds >= 2:
+            dec = _out_of_fold_tp_decisions(X, y, groups, config, feature_names)
+            calibration = None if dec is None else f"grouped {min(config.calibrate_folds, np.unique(groups).size)}-fold"
+        if dec is None:
+            dec = model.decision_function(X[y == 1])
+            calibration = "in-sample"
         model.threshold = float(np.quantile(dec, config.max_tp_loss))
     dec_all = model.decision_function(X)
     dropped = dec_all <= model.threshold
-    model.info = {"n_tp": n_tp, "n_fp": n_fp, "n_fit": int(sel.size), "C": config.C,
+    model.info = {"n_tp": n_tp, "n_fp": n_fp, "n_fit": model.info["n_fit"], "C": config.C,
+                  "calibration": calibration, "threshold": model.threshold,
                   "gamma_param": config.gamma, "class_weight": config.class_weight,
                   "max_tp_loss": config.max_tp_loss,
                   "train_fp_removed_pct": 100.0 * float(dropped[y == 0].mean()),
@@ -274,7 +317,8 @@ def loso_cross_validate(features: Mapping[str, np.ndarray], labels: Mapping[str,
     for held, train in leave_one_sequence_out(list(features)):
         X = np.concatenate([np.asarray(features[s], dtype=np.float64) for s in train])
         y = np.concatenate([np.asarray(labels[s]) for s in train])
-        model = train_fp_classifier(X, y, config, feature_names, info={"trained_on": train})
+        groups = np.concatenate([np.full(len(labels[s]), i) for i, s in enumerate(train)])
+        model = train_fp_classifier(X, y, config, feature_names, info={"trained_on": train}, groups=groups)
         dec = model.decision_function(features[held])
         keep = dec > model.threshold
         lab = np.asarray(labels[held])

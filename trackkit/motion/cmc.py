@@ -248,8 +248,11 @@ def estimate_from_detections(prev_boxes: np.ndarray, cur_boxes: np.ndarray,
     rows, cols = rows[keep], cols[keep]
     src = (prev_boxes[cols, :2] + prev_boxes[cols, 2:]) / 2.0
     dst = (cur_boxes[rows, :2] + cur_boxes[rows, 2:]) / 2.0
-    thr = threshold_scale * float(np.median(s_cur))
-    A, inl = fit_transform(src, dst, model, threshold=max(thr, 1.0), min_inliers=min_inliers)
+    thr = max(threshold_scale * float(np.median(s_cur)), 1.0)
+    if model == "similarity":
+        A, inl = _grouped_ransac_similarity(src, dst, rows, thr, min_inliers)
+    else:
+        A, inl = fit_transform(src, dst, model, threshold=thr, min_inliers=min_inliers)
     if A is None:
         return None, empty
     # one correspondence per current box: the inlier closest to the fitted motion
@@ -262,6 +265,48 @@ def estimate_from_detections(prev_boxes: np.ndarray, cur_boxes: np.ndarray,
     sel = first & np.isfinite(e_s)
     pairs = np.column_stack([r_s[sel], c_s[sel]]).astype(np.int64)
     return A, pairs
+
+
+def _grouped_ransac_similarity(src: np.ndarray, dst: np.ndarray, group: np.ndarray, threshold: float,
+                               min_inliers: int, n_hypotheses: int = 768, scale_range=(0.4, 2.5)):
+    """2-point RANSAC for a similarity where each *group* (one current box with its several
+    candidate partners) counts at most once as an inlier, so a degenerate transform that maps many
+    candidates onto one box cannot win. All hypotheses are scored at once (``H x K``)."""
+    k = src.shape[0]
+    if k < 2:
+        return None, np.zeros(k, dtype=bool)
+    rng = np.random.default_rng(0)  # deterministic: same input, same estimate
+    i = rng.integers(0, k, n_hypotheses)
+    j = rng.integers(0, k, n_hypotheses)
+    z, w = src[:, 0] + 1j * src[:, 1], dst[:, 0] + 1j * dst[:, 1]
+    ok = (group[i] != group[j]) & (np.abs(z[i] - z[j]) > threshold)
+    i, j = i[ok], j[ok]
+    if i.size == 0:
+        return None, np.zeros(k, dtype=bool)
+    a = (w[i] - w[j]) / (z[i] - z[j])  # w = a z + b
+    b = w[i] - a * z[i]
+    good = (np.abs(a) > scale_range[0]) & (np.abs(a) < scale_range[1])
+    a, b = a[good], b[good]
+    if a.size == 0:
+        return None, np.zeros(k, dtype=bool)
+    inl = np.abs(a[:, None] * z[None, :] + b[:, None] - w[None, :]) <= threshold  # (H, K)
+    n_groups = int(group.max()) + 1
+    hit = np.zeros((a.size, n_groups), dtype=bool)
+    hh, kk = np.nonzero(inl)
+    hit[hh, group[kk]] = True
+    score = hit.sum(axis=1)
+    best = int(score.argmax())
+    if score[best] < min_inliers:
+        return None, np.zeros(k, dtype=bool)
+    mask = inl[best]
+    # least-squares similarity on the inliers (complex linear regression w = a z + b)
+    zi, wi = z[mask], w[mask]
+    zc, wc = zi - zi.mean(), wi - wi.mean()
+    a_ls = (np.conj(zc) @ wc) / max(float(np.real(np.conj(zc) @ zc)), 1e-12)
+    b_ls = wi.mean() - a_ls * zi.mean()
+    A = np.array([[a_ls.real, -a_ls.imag, b_ls.real], [a_ls.imag, a_ls.real, b_ls.imag]])
+    mask = np.abs(a_ls * z + b_ls - w) <= threshold
+    return A, mask
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,97 @@
+"""KITTI evaluator: AB3DMOT's published numbers on its own result files (data README), 3D IoU 0.25
+and 0.5, to 0.05 for every metric; plus the devkit rules on hand-built frames."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from trackkit.eval.kitti import KittiConfig, evaluate_kitti, recall_thresholds
+
+# AB3DMOT's evaluator on reference/ab3dmot_train (../shared/data/README.md)
+README_025 = {
+    "Car": dict(sAMOTA=87.75, AMOTA=40.39, AMOTP=73.69, MOTA=78.33, MOTP=79.00, IDs=0, Frag=33, FP=747, FN=2654),
+    "Pedestrian": dict(sAMOTA=57.30, AMOTA=-18.43, AMOTP=43.59, MOTA=59.61, MOTP=56.46, IDs=1, Frag=6, FP=78,
+                       FN=455),
+    "Cyclist": dict(sAMOTA=53.10, AMOTA=19.77, AMOTP=50.97, MOTA=34.83, MOTP=68.83, IDs=0, Frag=0, FP=17, FN=316),
+}
+README_050 = {"Car": dict(sAMOTA=84.53, MOTA=76.27), "Pedestrian": dict(sAMOTA=15.31, MOTA=17.40),
+              "Cyclist": dict(sAMOTA=47.97, MOTA=33.86)}
+
+
+@pytest.mark.parametrize("thr, table", [(0.25, README_025), (0.5, README_050)])
+def test_reproduces_ab3dmot_evaluator(kitti_root, thr, table):
+    ref = kitti_root / "reference" / "ab3dmot_train"
+    if not ref.is_dir():
+        pytest.skip(f"{ref} not found")
+    out = evaluate_kitti(kitti_root / "train" / "label", ref, "Car,Pedestrian,Cyclist",
+                         config=KittiConfig(threshold=thr), per_sequence=False)
+    for cls, expected in table.items():
+        got = out["combined"][cls]
+        for key, val in expected.items():
+            if isinstance(val, int):
+                assert got[key] == val, (cls, key)
+            else:
+                assert got[key] == pytest.approx(val, abs=0.05), (cls, key)
+
+
+class _Tab:
+    """Minimal KittiTable-like object for hand-built frames."""
+
+    def __init__(self, rows):
+        self.frames = np.array([r[0] for r in rows], np.int64)
+        self.ids = np.array([r[1] for r in rows], np.int64)
+        self.types = np.array([r[2] for r in rows], dtype=object)
+        self.truncated = np.array([r[3] for r in rows], float)
+        self.occluded = np.array([r[4] for r in rows], np.int64)
+        self.boxes2d = np.array([r[5] for r in rows], float).reshape(-1, 4)
+        self.boxes3d = np.array([r[6] for r in rows], float).reshape(-1, 7)
+        self.scores = np.array([r[7] if len(r) > 7 else np.nan for r in rows], float)
+
+
+def _eval(gt_rows, pred_rows, tmp_path, **cfg):
+    from trackkit.eval import kitti
+
+    gt, pred = _Tab(gt_rows), _Tab(pred_rows)
+    seq = kitti._prepare("s", gt, pred, "car", KittiConfig(**cfg), 0)
+    return kitti.evaluate_kitti_class([seq], KittiConfig(**cfg))
+
+
+CAR = [0, 1.5, 10, 4, 1.6, 1.5, 0]          # x y z l w h yaw (camera frame, bottom centre)
+B2 = [100, 100, 200, 180]
+
+
+def test_devkit_ignore_rules(tmp_path):
+    far = [30, 1.5, 40, 4, 1.6, 1.5, 0]
+    gt = [(f, 1, "Car", 0, 0, B2, CAR) for f in range(4)]
+    gt += [(f, 2, "Car", 2, 0, [300, 100, 400, 180], far) for f in range(4)]   # truncated: ignored
+    gt += [(f, -1, "DontCare", -1, -1, [600, 100, 700, 200], [0] * 7) for f in range(4)]
+    pred = [(f, 10, "Car", 0, 0, B2, CAR, 5.0) for f in range(4)]
+    pred += [(f, 11, "Car", 0, 0, [300, 100, 400, 180], far, 5.0) for f in range(4)]      # on ignored gt
+    pred += [(f, 12, "Car", 0, 0, [610, 110, 690, 190], [50, 1.5, 60, 4, 1.6, 1.5, 0], 5.0) for f in range(4)]
+    pred += [(f, 13, "Car", 0, 0, [800, 100, 900, 120], [80, 1.5, 60, 4, 1.6, 1.5, 0], 5.0) for f in range(4)]
+    out = _eval(gt, pred, tmp_path)
+    # FP: none (12 in DontCare, 13 only 20 px high); FN: none; ignored gt neither TP-for-MOTA nor FN
+    assert (out["FP"], out["FN"], out["IDs"]) == (0, 0, 0)
+    assert out["MOTA"] == pytest.approx(100.0)
+    assert out["TP"] == 8       # AB3DMOT counts the matches on the ignored gt in TP (not in MOTA's GT)
+
+
+def test_id_switch_and_fragment(tmp_path):
+    gt = [(f, 1, "Car", 0, 0, B2, CAR) for f in range(6)]
+    pred = [(f, 10 if f < 3 else 11, "Car", 0, 0, B2, CAR, 1.0) for f in range(6) if f != 4]
+    out = _eval(gt, pred, tmp_path)
+    # frames 0-2 id 10, 3 id 11, 4 missed, 5 id 11: one switch (frame 3). Devkit fragments: the
+    # re-acquisition at frame 5 counts; the switch at 3 does not, as the devkit's fragment test
+    # needs the *next* appearance tracked too (frame 4 is missed)
+    assert (out["IDs"], out["FN"], out["FP"]) == (1, 1, 0)
+    assert out["Frag"] == 1
+    assert out["MOTA"] == pytest.approx(100 * (1 - 2 / 6))
+
+
+def test_recall_thresholds_walk():
+    # 10 gt, 8 matched scores, recall points in 1/5 steps: the score at which recall reaches each
+    # point becomes its threshold (0.8 -> 0.2, 0.6 -> 0.4, 0.4 -> 0.6); the last score always
+    # takes the next point (AB3DMOT), here 0.8; the recall-0 point is dropped
+    thr, rec = recall_thresholds([0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3, 0.2], 10, points=5)
+    assert rec == pytest.approx([0.2, 0.4, 0.6, 0.8])
+    assert thr == pytest.approx([0.8, 0.6, 0.4, 0.2])
