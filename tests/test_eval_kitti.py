@@ -9,13 +9,13 @@ from trackkit.eval.kitti import KittiConfig, evaluate_kitti, recall_thresholds
 
 # AB3DMOT's evaluator on reference/ab3dmot_train (../shared/data/README.md)
 README_025 = {
-    "Car": dict(sAMOTA=87.75, AMOTA=40.39, AMOTP=73.69, MOTA=78.33, MOTP=79.00, IDs=0, Frag=33, FP=747, FN=2654),
-    "Pedestrian": dict(sAMOTA=57.30, AMOTA=-18.43, AMOTP=43.59, MOTA=59.61, MOTP=56.46, IDs=1, Frag=6, FP=78,
-                       FN=455),
-    "Cyclist": dict(sAMOTA=53.10, AMOTA=19.77, AMOTP=50.97, MOTA=34.83, MOTP=68.83, IDs=0, Frag=0, FP=17, FN=316),
+    "Car": {"sAMOTA": 87.75, "AMOTA": 40.39, "AMOTP": 73.69, "MOTA": 78.33, "MOTP": 79.00, "IDs": 0, "Frag": 33, "FP": 747, "FN": 2654},
+    "Pedestrian": {"sAMOTA": 57.30, "AMOTA": -18.43, "AMOTP": 43.59, "MOTA": 59.61, "MOTP": 56.46, "IDs": 1, "Frag": 6, "FP": 78,
+                       "FN": 455},
+    "Cyclist": {"sAMOTA": 53.10, "AMOTA": 19.77, "AMOTP": 50.97, "MOTA": 34.83, "MOTP": 68.83, "IDs": 0, "Frag": 0, "FP": 17, "FN": 316},
 }
-README_050 = {"Car": dict(sAMOTA=84.53, MOTA=76.27), "Pedestrian": dict(sAMOTA=15.31, MOTA=17.40),
-              "Cyclist": dict(sAMOTA=47.97, MOTA=33.86)}
+README_050 = {"Car": {"sAMOTA": 84.53, "MOTA": 76.27}, "Pedestrian": {"sAMOTA": 15.31, "MOTA": 17.40},
+              "Cyclist": {"sAMOTA": 47.97, "MOTA": 33.86}}
 
 
 @pytest.mark.parametrize("thr, table", [(0.25, README_025), (0.5, README_050)])

@@ -21,8 +21,7 @@ TOL = 1e-9
 
 def _write(path, frames, ids, boxes_xyxy, conf):
     with open(path, "w") as fh:
-        for f, i, b, c in zip(frames, ids, boxes_xyxy, conf):
-            fh.write(f"{int(f)},{int(i)},{b[0]:.3f},{b[1]:.3f},{b[2] - b[0]:.3f},{b[3] - b[1]:.3f},{c:.4f},-1,-1,-1\n")
+        fh.writelines(f"{int(f)},{int(i)},{b[0]:.3f},{b[1]:.3f},{b[2] - b[0]:.3f},{b[3] - b[1]:.3f},{c:.4f},-1,-1,-1\n" for f, i, b, c in zip(frames, ids, boxes_xyxy, conf))
 
 
 def _sort_results(det_path, out_path):

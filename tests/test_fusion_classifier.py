@@ -109,3 +109,22 @@ def test_feature_shape_checked():
         model.decision_function(X[:, :3])
     with pytest.raises(InputError, match="detections"):
         model.features([1], np.array([[0, 0, 10, 10.0]]))
+
+
+def test_grouped_calibration_uses_out_of_fold_decisions():
+    parts = [_data(500, 20 + k) for k in range(4)]
+    X = np.concatenate([p[0] for p in parts])
+    y = np.concatenate([p[1] for p in parts])
+    groups = np.repeat(np.arange(4), 500)
+    model = train_fp_classifier(X, y, FPConfig(max_tp_loss=0.05, calibrate_folds=2), groups=groups)
+    assert model.info["calibration"] == "grouped 2-fold"
+    # threshold = 5% quantile of TP decisions of models that did not see those rows
+    from trackkit.fusion.classifier import _fit
+    fold = groups % 2
+    dec = np.concatenate([_fit(X[fold != f], y[fold != f], FPConfig(), model.feature_names, 0.0)
+                          .decision_function(X[(fold == f) & (y == 1)]) for f in range(2)])
+    assert model.threshold == pytest.approx(np.quantile(dec, 0.05))
+    Xt, yt = _data(2000, 99)
+    lost = (~model.keep(Xt[yt == 1])).mean()
+    assert 0.01 < lost < 0.10
+    assert train_fp_classifier(X, y, FPConfig(max_tp_loss=0.05)).info["calibration"] == "in-sample"

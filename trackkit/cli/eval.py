@@ -75,8 +75,8 @@ def _run_mot(args) -> tuple[dict, dict | None]:
     from ..eval import mot
 
     gt, pred = Path(args.gt), Path(args.pred)
-    common = dict(metrics=args.metrics, threshold=args.iou, benchmark=args.benchmark,
-                  min_visibility=args.min_visibility)
+    common = {"metrics": args.metrics, "threshold": args.iou, "benchmark": args.benchmark,
+                  "min_visibility": args.min_visibility}
     if gt.is_file():
         if not pred.is_file():
             raise InputError("file mode: --pred must be a result file when --gt is a file", path=pred)

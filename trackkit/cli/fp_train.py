@@ -34,6 +34,9 @@ def register(sub) -> None:
                    help="height feature relative to the sequence's median box height (transfers across cameras)")
     p.add_argument("--det-score", action="store_true",
                    help="add the best supporting detection's score as a feature (needs --dets)")
+    p.add_argument("--max-tp-loss", type=float, default=None,
+                   help="operating point: drop a box only below the decision value that loses this fraction of "
+                        "training TPs, measured out-of-fold over the sequences (e.g. 0.03; default: SVM boundary)")
     p.add_argument("--max-train", type=int, default=6000, help="subsample larger training sets (default 6000)")
     p.add_argument("--loso", action="store_true",
                    help="also report leave-one-sequence-out FP removal / TP loss per sequence")
@@ -50,7 +53,9 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--det-score needs --dets", field="--det-score")
     gamma = args.gamma if args.gamma == "scale" else float(args.gamma)
     fcfg = FeatureConfig(height="relative" if args.relative_height else "pixels", det_score=args.det_score)
-    cfg = FPConfig(C=args.C, gamma=gamma, max_train=args.max_train, features=fcfg)
+    if args.max_tp_loss is not None and not 0.0 <= args.max_tp_loss < 1.0:
+        raise InputError(f"--max-tp-loss must be in [0, 1), got {args.max_tp_loss}", field="--max-tp-loss")
+    cfg = FPConfig(C=args.C, gamma=gamma, max_train=args.max_train, features=fcfg, max_tp_loss=args.max_tp_loss)
     names = feature_names(fcfg, args.dets is not None)
     feats, labels = {}, {}
     for k in range(n):
@@ -75,7 +80,8 @@ def run(args: argparse.Namespace) -> int:
               f"TP lost {np.mean([r['tp_lost_pct'] for r in cv.values()]):.1f}%")
     X = np.concatenate(list(feats.values()))
     y = np.concatenate(list(labels.values()))
-    model = train_fp_classifier(X, y, cfg, names, info={"trained_on": list(args.pred)})
+    groups = np.concatenate([np.full(len(v), i) for i, v in enumerate(labels.values())])
+    model = train_fp_classifier(X, y, cfg, names, info={"trained_on": list(args.pred)}, groups=groups)
     model.save(Path(args.output))
     print(f"model ({', '.join(names)}; {model.support_vectors.shape[0]} support vectors): training FP removed "
           f"{model.info['train_fp_removed_pct']:.1f}%, TP lost {model.info['train_tp_lost_pct']:.1f}% "

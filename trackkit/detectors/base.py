@@ -94,7 +94,7 @@ class InputSpec:
         if not self.letterbox:
             return Letterbox(W / w, H / h, 0.0, 0.0, (h, w))
         s = min(H / h, W / w)
-        nw, nh = round(w * s), round(h * s)
+        nw, nh = max(1, round(w * s)), max(1, round(h * s))  # a sliver frame keeps one pixel
         return Letterbox(nw / w, nh / h, (W - nw) / 2.0, (H - nh) / 2.0, (h, w))
 
 

@@ -8,16 +8,53 @@ AB3DMOT's sAMOTA, and single-object OPE.
 * :func:`evaluate_kitti` — KITTI 2D / 3D / BEV with the devkit rules, sAMOTA / AMOTA / AMOTP.
 * :func:`evaluate_ope` — SOT Success / Precision.
 """
-from .engine import (ALPHAS, SequenceData, clear_matches, clear_metrics, combine, evaluate_data,
-                     evaluate_frames, hota_metrics, identity_metrics, prepare_sequence, summary)
+from .engine import (
+                     ALPHAS,
+                     SequenceData,
+                     clear_matches,
+                     clear_metrics,
+                     combine,
+                     evaluate_data,
+                     evaluate_frames,
+                     hota_metrics,
+                     identity_metrics,
+                     prepare_sequence,
+                     summary,
+)
 from .kitti import KittiConfig, evaluate_kitti
-from .mot import (PredictionLabels, evaluate_mot, evaluate_mot_root, evaluate_sequence, match_predictions,
-                  mot_sequence, read_seqmap)
+from .mot import (
+                     PredictionLabels,
+                     evaluate_mot,
+                     evaluate_mot_root,
+                     evaluate_sequence,
+                     match_predictions,
+                     mot_sequence,
+                     read_seqmap,
+)
 from .sot import OPEResult, evaluate_ope, frame_scores
 
 __all__ = [
-    "ALPHAS", "SequenceData", "prepare_sequence", "evaluate_frames", "evaluate_data", "combine", "summary",
-    "clear_metrics", "clear_matches", "identity_metrics", "hota_metrics",
-    "evaluate_sequence", "evaluate_mot", "evaluate_mot_root", "match_predictions", "PredictionLabels",
-    "mot_sequence", "read_seqmap", "KittiConfig", "evaluate_kitti", "OPEResult", "evaluate_ope", "frame_scores",
+                     "ALPHAS",
+                     "KittiConfig",
+                     "OPEResult",
+                     "PredictionLabels",
+                     "SequenceData",
+                     "clear_matches",
+                     "clear_metrics",
+                     "combine",
+                     "evaluate_data",
+                     "evaluate_frames",
+                     "evaluate_kitti",
+                     "evaluate_mot",
+                     "evaluate_mot_root",
+                     "evaluate_ope",
+                     "evaluate_sequence",
+                     "frame_scores",
+                     "hota_metrics",
+                     "identity_metrics",
+                     "match_predictions",
+                     "mot_sequence",
+                     "prepare_sequence",
+                     "read_seqmap",
+                     "summary",
 ]

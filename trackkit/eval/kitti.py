@@ -50,7 +50,6 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from ..errors import InputError
-from ..geometry.boxes2d import iou_matrix
 
 NEIGHBOUR = {"car": "van", "pedestrian": "person_sitting"}
 CLASS_NAMES = {"car": "Car", "pedestrian": "Pedestrian", "cyclist": "Cyclist"}
@@ -93,23 +92,19 @@ class _Seq:
 
     def finish(self) -> None:
         """Flat per-row arrays used by the passes (gt rows and prediction rows in frame order)."""
-        cat = lambda xs, dt: np.concatenate(xs).astype(dt) if xs else np.zeros(0, dt)  # noqa: E731
+        cat = lambda xs, dt: np.concatenate(xs).astype(dt) if xs else np.zeros(0, dt)
         g_id, p_id = cat(self.gt_ids, np.int64), cat(self.tr_ids, np.int64)
         tracks = np.array(sorted(self.tr_track_rows), dtype=np.int64)
         order = np.argsort(g_id, kind="stable")
         _, first = np.unique(g_id[order], return_index=True)
         bounds = np.append(first, len(order))
-        self.flat = dict(
-            g_id=g_id, g_ign=cat(self.gt_ign, bool), p_id=p_id, p_row=cat(self.tr_rows, np.int64),
-            p_soft=cat(self.tr_soft_ign, bool), tracks=tracks, p_track=np.searchsorted(tracks, p_id),
-            g_start=np.cumsum([0] + [len(x) for x in self.gt_ids]),
-            p_start=np.cumsum([0] + [len(x) for x in self.tr_ids]),
-            active=[f for f in range(len(self.gt_ids)) if len(self.gt_ids[f]) and len(self.tr_ids[f])],
-            traj_order=order, traj_bounds=list(zip(bounds[:-1].tolist(), bounds[1:].tolist())))
-
-
-def _kitti_iou2d(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return iou_matrix(a, b)
+        self.flat = {
+            "g_id": g_id, "g_ign": cat(self.gt_ign, bool), "p_id": p_id, "p_row": cat(self.tr_rows, np.int64),
+            "p_soft": cat(self.tr_soft_ign, bool), "tracks": tracks, "p_track": np.searchsorted(tracks, p_id),
+            "g_start": np.cumsum([0] + [len(x) for x in self.gt_ids]),
+            "p_start": np.cumsum([0] + [len(x) for x in self.tr_ids]),
+            "active": [f for f in range(len(self.gt_ids)) if len(self.gt_ids[f]) and len(self.tr_ids[f])],
+            "traj_order": order, "traj_bounds": list(zip(bounds[:-1].tolist(), bounds[1:].tolist()))}
 
 
 def _ioa(a: np.ndarray, regions: np.ndarray) -> np.ndarray:
@@ -124,16 +119,42 @@ def _ioa(a: np.ndarray, regions: np.ndarray) -> np.ndarray:
         return np.where(inter > 0, inter / area, 0.0)
 
 
-def _similarity(kind: str, gt, pred, gi: np.ndarray, pi: np.ndarray) -> np.ndarray:
+def _frame_similarities(kind: str, gt, pred, g_by: list, p_by: list) -> list[np.ndarray]:
+    """``(n_gt, n_pred)`` IoU of every frame, computed for all same-frame pairs in one batch."""
+    shapes = [(len(g), len(p)) for g, p in zip(g_by, p_by)]
+    I = np.concatenate([np.repeat(g, len(p)) for g, p in zip(g_by, p_by)] + [np.zeros(0, np.int64)])
+    J = np.concatenate([np.tile(p, len(g)) for g, p in zip(g_by, p_by)] + [np.zeros(0, np.int64)])
+    val = np.zeros(len(I))
     if kind == "iou2d":
-        return _kitti_iou2d(gt.boxes2d[gi], pred.boxes2d[pi])
-    from ..geometry import boxes3d
+        a, b = gt.boxes2d[I], pred.boxes2d[J]
+        iw = np.minimum(a[:, 2], b[:, 2]) - np.maximum(a[:, 0], b[:, 0])
+        ih = np.minimum(a[:, 3], b[:, 3]) - np.maximum(a[:, 1], b[:, 1])
+        inter = np.where((iw > 0) & (ih > 0), iw * ih, 0.0)
+        union = ((a[:, 2] - a[:, 0]) * (a[:, 3] - a[:, 1]) + (b[:, 2] - b[:, 0]) * (b[:, 3] - b[:, 1]) - inter)
+        ok = inter > 0
+        val[ok] = inter[ok] / union[ok]
+    elif kind in ("iou3d", "bev"):
+        from ..geometry import boxes3d
 
-    if kind == "iou3d":
-        return boxes3d.iou3d_matrix(gt.boxes3d[gi], pred.boxes3d[pi])
-    if kind == "bev":
-        return boxes3d.bev_iou_matrix(gt.boxes3d[gi], pred.boxes3d[pi])
-    raise InputError(f"unknown KITTI similarity {kind!r} (iou3d, bev or iou2d)", field="similarity")
+        ga, pa = boxes3d.bev_aabb(gt.boxes3d), boxes3d.bev_aabb(pred.boxes3d)
+        near = np.nonzero((np.minimum(ga[I, 2], pa[J, 2]) > np.maximum(ga[I, 0], pa[J, 0]))
+                          & (np.minimum(ga[I, 3], pa[J, 3]) > np.maximum(ga[I, 1], pa[J, 1])))[0]
+        if len(near):
+            if kind == "iou3d":
+                _, _, v = boxes3d.iou3d_pairs(gt.boxes3d, pred.boxes3d, "camera", I[near], J[near])
+            else:
+                inter = boxes3d.bev_intersection_pairs(gt.boxes3d, pred.boxes3d, I[near], J[near])
+                union = (gt.boxes3d[I[near], 3] * gt.boxes3d[I[near], 4]
+                         + pred.boxes3d[J[near], 3] * pred.boxes3d[J[near], 4] - inter)
+                v = np.where(union > 0, inter / np.where(union > 0, union, 1.0), 0.0)
+            val[near] = v
+    else:
+        raise InputError(f"unknown KITTI similarity {kind!r} (iou3d, bev or iou2d)", field="similarity")
+    out, start = [], 0
+    for n_g, n_p in shapes:
+        out.append(val[start:start + n_g * n_p].reshape(n_g, n_p))
+        start += n_g * n_p
+    return out
 
 
 def _prepare(name: str, gt, pred, cls: str, cfg: KittiConfig, row_offset: int) -> _Seq:
@@ -171,8 +192,7 @@ def _prepare(name: str, gt, pred, cls: str, cfg: KittiConfig, row_offset: int) -
         seq.tr_rows.append(pi + row_offset)
         in_dc = (_ioa(pred.boxes2d[pi], gt.boxes2d[di]) > 0.5).any(1) if len(di) else np.zeros(len(pi), bool)
         seq.tr_soft_ign.append(p_soft_all[pi] | in_dc)
-        seq.sim.append(_similarity(cfg.similarity, gt, pred, gi, pi) if len(gi) and len(pi)
-                       else np.zeros((len(gi), len(pi))))
+    seq.sim = _frame_similarities(cfg.similarity, gt, pred, g_by, p_by)
     seq.finish()
     return seq
 
@@ -225,9 +245,9 @@ class PassResult:
         else:
             rec, prec = self.tp / (self.tp + self.fn), self.tp / (self.tp + self.fp)
         f1 = 2 * prec * rec / (prec + rec) if prec + rec else 0.0
-        return dict(MOTA=mota, MODA=moda, sMOTA=smota, MOTP=motp, Recall=rec, Precision=prec, F1=f1,
-                    TP=self.tp, FP=self.fp, FN=self.fn, IDS=self.ids, FRAG=self.frag,
-                    MT=self.mt, PT=self.pt, ML=self.ml)
+        return {"MOTA": mota, "MODA": moda, "sMOTA": smota, "MOTP": motp, "Recall": rec, "Precision": prec, "F1": f1,
+                    "TP": self.tp, "FP": self.fp, "FN": self.fn, "IDS": self.ids, "FRAG": self.frag,
+                    "MT": self.mt, "PT": self.pt, "ML": self.ml}
 
 
 def _track_scores(seq: _Seq, state: dict) -> dict[int, float]:

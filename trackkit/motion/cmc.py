@@ -209,7 +209,7 @@ def estimate_orb(prev: np.ndarray, cur: np.ndarray, model: Model = "affine", sca
 def estimate_from_detections(prev_boxes: np.ndarray, cur_boxes: np.ndarray,
                              prev_embeddings: np.ndarray | None = None,
                              cur_embeddings: np.ndarray | None = None,
-                             model: Model = "similarity", top_k: int = 3, threshold_scale: float = 0.5,
+                             model: Model = "similarity", top_k: int = 5, threshold_scale: float = 0.5,
                              min_inliers: int = 4, relation: RelationConfig = RelationConfig(),
                              prev_neighbours: np.ndarray | None = None):
     """Global motion from two detection sets alone (no frames); ``(A or None, pairs (K, 2))``.
@@ -325,7 +325,7 @@ class CMCConfig:
     orb_features: int = 1000
     mask_objects: bool = True
     detection_model: Model = "similarity"
-    detection_top_k: int = 3
+    detection_top_k: int = 5
     max_translation: float = 0.5
 
 

@@ -178,8 +178,6 @@ class Tracker3D:
         if dets.boxes3d is None:
             raise InputError("3D trackers need Detections.boxes3d", field="boxes3d")
         self.frame_count += 1
-        if np.isfinite(self.config.score_thresh) and len(dets):
-            dets = dets.subset(dets.scores >= self.config.score_thresh)
         bank = self.bank
         bank.predict(self.model)
         predicted = self.model.boxes(bank.x) if len(bank) else np.zeros((0, 7))
@@ -188,24 +186,26 @@ class Tracker3D:
         first_new = len(bank)
         bank.spawn(dets, np.sort(born), self.model)
         early = self.frame_count <= self.config.min_hits
-        if early:
+        if early:  # as AB3DMOT: no warm-up delay at the sequence start
             bank.state[first_new:] = TrackState.CONFIRMED
         bank.step_states(self.lifecycle)
-        report = bank.state != TrackState.TENTATIVE
-        if early:
-            report = np.ones(len(bank), dtype=bool)
-        if not self.config.report_lost:
-            report &= bank.time_since_update == 0
-        return self._report(report)
+        return self._report(bank.state != TrackState.TENTATIVE)
 
     def _associate(self, dets: Detections, predicted: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(pairs (K, 2) track row / det row, det rows that start tracks)``."""
         raise NotImplementedError  # pragma: no cover
 
-    def _report(self, mask: np.ndarray) -> Tracks:
+    def _report(self, mask: np.ndarray, max_lost: int | None = None, lost_penalty: float = 0.0) -> Tracks:
+        """Tracks in ``mask`` (and, with ``max_lost``, unmatched for at most that many frames)."""
         bank = self.bank
+        if max_lost is not None:
+            mask = mask & (bank.time_since_update <= max_lost)
         rows = np.nonzero(mask)[0]
         x = bank.x[rows]
-        return Tracks(bank.ids[rows], bank.det_boxes2d[rows], bank.scores[rows], bank.classes[rows],
+        scores = bank.scores[rows]
+        if lost_penalty:
+            scores = scores - lost_penalty * bank.time_since_update[rows]
+        return Tracks(bank.ids[rows], bank.det_boxes2d[rows], scores, bank.classes[rows],
                       bank.state[rows], bank.det_index[rows], boxes3d=self.model.boxes(x),
                       velocities=self.model.velocities(x))
 
@@ -225,13 +225,20 @@ class AB3D(Tracker3D):
         self.config = config or AB3DConfig()
         super().__init__()
 
+    def _report(self, mask, max_lost=None, lost_penalty=0.0):
+        return super()._report(mask, None if self.config.report_lost else 0)
+
     def _associate(self, dets, predicted):
         cfg = self.config
+        if np.isfinite(cfg.score_thresh):
+            ok = np.nonzero(dets.scores >= cfg.score_thresh)[0]
+        else:
+            ok = np.arange(len(dets))
         rows = np.arange(len(self.bank))
-        cols = np.arange(len(dets))
-        cost, limit = self._cost(cfg.metric, cfg.threshold, rows, dets, cols, predicted)
+        cost, limit = self._cost(cfg.metric, cfg.threshold, rows, dets, ok, predicted)
         pairs, _, unmatched = match(cost, limit, cfg.matcher)  # type: ignore[arg-type]
-        return pairs, unmatched
+        pairs[:, 1] = ok[pairs[:, 1]]
+        return pairs, ok[unmatched]
 
 
 class PerClassTracker3D:

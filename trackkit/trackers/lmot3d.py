@@ -1,0 +1,212 @@
+"""LMOT's two-stage score cascade in 3D (seed ``002_4e0012e449358679.txt`` §III-E, §IV-C), per class.
+
+The association of LMOT moved to oriented 3D boxes: stage 1 matches the confident detections
+(score >= ``high_score``) against all tracks, active and lost, on the 3D affinity; stage 2
+matches the remaining detections (low-confidence ones and confident leftovers) against the
+tracks still unmatched, under its own limit. Only confident unmatched detections start tracks,
+so low-score detections can extend a track but never create one. The cascade is
+:func:`trackkit.association.cascade.two_stage` with a 3D cost; motion is the AB3DMOT model
+(:class:`~trackkit.motion.kalman3d.Box3DModel`); life cycle :class:`~trackkit.lifecycle.TrackBank`.
+
+Differences from AB3DMOT (:mod:`.ab3d`) beyond the cascade: tracks live longer in the lost
+buffer (``max_age``) but are *reported* from prediction only for ``report_lost`` frames, and the
+score reported for a predicted box is the last detection score minus ``lost_score_penalty`` per
+missed frame, so the evaluator's score threshold can drop coasting tracks first.
+The per-class constants (:meth:`LMOT3DConfig.kitti`) are the only tuned values; nothing
+depends on the sequence.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..association.cascade import two_stage
+from ..core import Detections
+from ..errors import InputError
+from . import register_tracker
+from .ab3d import Tracker3D
+
+__all__ = ["LMOT3DConfig", "LMOT3D"]
+
+
+@dataclass
+class LMOT3DConfig:
+    """Two-stage 3D association settings (defaults: KITTI Car, see :meth:`kitti`).
+
+    Attributes:
+        metric: "giou3d" | "iou3d" | "dist3d" affinity between predicted tracks and detections.
+        high_score: detections at or above go to stage 1 and may start tracks (LMOT: 0.3 on
+            [0, 1] scores; PointRCNN scores are logits, so the KITTI presets set it per class).
+        low_score: detections below are dropped (-inf: keep all).
+        threshold_high / threshold_low: admissible affinity in stage 1 / stage 2 (GIoU/IoU ``>=``,
+            distance ``<=``).
+        matcher: "jv" | "hungarian" | "greedy".
+        min_hits: detections (including the birth one) before a track is reported.
+        max_age: frames an unmatched track stays in the lost buffer.
+        report_lost: frames a lost track is still reported with its predicted box.
+        lost_score_penalty: subtracted from the reported score per missed frame.
+        frame: "camera" (KITTI) or "lidar".
+    """
+
+    metric: str = "giou3d"
+    high_score: float = 0.0
+    low_score: float = -np.inf
+    threshold_high: float = -0.2
+    threshold_low: float = -0.2
+    matcher: str = "jv"
+    min_hits: int = 1
+    max_age: int = 4
+    report_lost: int = 1
+    lost_score_penalty: float = 0.0
+    frame: str = "camera"
+
+    @classmethod
+    def kitti(cls, class_name: str) -> LMOT3DConfig:
+        """Per-class settings for the KITTI PointRCNN detections."""
+        table = {
+            "Car": dict(metric="giou3d", high_score=0.0, threshold_high=-0.2, threshold_low=-0.2,
+                        min_hits=1, max_age=4, report_lost=1),
+            "Pedestrian": dict(metric="giou3d", high_score=0.0, threshold_high=-0.4, threshold_low=-0.4,
+                               matcher="greedy", min_hits=1, max_age=4, report_lost=3),
+            "Cyclist": dict(metric="dist3d", high_score=0.0, threshold_high=6.0, threshold_low=6.0,
+                            min_hits=1, max_age=4, report_lost=3),
+        }
+        if class_name not in table:
+            raise InputError(f"no KITTI setting for class {class_name!r}", field="class")
+        return cls(**table[class_name])
+
+
+class LMOT3D(Tracker3D):
+    """3D tracker with LMOT's two-stage score cascade, composed from the shared core."""
+
+    def __init__(self, config: LMOT3DConfig | None = None) -> None:
+        self.config = config or LMOT3DConfig()  # type: ignore[assignment]
+        super().__init__()
+
+    @property
+    def _loose(self) -> float:
+        cfg = self.config
+        if cfg.metric == "dist3d":
+            return max(cfg.threshold_high, cfg.threshold_low)
+        return min(cfg.threshold_high, cfg.threshold_low)
+
+    def _associate(self, dets: Detections, predicted: np.ndarray):
+        cfg = self.config
+        n_t, n_d = len(self.bank), len(dets)
+        keep = dets.scores >= cfg.low_score
+        high = keep & (dets.scores >= cfg.high_score)
+        # one cost matrix at the looser threshold; each stage applies its own limit
+        cost, _ = self._cost(cfg.metric, self._loose, np.arange(n_t), dets, np.arange(n_d), predicted)
+        limits = [self._limit(cfg.threshold_high), self._limit(cfg.threshold_low)]
+        first, second = two_stage(lambda r, c: cost[np.ix_(r, c)], np.arange(n_t), np.nonzero(high)[0],
+                                  np.nonzero(keep & ~high)[0], limits[0], limits[1], cfg.matcher)
+        pairs = np.concatenate([first.pairs, second.pairs])
+        left = second.unmatched_dets
+        return pairs, left[dets.scores[left] >= cfg.high_score]
+
+    def _limit(self, threshold: float) -> float:
+        return float(threshold) if self.config.metric == "dist3d" else 1.0 - float(threshold)
+
+    def _report(self, mask, max_lost=None, lost_penalty=0.0):
+        return super()._report(mask, self.config.report_lost, self.config.lost_score_penalty)
+
+
+register_tracker
+from .ab3d import Tracker3D
+
+__all__ = ["LMOT3DConfig", "LMOT3D"]
+
+
+@dataclass
+class LMOT3DConfig:
+    """Two-stage 3D association settings (defaults: KITTI Car, see :meth:`kitti`).
+
+    Attributes:
+        metric: "giou3d" | "iou3d" | "dist3d" affinity between predicted tracks and detections.
+        high_score: detections at or above go to stage 1 and may start tracks (LMOT: 0.3 on
+            [0, 1] scores; PointRCNN scores are logits, so the KITTI presets set it per class).
+        low_score: detections below are dropped (-inf: keep all).
+        threshold_high / threshold_low: admissible affinity in stage 1 / stage 2 (GIoU/IoU ``>=``,
+            distance ``<=``).
+        matcher: "jv" | "hungarian" | "greedy".
+        min_hits: detections (including the birth one) before a track is reported.
+        max_age: frames an unmatched track stays in the lost buffer.
+        report_lost: frames a lost track is still reported with its predicted box.
+        lost_score_penalty: subtracted from the reported score per missed frame.
+        frame: "camera" (KITTI) or "lidar".
+    """
+
+    metric: str = "giou3d"
+    high_score: float = 0.0
+    low_score: float = -np.inf
+    threshold_high: float = -0.2
+    threshold_low: float = -0.2
+    matcher: str = "jv"
+    min_hits: int = 1
+    max_age: int = 4
+    report_lost: int = 1
+    lost_score_penalty: float = 0.0
+    frame: str = "camera"
+
+    @classmethod
+    def kitti(cls, class_name: str) -> LMOT3DConfig:
+        """Per-class settings for the KITTI PointRCNN detections."""
+        table = {
+            "Car": dict(metric="giou3d", high_score=0.0, threshold_high=-0.2, threshold_low=-0.2,
+                        min_hits=1, max_age=4, report_lost=1),
+            "Pedestrian": dict(metric="giou3d", high_score=0.0, threshold_high=-0.4, threshold_low=-0.4,
+                               matcher="greedy", min_hits=1, max_age=4, report_lost=3),
+            "Cyclist": dict(metric="dist3d", high_score=0.0, threshold_high=6.0, threshold_low=6.0,
+                            min_hits=1, max_age=4, report_lost=3),
+        }
+        if class_name not in table:
+            raise InputError(f"no KITTI setting for class {class_name!r}", field="class")
+        return cls(**table[class_name])
+
+
+class LMOT3D(Tracker3D):
+    """3D tracker with LMOT's two-stage score cascade, composed from the shared core."""
+
+    def __init__(self, config: LMOT3DConfig | None = None) -> None:
+        self.config = config or LMOT3DConfig()  # type: ignore[assignment]
+        super().__init__()
+
+    @property
+    def _loose(self) -> float:
+        cfg = self.config
+        if cfg.metric == "dist3d":
+            return max(cfg.threshold_high, cfg.threshold_low)
+        return min(cfg.threshold_high, cfg.threshold_low)
+
+    def _associate(self, dets: Detections, predicted: np.ndarray):
+        cfg = self.config
+        n_t, n_d = len(self.bank), len(dets)
+        keep = dets.scores >= cfg.low_score
+        high = keep & (dets.scores >= cfg.high_score)
+        # one cost matrix at the looser threshold; each stage applies its own limit
+        cost, _ = self._cost(cfg.metric, self._loose, np.arange(n_t), dets, np.arange(n_d), predicted)
+        limits = [self._limit(cfg.threshold_high), self._limit(cfg.threshold_low)]
+        first, second = two_stage(lambda r, c: cost[np.ix_(r, c)], np.arange(n_t), np.nonzero(high)[0],
+                                  np.nonzero(keep & ~high)[0], limits[0], limits[1], cfg.matcher)
+        pairs = np.concatenate([first.pairs, second.pairs])
+        left = second.unmatched_dets
+        return pairs, left[dets.scores[left] >= cfg.high_score]
+
+    def _limit(self, threshold: float) -> float:
+        return float(threshold) if self.config.metric == "dist3d" else 1.0 - float(threshold)
+
+    def update(self, dets: Detections | None = None) -> Tracks:
+        cfg = self.config
+        tracks = super().update(dets)
+        tsu = self.bank.time_since_update[np.searchsorted(self.bank.ids, tracks.ids)] if len(tracks) else None
+        if tsu is None:
+            return tracks
+        keep = tsu <= cfg.report_lost
+        scores = tracks.scores - cfg.lost_score_penalty * tsu
+        out = Tracks(tracks.ids, tracks.boxes, scores, tracks.classes, tracks.states, tracks.det_index,
+                     tracks.boxes3d, tracks.velocities)
+        return out.subset(keep)
+
+
+register_tracker("lmot3d", LMOT3D, LMOT3DConfig)
