@@ -39,7 +39,14 @@ import numpy as np
 from trackkit.core import Detections
 from trackkit.eval import engine
 from trackkit.eval.mot import mot_sequence
-from trackkit.fusion import FeatureConfig, FPConfig, ResultTable, combine, context_features, train_fp_classifier
+from trackkit.fusion import (
+    FeatureConfig,
+    FPConfig,
+    ResultTable,
+    combine,
+    context_features,
+    train_fp_classifier,
+)
 from trackkit.fusion.features import feature_names
 from trackkit.fusion.labels import kitti2d_sequence, sequence_labels, sequence_scores
 from trackkit.paths import data_root
@@ -83,7 +90,13 @@ def layout(root: Path) -> str:
 def load_sequences(root: Path, kind: str, seqs: list[str] | None, classes: list[str]) -> list[Seq]:
     out = []
     if kind == "kitti":
-        from trackkit.io.kitti import kitti_sequences, label_path, pointrcnn_path, read_kitti_labels, read_pointrcnn
+        from trackkit.io.kitti import (
+            kitti_sequences,
+            label_path,
+            pointrcnn_path,
+            read_kitti_labels,
+            read_pointrcnn,
+        )
 
         names = seqs or [s for s in kitti_sequences(root) if label_path(root, s).is_file()]
         for cls in classes:
@@ -152,8 +165,11 @@ def record(seq: Seq, method: str, tracker: str, raw: dict, **extra) -> dict:
 
 
 def experiment(test: list[Seq], train: list[Seq] | None, members: dict, fcfg: FeatureConfig,
-               svm: FPConfig, log=print) -> list[dict]:
-    """Run members, FP-SVMs and the three combinations; ``train=None`` means leave-one-sequence-out."""
+               svm: FPConfig, union_tp_loss: float | None = None, log=print) -> list[dict]:
+    """Run members, FP-SVMs and the three combinations; ``train=None`` means leave-one-sequence-out.
+
+    ``union_tp_loss``: operating point of the FP-SVMs inside SVM-Union (default: the same as fp-svm).
+    """
     recs = []
     all_seqs = test + ([] if train is None else train)
     t0 = time.perf_counter()
@@ -167,7 +183,7 @@ def experiment(test: list[Seq], train: list[Seq] | None, members: dict, fcfg: Fe
             raw, lab = evaluate(seq, res)
             cache[id(seq), tname] = (raw, lab, features(seq, res, fcfg))
     t0 = time.perf_counter()
-    keep = {}
+    keep, keep_union = {}, {}
     classes = sorted({s.cls for s in test})
     for cls in classes:
         tests = [s for s in test if s.cls == cls]
@@ -182,6 +198,8 @@ def experiment(test: list[Seq], train: list[Seq] | None, members: dict, fcfg: Fe
                     groups = np.concatenate([np.full(len(cache[id(s), tname][1]), i) for i, s in enumerate(tr)])
                     fitted = train_fp_classifier(X, y, svm, feature_names(fcfg, True), groups=groups)
                 keep[id(seq), tname] = fitted.keep(cache[id(seq), tname][2])
+                union_model = fitted if union_tp_loss is None else fitted.at_tp_loss(union_tp_loss)
+                keep_union[id(seq), tname] = union_model.keep(cache[id(seq), tname][2])
     log(f"  FP-SVMs trained in {time.perf_counter() - t0:.1f} s")
     names = list(members)
     fused_name = "+".join(names)
@@ -198,7 +216,7 @@ def experiment(test: list[Seq], train: list[Seq] | None, members: dict, fcfg: Fe
                                TP_lost_pct=100.0 * float((~k[lab == 1]).sum()) / n_tp if n_tp else None))
         runs = [seq.runs[t] for t in names]
         for method in ("union", "intersection", "svm-union"):
-            masks = [keep[id(seq), t] for t in names] if method == "svm-union" else None
+            masks = [keep_union[id(seq), t] for t in names] if method == "svm-union" else None
             fused = combine(runs, method, keep=masks)
             raw, _ = evaluate(seq, fused)
             recs.append(record(seq, method, fused_name, raw))
@@ -285,6 +303,8 @@ def main(argv=None) -> int:
     ap.add_argument("--features", choices=sorted(FEATURE_SETS), default="relative+score")
     ap.add_argument("--C", type=float, default=1.0)
     ap.add_argument("--max-train", type=int, default=4000)
+    ap.add_argument("--union-tp-loss", type=float, default=None,
+                    help="operating point of the FP-SVMs inside svm-union (needs --max-tp-loss; default: same)")
     ap.add_argument("--max-tp-loss", type=float, default=None,
                     help="operating point: threshold at this quantile of out-of-fold training TP decisions "
                          "(default: the SVM boundary)")
@@ -309,14 +329,14 @@ def main(argv=None) -> int:
           f"{'leave-one-sequence-out' if loso else f'on {train_root}'}")
     test = load_sequences(root, kind, args.seqs, classes)
     train = None if loso else load_sequences(train_root, kind, None, classes)
-    recs = experiment(test, train, members, fcfg, svm)
+    recs = experiment(test, train, members, fcfg, svm, args.union_tp_loss)
     agg = aggregate(recs)
     print_tables(agg)
     if args.json:
         flat = [{k: v for k, v in r.items() if k != "_raw"} for r in recs] + agg
         for r in flat:
             r.update(train_root=str(train_root), loso=loso, features=args.features, C=args.C,
-                     max_tp_loss=args.max_tp_loss)
+                     max_tp_loss=args.max_tp_loss, union_tp_loss=args.union_tp_loss)
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(flat, indent=1, default=float))
         print(f"\nwrote {len(flat)} records to {args.json}")

@@ -27,6 +27,7 @@ from trackkit.paths import data_root
 from trackkit.trackers.run3d import make_tracker_3d, track_kitti_root
 
 METRICS = ("sAMOTA", "AMOTA", "MOTA", "MOTP", "IDS", "FRAG", "FP", "FN")
+_KEYS = {"IDS": "IDs", "FRAG": "Frag"}
 EVALS = (("iou3d", 0.25), ("iou3d", 0.5), ("iou2d", 0.5))
 
 
@@ -39,14 +40,14 @@ def _overrides(items: list[str]) -> dict[str, dict[str, str]]:
     return out
 
 
-def evaluate(label_dir: Path, pred_dir: Path, seqs, classes) -> list[dict]:
+def evaluate(label_dir: Path, pred_dir: Path, seqs, classes, evals=EVALS) -> list[dict]:
     rows = []
-    for sim, thr in EVALS:
+    for sim, thr in evals:
         res = evaluate_kitti(label_dir, pred_dir, classes=",".join(classes), seqs=seqs,
                              config=KittiConfig(similarity=sim, threshold=thr), per_sequence=False)
         for cls, m in res["combined"].items():
             rows.append({"class": cls, "iou": f"{'3d' if sim == 'iou3d' else '2d'}@{thr}",
-                         **{k: m.get(k) for k in METRICS}})
+                         **{k: m.get(_KEYS.get(k, k)) for k in METRICS}})
     return rows
 
 
@@ -59,8 +60,11 @@ def main(argv=None) -> int:
     ap.add_argument("--reference", default=None, help="folder of reference result files to evaluate too")
     ap.add_argument("--set", action="append", default=[], metavar="[CLASS.]KEY=VALUE")
     ap.add_argument("--out", default=None, help="keep result files in OUT/<tracker>/")
+    ap.add_argument("--evals", default="3d@0.25,3d@0.5,2d@0.5", help="similarity@threshold list")
     ap.add_argument("--json", default=None)
     args = ap.parse_args(argv)
+    evals = [("iou3d" if e.split("@")[0] == "3d" else "iou2d", float(e.split("@")[1]))
+             for e in args.evals.split(",") if e]
     root = Path(args.data) if args.data else data_root() / "kitti" / "train"
     seqs = args.seqs.split(",") if args.seqs else kitti_sequences(root)
     classes = [c for c in args.classes.split(",") if c]
@@ -75,10 +79,10 @@ def main(argv=None) -> int:
 
             run = track_kitti_root(factory, root, seqs, classes, out_dir)
             fps = {c: run.frames[c] / max(run.seconds[c], 1e-12) for c in classes}
-            for row in evaluate(root / "label", out_dir, seqs, classes):
+            for row in evaluate(root / "label", out_dir, seqs, classes, evals):
                 records.append({"tracker": name, **row, "fps": round(fps[row["class"]], 1)})
         if args.reference:
-            for row in evaluate(root / "label", Path(args.reference), seqs, classes):
+            for row in evaluate(root / "label", Path(args.reference), seqs, classes, evals):
                 records.append({"tracker": "reference", **row, "fps": None})
     cols = ("tracker", "class", "iou", *METRICS, "fps")
     print("| " + " | ".join(cols) + " |")

@@ -10,7 +10,9 @@ with ``M_F``, JV) at 100 and 1,000 objects per frame.
     python benchmarks/moving_camera.py --seeds 1,2,3 --json moving_camera.json
 
 Records: ``{tracker, scenario, seed, MOTA, IDF1, IDs, HOTA, FP, FN, frames, abnormal_frames,
-fps}``; timing records ``{tracker: "relation_filter", objects, ms_per_frame}``.
+fps}``; timing records ``{tracker: "relation_filter", objects, ms_per_frame, ms_similarity}``
+(``ms_similarity``: without the JV matching). ``fps`` times ``tracker.update`` only (histogram
+embeddings and CMC included, frame rendering and file I/O excluded).
 """
 from __future__ import annotations
 
@@ -23,7 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
-from trackkit.association.relation import RelationConfig, relation_association
+from trackkit.association.appearance import cosine_similarity
+from trackkit.association.relation import (RelationConfig, fuse_similarity, relation_association,
+                                           relation_similarity)
 from trackkit.datasets.synthetic import SCENARIOS, moving_camera_scene, scenario
 from trackkit.eval.mot import evaluate_mot
 from trackkit.io.mot import iter_mot_detections, write_mot_results
@@ -90,7 +94,12 @@ def time_relation(n_objects: int, repeats: int, seed: int = 0) -> dict:
     for _ in range(repeats):
         pairs, *_ = relation_association(det, trk, emb_d, emb_t, config=cfg)
     ms = (time.perf_counter() - t0) / repeats * 1e3
+    t0 = time.perf_counter()
+    for _ in range(repeats):  # the filter without the JV matching: vectors, M_L, M_F, fusion
+        fuse_similarity(relation_similarity(det, trk, cfg), cosine_similarity(emb_d, emb_t), cfg.relation_weight)
+    ms_sim = (time.perf_counter() - t0) / repeats * 1e3
     return {"tracker": "relation_filter", "objects": n_objects, "ms_per_frame": round(ms, 2),
+            "ms_similarity": round(ms_sim, 2),
             "matched_correctly": round(float((pairs[:, 0] == pairs[:, 1]).mean()) if len(pairs) else 0.0, 3)}
 
 
@@ -135,7 +144,8 @@ def main(argv: list[str] | None = None) -> int:
     for n in [int(x) for x in args.timing.split(",") if x]:
         rec = time_relation(n, repeats=20 if n <= 200 else 3)
         records.append(rec)
-        print(f"relation filter, {n} objects: {rec['ms_per_frame']:.2f} ms/frame")
+        print(f"relation filter, {n} objects: {rec['ms_per_frame']:.2f} ms/frame "
+              f"({rec['ms_similarity']:.2f} ms without the JV matching)")
     if args.json is not None:
         from trackkit._atomic import atomic_write
 

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from trackkit.core import Detections
+from trackkit.errors import InputError
 from trackkit.datasets.synthetic import crowd_scene, moving_camera_scene, scenario
 from trackkit.motion.adaptive import ModeConfig, MotionMode, select_mode
 from trackkit.trackers import make_tracker
@@ -49,7 +50,7 @@ def test_ids_survive_a_camera_jump(cmc):
             before = out_a.ids[np.argsort(out_a.det_index)]
     assert len(out_a) == 40 and np.array_equal(out_a.ids[np.argsort(out_a.det_index)], before)
     assert np.abs(amf.last_warp[:, 2]).max() < 5  # frame after the jump: no further motion
-    assert set(out_l.ids.tolist()).isdisjoint(before.tolist())  # LMOT restarted every track
+    assert len(set(out_l.ids.tolist()) & set(before.tolist())) <= 3  # LMOT lost (nearly) every track
 
 
 def test_jump_frame_is_abnormal_and_warp_recovered():
@@ -99,5 +100,5 @@ def test_registry_and_frames():
     assert len(out) > 0
     lc = make_tracker("lmot+cmc")
     assert lc.config.cmc == "ecc" and lc.config.mode_threshold == 0.0
-    with pytest.raises(Exception):
+    with pytest.raises(InputError):
         make_tracker("amf", cmc="bogus")

@@ -5,9 +5,19 @@ import numpy as np
 import pytest
 
 from trackkit.datasets.synthetic import moving_camera_scene, scenario
-from trackkit.motion.cmc import (IDENTITY, CameraMotionCompensator, CMCConfig, apply_to_boxes, apply_to_points,
-                                 compose, estimate_ecc, estimate_from_detections, estimate_orb, fit_transform,
-                                 homography_to_affine)
+from trackkit.motion.cmc import (
+    IDENTITY,
+    CameraMotionCompensator,
+    CMCConfig,
+    apply_to_boxes,
+    apply_to_points,
+    compose,
+    estimate_ecc,
+    estimate_from_detections,
+    estimate_orb,
+    fit_transform,
+    homography_to_affine,
+)
 from trackkit.motion.kalman import SortBoxModel, XYAHBoxModel
 
 PROBE = np.array([[100.0, 100.0], [860.0, 100.0], [480.0, 270.0], [100.0, 440.0], [860.0, 440.0]])

@@ -77,3 +77,16 @@ def test_kitti_file_mode_2d(kitti_root, tmp_path):
         assert got["combined"]["Car"][key] == pytest.approx(direct["combined"]["Car"][key])
         assert got["sequences"]["0003"]["Car"][key] == pytest.approx(got["combined"]["Car"][key])
     assert (tmp_path / "sMOTA_recall_Car.png").is_file()
+    # 2D mode adds IDF1 / HOTA by TrackEval's Kitti2DBox rules (trackkit.fusion.labels adapter)
+    from trackkit.eval import engine
+    from trackkit.fusion.labels import kitti2d_sequence
+    from trackkit.io.kitti import read_kitti_labels
+
+    p = read_kitti_labels(ref)
+    car = p.subset(p.types == "Car")
+    table = type("T", (), {"frames": car.frames, "ids": car.ids, "boxes": car.boxes2d})
+    data = kitti2d_sequence(read_kitti_labels(gt), table, "Car").data
+    ref_sum = engine.summary(engine.evaluate_data(data, ("identity", "hota")))
+    for key in ("HOTA", "DetA", "AssA", "IDF1"):
+        assert got["combined"]["Car"][key] == pytest.approx(ref_sum[key])
+    assert 0 < got["combined"]["Car"]["HOTA"] < 100

@@ -125,3 +125,37 @@ def test_match_predictions_labels_rows():
     lab15 = match_predictions(gt, pred, benchmark="MOT15")
     np.testing.assert_array_equal(lab15.is_tp, [True, False, True] * 2)
     assert not lab15.ignored.any()
+
+
+@pytest.mark.parametrize("text", [
+    "1,1,10,20,30,40,1,1,0.5\n2,1,11,21,30,40,0,7,1\n",                       # regular gt
+    "1, 2, 10.5, 20, 30, 40, 0.9, -1, -1, -1\n1,3,0,0,0,0,0.1,-1,-1,-1\n",     # spaces, zero-size box
+    "# comment\n1,1,10,20,30,40,1\n",                                          # comment -> strict path
+    "1,1,10,20,30,40,1,\n2,1,10,20,30,40,1,\n",                                # trailing commas
+    "2,1,10,20,30,40\n1,4,1,2,3,4\n",                                          # no score column, unsorted
+])
+def test_fast_reader_path_equals_strict_parser(tmp_path, text):
+    """The vectorized MOT reader path (added for evaluation speed) returns what the strict parser does."""
+    from trackkit.io import mot as mio
+
+    f = tmp_path / "x.txt"
+    f.write_text(text)
+    fast = mio.read_mot(f, "result")
+    orig = mio._parse_fast
+    try:
+        mio._parse_fast = lambda *a: None
+        strict = mio.read_mot(f, "result")
+    finally:
+        mio._parse_fast = orig
+    for k in ("frames", "ids", "boxes", "scores", "classes", "visibility", "lines", "rows"):
+        np.testing.assert_array_equal(getattr(fast, k), getattr(strict, k), err_msg=k)
+
+
+def test_fast_reader_path_rejects_what_strict_rejects(tmp_path):
+    from trackkit.io import mot as mio
+
+    f = tmp_path / "bad.txt"
+    f.write_text("1,1,10,20,30,40,1\n2,1,10,20,-30,40,1\n")
+    with pytest.raises(InputError) as err:
+        mio.read_mot(f, "result")
+    assert err.value.line == 2 and err.value.field == "w"

@@ -95,3 +95,22 @@ def test_recall_thresholds_walk():
     thr, rec = recall_thresholds([0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3, 0.2], 10, points=5)
     assert rec == pytest.approx([0.2, 0.4, 0.6, 0.8])
     assert thr == pytest.approx([0.8, 0.6, 0.4, 0.2])
+
+
+def test_valid_flag_is_sticky_across_passes():
+    """AB3DMOT quirk 1: a prediction matched in an earlier pass is never ignored again."""
+    from trackkit.eval import kitti
+
+    gt = _Tab([(0, 1, "Car", 0, 0, B2, CAR)])
+    near = [0.2, 1.5, 10, 4, 1.6, 1.5, 0]       # IoU ~0.9 with the gt, low track score
+    off = [1.2, 1.5, 10, 4, 1.6, 1.5, 0]        # IoU ~0.5, high score, only 20 px high in 2D
+    pred = _Tab([(0, 1, "Car", 0, 0, B2, near, 1.0), (0, 2, "Car", 0, 0, [100, 100, 200, 120], off, 5.0)])
+    cfg = KittiConfig()
+    seq = kitti._prepare("s", gt, pred, "car", cfg, 0)
+    valid, state = np.zeros(2, bool), {}
+    first = kitti._run_pass([seq], valid, cfg, -np.inf, state)
+    assert (first.tp, first.fp) == (1, 0)         # track 2 unmatched and small: ignored
+    only_high = kitti._run_pass([seq], valid, cfg, 3.0, state)
+    assert (only_high.tp, only_high.fp) == (1, 0)  # track 2 alone is matched -> flagged valid
+    again = kitti._run_pass([seq], valid, cfg, -np.inf, state)
+    assert (again.tp, again.fp) == (1, 1)         # same input as the first pass, now an FP

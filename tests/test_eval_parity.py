@@ -125,6 +125,56 @@ def test_parity_with_trackeval(runs, kind):
     assert comb["IDs"] > 10 and comb["Frag"] > 10 and comb["FP"] > 100 and comb["FN"] > 100
 
 
+def _mot17_gt(src, dst, seed):
+    """MOT15 gt rewritten in MOT17 layout with distractor classes, zero flags and visibilities."""
+    rng = np.random.default_rng(seed)
+    a = np.loadtxt(src, delimiter=",", ndmin=2)
+    ids = a[:, 1].astype(int)
+    cls = np.ones(len(a), int)
+    cls[ids % 5 == 0] = 7                      # static person (distractor)
+    cls[ids % 7 == 0] = 2                      # person on vehicle (distractor)
+    cls[ids % 11 == 0] = 3                     # car: neither pedestrian nor distractor
+    flag = (rng.random(len(a)) > 0.05).astype(int)
+    vis = rng.random(len(a))
+    with open(dst, "w") as fh:
+        fh.writelines(f"{int(r[0])},{int(r[1])},{r[2]:.2f},{r[3]:.2f},{r[4]:.2f},{r[5]:.2f},{f},{c},{v:.3f}\n"
+                      for r, f, c, v in zip(a, flag, cls, vis))
+
+
+def test_mot17_rules_parity_with_trackeval(runs, tmp_path):
+    """MOT17 preprocessing (distractor removal, pedestrian class, zero flags) equals TrackEval's."""
+    _base, files = runs
+    root = tmp_path / "mot17"
+    sub = {}
+    for k, seq in enumerate(["ADL-Rundle-6", "KITTI-13"]):
+        gt_src, res = files["sort"][seq]
+        (root / "gt" / seq / "gt").mkdir(parents=True)
+        gt = root / "gt" / seq / "gt" / "gt.txt"
+        _mot17_gt(gt_src, gt, k)
+        (root / "trackers" / "tk" / "data").mkdir(parents=True, exist_ok=True)
+        (root / "trackers" / "tk" / "data" / f"{seq}.txt").symlink_to(res)
+        sub[seq] = (gt, res)
+    cfg = trackeval.datasets.MotChallenge2DBox.get_default_dataset_config()
+    cfg.update(GT_FOLDER=str(root / "gt"), TRACKERS_FOLDER=str(root / "trackers"), TRACKERS_TO_EVAL=["tk"],
+               BENCHMARK="MOT17", SKIP_SPLIT_FOL=True, PRINT_CONFIG=False,
+               SEQ_INFO={s: _num_frames(*f) for s, f in sub.items()})
+    ds = trackeval.datasets.MotChallenge2DBox(cfg)
+    removed = 0
+    for seq, (g, r) in sub.items():
+        data = ds.get_preprocessed_seq_data(ds.get_raw_seq_data("tk", seq), "pedestrian")
+        ref = {"clear": trackeval.metrics.CLEAR({"PRINT_CONFIG": False}).eval_sequence(data),
+               "identity": trackeval.metrics.Identity({"PRINT_CONFIG": False}).eval_sequence(data),
+               "hota": trackeval.metrics.HOTA().eval_sequence(data)}
+        seq_in = mot.mot_sequence(mot.read_table(g, "gt"), mot.read_table(r, "result"), benchmark="auto",
+                                  num_frames=_num_frames(g, r))
+        assert mot.detect_benchmark(mot.read_table(g, "gt")) == "MOT17"
+        assert seq_in.data.num_pred_dets == data["num_tracker_dets"]
+        assert seq_in.data.num_gt_dets == data["num_gt_dets"]
+        _assert_close(engine.evaluate_data(seq_in.data), ref, f"mot17/{seq}")
+        removed += len(seq_in.removed_rows)
+    assert removed > 50          # the distractor rule really removed predictions
+
+
 @pytest.mark.parametrize("kind", ["sort", "perturbed"])
 def test_parity_with_motmetrics(runs, kind):
     _, files = runs

@@ -6,8 +6,14 @@ import numpy as np
 import pytest
 
 from trackkit.errors import InputError
-from trackkit.fusion.classifier import (FPConfig, FPModel, leave_one_sequence_out, loso_cross_validate,
-                                        make_pipeline, train_fp_classifier)
+from trackkit.fusion.classifier import (
+    FPConfig,
+    FPModel,
+    leave_one_sequence_out,
+    loso_cross_validate,
+    make_pipeline,
+    train_fp_classifier,
+)
 
 
 def _data(n, seed):
@@ -128,3 +134,6 @@ def test_grouped_calibration_uses_out_of_fold_decisions():
     lost = (~model.keep(Xt[yt == 1])).mean()
     assert 0.01 < lost < 0.10
     assert train_fp_classifier(X, y, FPConfig(max_tp_loss=0.05)).info["calibration"] == "in-sample"
+    q10 = model.at_tp_loss(0.10)
+    assert q10.threshold == pytest.approx(np.quantile(dec, 0.10)) and q10.threshold > model.threshold
+    assert model.at_tp_loss(0.05).threshold == pytest.approx(model.threshold)

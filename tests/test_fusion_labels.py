@@ -28,9 +28,8 @@ def _track_kitti_2d(root, seq, cls, n_frames):
 
 def _write_kitti_2d(path, res, cls):
     with open(path, "w") as fh:
-        for f, i, b in zip(res.frames, res.ids, res.boxes):
-            fh.write(f"{f} {i} {cls} 0 0 -10 {b[0]:.6f} {b[1]:.6f} {b[2]:.6f} {b[3]:.6f} "
-                     f"-1 -1 -1 -1000 -1000 -1000 -10 1\n")
+        fh.writelines(f"{f} {i} {cls} 0 0 -10 {b[0]:.6f} {b[1]:.6f} {b[2]:.6f} {b[3]:.6f} "
+                     f"-1 -1 -1 -1000 -1000 -1000 -10 1\n" for f, i, b in zip(res.frames, res.ids, res.boxes))
 
 
 @pytest.mark.parametrize("cls", ["Car", "Pedestrian"])

@@ -9,8 +9,12 @@ from hypothesis import strategies as st
 from sklearn.metrics.pairwise import cosine_similarity as sk_cosine
 
 from trackkit.association.appearance import HistogramConfig, color_histogram_embeddings, cosine_similarity
-from trackkit.association.relation import (RelationConfig, relation_association, relation_similarity,
-                                           relation_vectors)
+from trackkit.association.relation import (
+    RelationConfig,
+    relation_association,
+    relation_similarity,
+    relation_vectors,
+)
 
 
 def _reference_vectors(points, radius):
@@ -87,7 +91,7 @@ def test_association_recovers_ids_through_a_jump():
     perm = rng.permutation(50)
     det = det[perm]
     emb = rng.normal(size=(50, 8))
-    pairs, ud, ut, M = relation_association(det, trk, emb[perm] + rng.normal(0, 0.1, (50, 8)), emb)
+    pairs, _, _, M = relation_association(det, trk, emb[perm] + rng.normal(0, 0.1, (50, 8)), emb)
     assert M.shape == (50, 50)
     correct = perm[pairs[:, 0]] == pairs[:, 1]
     assert len(pairs) >= 45 and correct.mean() >= 0.95
@@ -97,7 +101,7 @@ def test_class_gate_and_empty_inputs():
     trk = _boxes(np.array([[0.0, 0.0], [40.0, 0.0], [0.0, 40.0]]), np.full((3, 2), 10.0))
     pairs, *_ = relation_association(trk, trk, det_classes=np.array([0, 0, 0]), trk_classes=np.array([1, 1, 1]))
     assert len(pairs) == 0
-    pairs, ud, ut, M = relation_association(np.zeros((0, 4)), trk)
+    pairs, _, ut, M = relation_association(np.zeros((0, 4)), trk)
     assert M.shape == (0, 3) and len(ut) == 3
     assert relation_similarity(trk[:1], trk).shape == (1, 3)
 

@@ -100,7 +100,7 @@ def test_written_files_evaluate_with_trackkit_eval(tmp_path):
     pred.write_text((seq / "gt" / "gt.txt").read_text())
     out = tmp_path / "m.json"
     r = subprocess.run([sys.executable, "-m", "trackkit", "eval", "--gt", str(seq / "gt" / "gt.txt"),
-                        "--pred", str(pred), "--json", str(out), "--quiet"], capture_output=True, text=True)
+                        "--pred", str(pred), "--json", str(out), "--quiet"], capture_output=True, text=True, check=False)
     assert r.returncode == 0, r.stderr
     text = out.read_text()
     data = json.loads(text)

@@ -19,7 +19,7 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["cosine_similarity", "HistogramConfig", "color_histogram_embeddings"]
+__all__ = ["HistogramConfig", "color_histogram_embeddings", "cosine_similarity"]
 
 
 def cosine_similarity(a: np.ndarray, b: np.ndarray) -> np.ndarray:

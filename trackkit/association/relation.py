@@ -34,8 +34,15 @@ import numpy as np
 from .appearance import cosine_similarity
 from .matching import Method, match
 
-__all__ = ["RelationConfig", "relation_vectors", "relation_similarity", "fuse_similarity",
-           "relation_association", "box_scale", "auto_radius"]
+__all__ = [
+    "RelationConfig",
+    "auto_radius",
+    "box_scale",
+    "fuse_similarity",
+    "relation_association",
+    "relation_similarity",
+    "relation_vectors",
+]
 
 _CHUNK = 1024
 

@@ -12,11 +12,13 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
+
 from .._atomic import atomic_write
 from ..errors import InputError
 
 MOT_COLUMNS = ("HOTA", "DetA", "AssA", "MOTA", "MOTP", "IDF1", "IDs", "FP", "FN", "Frag", "MT", "ML")
-KITTI_COLUMNS = ("sAMOTA", "AMOTA", "AMOTP", "MOTA", "MOTP", "IDs", "Frag", "FP", "FN", "MT", "ML")
+KITTI_COLUMNS = ("sAMOTA", "AMOTA", "AMOTP", "MOTA", "MOTP", "IDs", "Frag", "FP", "FN", "MT", "ML", "HOTA", "IDF1")
 
 
 def register(sub) -> None:
@@ -26,7 +28,8 @@ def register(sub) -> None:
     p.add_argument("--pred", required=True, help="result file, or a folder of <SEQ>.txt results")
     p.add_argument("--format", choices=("mot", "kitti"), default="mot")
     p.add_argument("--metrics", default="clear,identity,hota",
-                   help="MOT: comma list of clear, identity, hota (default all)")
+                   help="comma list of clear, identity, hota (default all); KITTI: identity / hota are "
+                        "added in 2D mode (--iou2d), by TrackEval's Kitti2DBox rules")
     p.add_argument("--classes", default="Car,Pedestrian,Cyclist", help="KITTI classes (comma list)")
     p.add_argument("--seqs", default=None, help="comma-separated sequence names")
     p.add_argument("--seqmap", default=None, help="MOTChallenge seqmap file (header line + names)")
@@ -110,6 +113,38 @@ def _run_kitti(args) -> dict:
     return evaluate_kitti(gt, pred, args.classes, seqs=_seq_list(args), config=cfg)
 
 
+class _Boxes2D:
+    """Prediction rows of one KITTI class as the 2D table ``kitti2d_sequence`` reads."""
+
+    def __init__(self, table, cls: str):
+        sel = np.array([str(t).lower() == cls for t in table.types], bool)
+        self.frames, self.ids, self.boxes = table.frames[sel], table.ids[sel], table.boxes2d[sel]
+
+
+def _kitti_id_hota(args, out: dict) -> None:
+    """KITTI 2D: add IDF1 / HOTA family (TrackEval's ``Kitti2DBox`` rules, the KITTI benchmark's
+    HOTA evaluation) to every class entry. MOTA & co. stay AB3DMOT's (best-threshold) numbers."""
+    from ..eval import engine
+    from ..fusion.labels import kitti2d_sequence
+    from ..io.kitti import read_kitti_labels
+
+    fams = [f for f in engine.parse_families(args.metrics) if f in ("identity", "hota")]
+    if not fams:
+        return
+    gt, pred = Path(args.gt), Path(args.pred)
+    raws: dict[str, list] = {}
+    for seq, per in out["sequences"].items():
+        g = read_kitti_labels(gt if gt.is_file() else gt / f"{seq}.txt")
+        p = read_kitti_labels(pred if pred.is_file() else pred / f"{seq}.txt")
+        for label in per:
+            data = kitti2d_sequence(g, _Boxes2D(p, label.lower()), label, name=seq).data
+            raw = engine.evaluate_data(data, fams, threshold=args.iou2d)
+            per[label].update(engine.summary(raw))
+            raws.setdefault(label, []).append(raw)
+    for label, rs in raws.items():
+        out["combined"][label].update(engine.summary(engine.combine(rs)))
+
+
 def _finite(obj):
     """JSON has no inf/NaN: undefined values (e.g. MOTA of a class without gt) become null."""
     if isinstance(obj, dict):
@@ -124,6 +159,8 @@ def _finite(obj):
 def run(args: argparse.Namespace) -> int:
     if args.format == "kitti":
         out = _run_kitti(args)
+        if args.iou2d is not None:
+            _kitti_id_hota(args, out)
         curves = {c: v.pop("curve") for c, v in out["combined"].items()}
         for per in out["sequences"].values():
             for v in per.values():

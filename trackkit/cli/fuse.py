@@ -24,7 +24,8 @@ def register(sub) -> None:
                     "(trackkit fp-train) classifies as false positives.")
     p.add_argument("preds", nargs="+", metavar="PRED", help="MOT result files, one per tracker")
     p.add_argument("-o", "--output", required=True, help="output MOT result file")
-    p.add_argument("--method", choices=METHODS, default="svm-union", help="combination (default svm-union)")
+    p.add_argument("--method", choices=METHODS, default="union",
+                   help="combination (default union; svm-union needs --model)")
     p.add_argument("--model", action="append", metavar="M",
                    help="FP-SVM model (.npz from fp-train): once for all trackers or once per PRED, in order")
     p.add_argument("--dets", action="append", metavar="DETS",

@@ -164,10 +164,10 @@ def crowd_scene(
 # frames can be rendered (textured ground, coloured objects, motion blur) for frame-based camera
 # motion compensation and colour-histogram appearance.
 
-from dataclasses import field as _field  # noqa: E402
-from dataclasses import replace as _replace  # noqa: E402
-from pathlib import Path as _Path  # noqa: E402
-from typing import Literal as _Literal  # noqa: E402
+from dataclasses import field as _field
+from dataclasses import replace as _replace
+from pathlib import Path as _Path
+from typing import Literal as _Literal
 
 CameraKind = _Literal["smooth", "hover", "climb", "turn", "mixed"]
 
@@ -526,5 +526,5 @@ def moving_camera_scene(config: SceneConfig | str = "smooth_flight", seed: int =
     return scene
 
 
-__all__ += ["CameraMotion", "SceneConfig", "SCENARIOS", "PALETTE", "scenario", "MovingCameraScene",
-            "moving_camera_scene"]
+__all__ += ["PALETTE", "SCENARIOS", "CameraMotion", "MovingCameraScene", "SceneConfig", "moving_camera_scene",
+            "scenario"]

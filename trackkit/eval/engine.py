@@ -11,11 +11,14 @@ IDF1. Here the per-frame work is reduced to what is inherently sequential (the C
 depends on the previous frame's matches, and the per-frame HOTA assignment); everything else is
 batched over all frames and all alphas with ``bincount`` (HOTA association counts, LocA, IDF1
 potential matches), and IDF1 is solved on the ``G x T`` matrix (same optimum: IDTP is the maximum-weight
-bipartite matching of the potential-match counts). ``trackeval`` and ``motmetrics`` 1.4.0 stay the
-parity references in ``tests/test_eval_parity.py`` (equal to 1e-9 on MOT15 for every metric they
-share); ``benchmarks/eval_speed.py`` times the three. The matching rules (score matrices, epsilons,
-tie-breaking by ``scipy.optimize.linear_sum_assignment``) are those of TrackEval so counts are
-identical, not merely close.
+bipartite matching of the potential-match counts). ``trackeval`` 1.3.0 is the parity reference in
+``tests/test_eval_parity.py``: every CLEAR / Identity / HOTA field equal to 1e-9 on MOT15, per
+sequence and combined, MOT15 and MOT17 rules. The matching rules (score matrices, epsilons,
+tie-breaking by ``scipy.optimize.linear_sum_assignment``) are TrackEval's, so counts are identical,
+not merely close. ``motmetrics`` 1.4.0 matches differently by design (it keeps a pairing from *any*
+earlier frame, MT is ``>= 0.8``): ``clear_metrics(..., rule="motmetrics")`` implements its rules and
+equals its accumulator, fed the same distance matrices, to 1e-9 (IDF1 is rule-independent).
+``benchmarks/eval_speed.py`` times the three evaluators.
 
 Metric definitions: CLEAR MOT (Bernardin & Stiefelhagen 2008), Identity (Ristani et al. 2016),
 HOTA (Luiten et al. 2021, IJCV), with TrackEval's conventions (MT > 0.8, PT >= 0.2 tracked ratio,
@@ -73,6 +76,19 @@ def _relabel(ids: list[np.ndarray]) -> tuple[list[np.ndarray], np.ndarray]:
     return out, values
 
 
+def _duplicate_frame(ids: list[np.ndarray]) -> int | None:
+    """Index of the first frame in which an id occurs twice, or None (one vectorized pass)."""
+    if not ids:
+        return None
+    flat = np.concatenate(ids)
+    if flat.size == 0:
+        return None
+    frame = np.repeat(np.arange(len(ids)), [len(a) for a in ids])
+    key = np.lexsort((flat, frame))
+    dup = (np.diff(frame[key]) == 0) & (np.diff(flat[key]) == 0)
+    return int(frame[key][1:][dup][0]) if dup.any() else None
+
+
 def prepare_sequence(gt_ids: Sequence[np.ndarray], pred_ids: Sequence[np.ndarray],
                      similarity: Sequence[np.ndarray], name: str = "") -> SequenceData:
     """Validate per-frame ``(gt_ids, pred_ids, similarity)`` lists and relabel ids contiguously.
@@ -83,20 +99,20 @@ def prepare_sequence(gt_ids: Sequence[np.ndarray], pred_ids: Sequence[np.ndarray
     if not (len(gt_ids) == len(pred_ids) == len(similarity)):
         raise InputError(f"{len(gt_ids)} gt frames, {len(pred_ids)} prediction frames and "
                          f"{len(similarity)} similarity matrices", path=name or None)
-    g_list, p_list, s_list = [], [], []
-    for t, (g, p, s) in enumerate(zip(gt_ids, pred_ids, similarity)):
-        g = np.asarray(g, dtype=np.int64).reshape(-1)
-        p = np.asarray(p, dtype=np.int64).reshape(-1)
-        s = np.asarray(s, dtype=np.float64).reshape(len(g), len(p))
-        if len(np.unique(g)) != len(g):
-            raise InputError(f"frame index {t}: a ground-truth id occurs twice", path=name or None,
-                             field="gt_ids")
-        if len(np.unique(p)) != len(p):
-            raise InputError(f"frame index {t}: a tracker id occurs twice", path=name or None,
-                             field="pred_ids")
-        g_list.append(g)
-        p_list.append(p)
-        s_list.append(s)
+    g_list = [np.asarray(g, dtype=np.int64).reshape(-1) for g in gt_ids]
+    p_list = [np.asarray(p, dtype=np.int64).reshape(-1) for p in pred_ids]
+    s_list = []
+    for t, (g, p, s) in enumerate(zip(g_list, p_list, similarity)):
+        s = np.asarray(s, dtype=np.float64)
+        if s.size != len(g) * len(p):
+            raise InputError(f"frame index {t}: similarity {s.shape} for {len(g)} gt and {len(p)} predictions",
+                             path=name or None, field="similarity")
+        s_list.append(s.reshape(len(g), len(p)))
+    for ids, what in ((g_list, "gt_ids"), (p_list, "pred_ids")):
+        t = _duplicate_frame(ids)
+        if t is not None:
+            raise InputError(f"frame index {t}: a{' ground-truth' if what == 'gt_ids' else ' tracker'} id "
+                             f"occurs twice", path=name or None, field=what)
     g_rel, g_vals = _relabel(g_list)
     p_rel, p_vals = _relabel(p_list)
     return SequenceData(g_rel, p_rel, s_list, len(g_vals), len(p_vals),
@@ -153,8 +169,8 @@ def _clear(data: SequenceData, threshold: float, want_matches: bool = False):
     gt_count = np.zeros(n_gt)
     gt_matched = np.zeros(n_gt)
     gt_frag = np.zeros(n_gt)
-    prev_id = np.full(n_gt, np.nan)       # last matched tracker id (any time before): IDSW
-    prev_step = np.full(n_gt, np.nan)     # tracker id matched in the previous frame: continuation
+    prev_id = np.full(n_gt, -1, np.int64)     # last matched tracker id (any time before): IDSW
+    prev_step = np.full(n_gt, -1, np.int64)   # tracker id matched in the previous frame: continuation
     tp = fn = fp = idsw = 0
     motp = 0.0
     thr = threshold - _EPS
@@ -175,14 +191,14 @@ def _clear(data: SequenceData, threshold: float, want_matches: bool = False):
         rows, cols = rows[ok], cols[ok]
         mg, mp = g[rows], p[cols]
         last = prev_id[mg]
-        idsw += int(np.count_nonzero(~np.isnan(last) & (mp != last)))
+        idsw += int(np.count_nonzero((last >= 0) & (mp != last)))
         gt_count[g] += 1
         gt_matched[mg] += 1
-        was_untracked = np.isnan(prev_step)
+        was_untracked = prev_step < 0
         prev_id[mg] = mp
-        prev_step[:] = np.nan
+        prev_step[:] = -1
         prev_step[mg] = mp
-        gt_frag += was_untracked & ~np.isnan(prev_step)
+        gt_frag += was_untracked & (prev_step >= 0)
         k = len(mg)
         tp += k
         fn += len(g) - k
@@ -422,7 +438,7 @@ def combine_hota(results: Iterable[Mapping]) -> dict:
 _COMBINE = {"clear": combine_clear, "identity": combine_identity, "hota": combine_hota}
 
 
-def _families(metrics: str | Iterable[str]) -> tuple[str, ...]:
+def parse_families(metrics: str | Iterable[str]) -> tuple[str, ...]:
     if isinstance(metrics, str):
         metrics = [m.strip() for m in metrics.split(",") if m.strip()]
     metrics = tuple(m.lower() for m in metrics)
@@ -437,7 +453,7 @@ def evaluate_data(data: SequenceData, metrics: str | Iterable[str] = METRIC_FAMI
                   threshold: float = 0.5) -> dict[str, dict]:
     """Raw per-family results ``{"clear": {...}, "identity": {...}, "hota": {...}}`` of one sequence."""
     out = {}
-    for fam in _families(metrics):
+    for fam in parse_families(metrics):
         if fam == "clear":
             out[fam] = clear_metrics(data, threshold)
         elif fam == "identity":

@@ -92,7 +92,9 @@ class _Seq:
 
     def finish(self) -> None:
         """Flat per-row arrays used by the passes (gt rows and prediction rows in frame order)."""
-        cat = lambda xs, dt: np.concatenate(xs).astype(dt) if xs else np.zeros(0, dt)
+        def cat(xs, dt):
+            return np.concatenate(xs).astype(dt) if xs else np.zeros(0, dt)
+
         g_id, p_id = cat(self.gt_ids, np.int64), cat(self.tr_ids, np.int64)
         tracks = np.array(sorted(self.tr_track_rows), dtype=np.int64)
         order = np.argsort(g_id, kind="stable")

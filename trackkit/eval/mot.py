@@ -26,7 +26,6 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from ..errors import InputError
-from ..geometry.boxes2d import iou_matrix
 from . import engine
 
 _EPS = np.finfo("float").eps
@@ -35,16 +34,36 @@ PEDESTRIAN = 1
 DISTRACTORS = {"MOT16": (2, 7, 8, 12), "MOT17": (2, 7, 8, 12), "MOT20": (2, 6, 7, 8, 12)}
 
 
+def pair_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """IoU of ``xyxy`` box pairs ``a[k], b[k]`` with TrackEval's arithmetic and conventions
+    (zero-area boxes overlap nothing), so threshold decisions are bit-identical to it."""
+    iw = np.maximum(np.minimum(a[:, 2], b[:, 2]) - np.maximum(a[:, 0], b[:, 0]), 0)
+    ih = np.maximum(np.minimum(a[:, 3], b[:, 3]) - np.maximum(a[:, 1], b[:, 1]), 0)
+    inter = iw * ih
+    area_a = (a[:, 2] - a[:, 0]) * (a[:, 3] - a[:, 1])
+    area_b = (b[:, 2] - b[:, 0]) * (b[:, 3] - b[:, 1])
+    union = area_a + area_b - inter
+    inter[(area_a <= _EPS) | (area_b <= _EPS) | (union <= _EPS)] = 0
+    union[union <= _EPS] = 1
+    return inter / union
+
+
 def box_iou(gt: np.ndarray, pred: np.ndarray) -> np.ndarray:
-    """IoU of ``xyxy`` boxes with TrackEval's conventions (zero-area boxes overlap nothing)."""
-    inter_union = iou_matrix(gt, pred)
+    """``(len(gt), len(pred))`` IoU of ``xyxy`` boxes (see :func:`pair_iou`)."""
     gt = np.asarray(gt, np.float64).reshape(-1, 4)
     pred = np.asarray(pred, np.float64).reshape(-1, 4)
-    area_g = (gt[:, 2] - gt[:, 0]) * (gt[:, 3] - gt[:, 1])
-    area_p = (pred[:, 2] - pred[:, 0]) * (pred[:, 3] - pred[:, 1])
-    inter_union[area_g <= _EPS, :] = 0.0
-    inter_union[:, area_p <= _EPS] = 0.0
-    return inter_union
+    i, j = np.divmod(np.arange(len(gt) * len(pred)), max(len(pred), 1))
+    return pair_iou(gt[i], pred[j]).reshape(len(gt), len(pred))
+
+
+def frame_ious(g_boxes: np.ndarray, p_boxes: np.ndarray, g_split: list, p_split: list) -> list[np.ndarray]:
+    """IoU matrix of every frame, all same-frame pairs computed in one batch."""
+    empty = np.zeros(0, np.int64)
+    i = np.concatenate([np.repeat(g, len(p)) for g, p in zip(g_split, p_split)] + [empty])
+    j = np.concatenate([np.tile(p, len(g)) for g, p in zip(g_split, p_split)] + [empty])
+    val = pair_iou(g_boxes[i], p_boxes[j])
+    ends = np.cumsum([len(g) * len(p) for g, p in zip(g_split, p_split)])
+    return [v.reshape(len(g), len(p)) for v, g, p in zip(np.split(val, ends[:-1]), g_split, p_split)]
 
 
 @dataclass
@@ -117,8 +136,7 @@ def mot_sequence(gt: Any, pred: Any, benchmark: str = "auto", num_frames: int | 
     use_distractors = bool(drop_cls.any())
     g_split, p_split = _split(g_frames, num_frames), _split(p_frames, num_frames)
     out_g, out_p, out_s, out_rows, removed = [], [], [], [], []
-    for gr, pr in zip(g_split, p_split):
-        sim = box_iou(g_boxes[gr], p_boxes[pr])
+    for gr, pr, sim in zip(g_split, p_split, frame_ious(g_boxes, p_boxes, g_split, p_split)):
         if use_distractors and len(gr) and len(pr) and drop_cls[gr].any():
             m = sim.copy()
             m[m < 0.5 - _EPS] = 0
@@ -196,7 +214,8 @@ def evaluate_sequence(gt: Any, pred: Any, similarity: str = "iou", metrics: str 
         raise InputError(f"MOT tables carry 2D boxes: similarity must be 'iou', not {similarity!r}",
                          field="similarity")
     if isinstance(gt, (str, Path)):
-        name = name or Path(gt).parent.name
+        parent = Path(gt).parent
+        name = name or (parent.parent.name if parent.name == "gt" else parent.name)
         gt = read_table(gt, "gt")
     if isinstance(pred, (str, Path)):
         pred = read_table(pred, "result")

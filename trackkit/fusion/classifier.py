@@ -32,8 +32,15 @@ from ..errors import InputError
 from .features import FEATURE_NAMES, FeatureConfig, context_features
 from .features import feature_names as _feature_names
 
-__all__ = ["FPConfig", "FPModel", "make_pipeline", "train_fp_classifier", "leave_one_sequence_out",
-           "loso_cross_validate", "FORMAT_VERSION"]
+__all__ = [
+    "FORMAT_VERSION",
+    "FPConfig",
+    "FPModel",
+    "leave_one_sequence_out",
+    "loso_cross_validate",
+    "make_pipeline",
+    "train_fp_classifier",
+]
 
 FORMAT_VERSION = 1
 _CHUNK = 4096
@@ -102,7 +109,7 @@ class FPModel:
 
     @classmethod
     def from_pipeline(cls, pipe, threshold: float = 0.0, feature_names: Sequence[str] = FEATURE_NAMES,
-                      feature_config: FeatureConfig = FeatureConfig(), info: dict | None = None
+                      feature_config: FeatureConfig | None = None, info: dict | None = None
                       ) -> FPModel:
         """Export a fitted ``StandardScaler`` + binary RBF ``SVC`` pipeline (classes ``[0, 1]``)."""
         scaler, svm = pipe.steps[0][1], pipe.steps[-1][1]
@@ -116,7 +123,7 @@ class FPModel:
                    dual_coef=np.asarray(svm.dual_coef_, dtype=np.float64).reshape(-1).copy(),
                    intercept=float(np.asarray(svm.intercept_).reshape(-1)[0]),
                    gamma=float(svm._gamma), threshold=float(threshold),
-                   feature_names=tuple(feature_names), feature_config=feature_config,
+                   feature_names=tuple(feature_names), feature_config=feature_config or FeatureConfig(),
                    info=dict(info or {}))
 
     @property
@@ -149,6 +156,18 @@ class FPModel:
             d2 = (zc ** 2).sum(axis=1)[:, None] + sv_sq[None, :] - 2.0 * zc @ sv.T
             np.maximum(d2, 0.0, out=d2)
             out[s:s + _CHUNK] = np.exp(-self.gamma * d2) @ self.dual_coef + self.intercept
+        return out
+
+    def at_tp_loss(self, tp_loss: float) -> FPModel:
+        """A copy whose threshold loses ``tp_loss`` of the training TPs, from the calibration table
+        stored at training (``info["tp_loss_table"]``, out-of-fold when groups were given)."""
+        table = self.info.get("tp_loss_table")
+        if not table:
+            raise InputError("this model has no TP-loss calibration table (train with max_tp_loss)",
+                             field="tp_loss")
+        q, thr = np.asarray(table["quantiles"]), np.asarray(table["thresholds"])
+        out = FPModel(**{**self.__dict__, "info": dict(self.info)})
+        out.threshold = float(np.interp(tp_loss, q, thr))
         return out
 
     def keep(self, X) -> np.ndarray:
@@ -212,7 +231,7 @@ def _subsample(y: np.ndarray, limit: int, seed: int) -> np.ndarray:
     picked = []
     for cls in np.unique(y):
         idx = np.nonzero(y == cls)[0]
-        k = max(1, int(round(limit * idx.size / n)))
+        k = max(1, round(limit * idx.size / n))
         picked.append(rng.choice(idx, size=min(k, idx.size), replace=False))
     return np.sort(np.concatenate(picked))
 
@@ -282,10 +301,13 @@ def train_fp_classifier(X, y, config: FPConfig = FPConfig(),
             dec = model.decision_function(X[y == 1])
             calibration = "in-sample"
         model.threshold = float(np.quantile(dec, config.max_tp_loss))
+        quantiles = np.round(np.arange(0.0, 0.501, 0.01), 2)
+        table = {"quantiles": quantiles.tolist(), "thresholds": np.quantile(dec, quantiles).tolist()}
     dec_all = model.decision_function(X)
     dropped = dec_all <= model.threshold
     model.info = {"n_tp": n_tp, "n_fp": n_fp, "n_fit": model.info["n_fit"], "C": config.C,
                   "calibration": calibration, "threshold": model.threshold,
+                  "tp_loss_table": table if config.max_tp_loss is not None else None,
                   "gamma_param": config.gamma, "class_weight": config.class_weight,
                   "max_tp_loss": config.max_tp_loss,
                   "train_fp_removed_pct": 100.0 * float(dropped[y == 0].mean()),

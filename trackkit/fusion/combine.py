@@ -33,8 +33,17 @@ import numpy as np
 from ..errors import InputError
 from ..geometry.boxes2d import iou_matrix
 
-__all__ = ["ResultTable", "Fused", "group_frame", "combine", "union", "intersection", "svm_union",
-           "Method", "METHODS"]
+__all__ = [
+    "METHODS",
+    "Fused",
+    "Method",
+    "ResultTable",
+    "combine",
+    "group_frame",
+    "intersection",
+    "svm_union",
+    "union",
+]
 
 Method = Literal["union", "intersection", "svm-union"]
 METHODS: tuple[str, ...] = ("union", "intersection", "svm-union")

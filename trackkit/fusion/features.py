@@ -43,8 +43,14 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["FeatureConfig", "FEATURE_NAMES", "context_features", "feature_names", "frame_pairs",
-           "pairwise_iou_rows"]
+__all__ = [
+    "FEATURE_NAMES",
+    "FeatureConfig",
+    "context_features",
+    "feature_names",
+    "frame_pairs",
+    "pairwise_iou_rows",
+]
 
 FEATURE_NAMES = ("height", "overlap", "crowdedness", "support")
 

@@ -24,8 +24,14 @@ from scipy.optimize import linear_sum_assignment
 from ..eval import engine
 from ..eval.mot import MotSequence, box_iou, mot_sequence
 
-__all__ = ["kitti2d_sequence", "sequence_labels", "sequence_scores", "label_mot", "label_kitti2d",
-           "KITTI_NEIGHBOUR"]
+__all__ = [
+    "KITTI_NEIGHBOUR",
+    "kitti2d_sequence",
+    "label_kitti2d",
+    "label_mot",
+    "sequence_labels",
+    "sequence_scores",
+]
 
 _EPS = np.finfo("float").eps
 KITTI_NEIGHBOUR = {"car": "van", "pedestrian": "person_sitting"}

@@ -95,6 +95,39 @@ def _split(line: str) -> list[str]:
     return line.split()
 
 
+def _parse_fast(text: str, kind: str, min_fields: int):
+    """Vectorized parse of a regular comma-separated file (the common case), or ``None``.
+
+    Only taken when every line is a data line with the same number of comma-separated numeric
+    fields and every row passes the strict checks; anything else (comments, blank lines, ragged
+    rows, bad values) returns ``None`` so the strict line-by-line parser reports the exact
+    ``file:line: field`` error. Produces the same ``(n, 10)`` array and line numbers.
+    """
+    rows = text.splitlines()
+    if not rows or "," not in rows[0]:
+        return None
+    n_fields = rows[0].count(",") + 1
+    if n_fields < min_fields or any(r.count(",") != n_fields - 1 for r in rows):
+        return None
+    try:
+        flat = np.array(",".join(rows).split(","), dtype=np.float64)
+    except ValueError:
+        return None
+    vals = flat.reshape(len(rows), n_fields)[:, :10]
+    if not np.isfinite(vals).all():
+        return None
+    frame, ident, w, h = vals[:, 0], vals[:, 1], vals[:, 4], vals[:, 5]
+    if ((frame != np.trunc(frame)) | (frame < 0) | (ident != np.trunc(ident)) | (w < 0) | (h < 0)).any():
+        return None
+    if kind != "det" and (ident < 0).any():
+        return None
+    arr = np.full((len(rows), 10), -1.0)
+    arr[:, :vals.shape[1]] = vals
+    if n_fields < 7:
+        arr[:, 6] = 1.0  # results without a score column count as confident
+    return arr, list(range(1, len(rows) + 1))
+
+
 def _parse(path: Path, kind: str) -> MotTable:
     if kind not in KINDS:
         raise ValueError(f"kind must be one of {KINDS}")
@@ -106,7 +139,8 @@ def _parse(path: Path, kind: str) -> MotTable:
         raise InputError(f"not a text file ({exc.reason})", path=path) from None
     values: list[list[float]] = []
     lines: list[int] = []
-    for lineno, raw in enumerate(text.splitlines(), start=1):
+    fast = _parse_fast(text, kind, min_fields)
+    for lineno, raw in enumerate(text.splitlines() if fast is None else (), start=1):
         line = raw.strip()
         if not line or line.startswith("#"):
             continue
@@ -143,7 +177,8 @@ def _parse(path: Path, kind: str) -> MotTable:
             row[6] = 1.0  # results without a score column count as confident
         values.append(row)
         lines.append(lineno)
-    arr = np.asarray(values, dtype=np.float64).reshape(-1, 10)
+    arr = np.asarray(values, dtype=np.float64).reshape(-1, 10) if fast is None else fast[0]
+    lines = lines if fast is None else fast[1]
     n = arr.shape[0]
     order = np.argsort(arr[:, 0], kind="stable")
     arr = arr[order]

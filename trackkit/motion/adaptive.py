@@ -25,8 +25,14 @@ from ..association.relation import RelationConfig, box_scale, relation_associati
 from ..core import Detections
 from .cmc import fit_transform
 
-__all__ = ["MotionMode", "ModeConfig", "select_mode", "relation_stage", "refine_global_motion",
-           "RelationStageResult"]
+__all__ = [
+    "ModeConfig",
+    "MotionMode",
+    "RelationStageResult",
+    "refine_global_motion",
+    "relation_stage",
+    "select_mode",
+]
 
 
 class MotionMode(IntEnum):
@@ -75,7 +81,7 @@ def refine_global_motion(bank, model, predicted: np.ndarray, dets: Detections, a
     dst = dets.boxes[assoc.pairs[:, 1]]
     size = float(np.median(box_scale(dst)))
     cs, cd = (src[:, :2] + src[:, 2:]) / 2.0, (dst[:, :2] + dst[:, 2:]) / 2.0
-    A, inl = fit_transform(cs, cd, "similarity", threshold=max(threshold_scale * size, 1.0),
+    A, _ = fit_transform(cs, cd, "similarity", threshold=max(threshold_scale * size, 1.0),
                            min_inliers=min_inliers)
     if A is None:
         return None
@@ -94,7 +100,8 @@ def relation_stage(bank, model, predicted: np.ndarray, dets: Detections, track_r
                    make_cost=None, iou_first: Association | None = None) -> RelationStageResult:
     """The abnormal-mode association over ``track_rows`` x ``det_rows`` of a track bank.
 
-    Without ``consistency`` the relation filter decides alone (the seed). With it, a global
+    Without ``consistency`` the relation filter decides alone (the seed) and the matched tracks
+    restart their motion state at their detection. With it, a global
     motion consistent with the relation matches is looked for: found, the states are warped and
     IoU re-associates; not found, the IoU matches ``iou_first`` stand and the relation filter
     decides only among the tracks and detections they left unmatched.
@@ -118,6 +125,7 @@ def relation_stage(bank, model, predicted: np.ndarray, dets: Detections, track_r
     assoc = Association(np.column_stack([track_rows[pairs[:, 1]], det_rows[pairs[:, 0]]]).astype(np.int64),
                         track_rows[ut], det_rows[ud])
     if not consistency or make_cost is None:
+        _restart(bank, model, dets, assoc)
         return RelationStageResult(assoc, None)
     A = None
     if len(pairs) >= min_inliers:
@@ -128,6 +136,7 @@ def relation_stage(bank, model, predicted: np.ndarray, dets: Detections, track_r
                              threshold=max(thr, 1.0), min_inliers=min_inliers)
     if A is None:
         if iou_first is None or not len(iou_first.pairs):
+            _restart(bank, model, dets, assoc)
             return RelationStageResult(assoc, None)
         rest = relation_stage(bank, model, predicted, dets, iou_first.unmatched_tracks,
                               iou_first.unmatched_dets, relation, reference, consistency=False)
@@ -137,3 +146,15 @@ def relation_stage(bank, model, predicted: np.ndarray, dets: Detections, track_r
     bank.x, bank.P = model.warp(bank.x, bank.P, A)
     predicted = model.boxes(bank.x)
     return RelationStageResult(associate(make_cost(predicted), track_rows, det_rows, iou_limit), A)
+
+
+def _restart(bank, model, dets: Detections, assoc: Association) -> None:
+    """Tracks matched by the relation filter alone restart their motion state at the detection.
+
+    Their prediction is known to be wrong (that is why the frame is abnormal); a Kalman update
+    with such an innovation would leave the box between prediction and detection and the velocity
+    corrupted. Identity, counters and appearance are kept.
+    """
+    if len(assoc.pairs):
+        rows, det_rows = assoc.pairs[:, 0], assoc.pairs[:, 1]
+        bank.x[rows], bank.P[rows] = model.initiate(dets.boxes[det_rows])

@@ -33,9 +33,19 @@ from ..association.appearance import cosine_similarity
 from ..association.relation import RelationConfig, box_scale, relation_similarity
 from ..errors import InputError
 
-__all__ = ["IDENTITY", "CMCConfig", "CameraMotionCompensator", "fit_transform", "estimate_ecc",
-           "estimate_orb", "estimate_from_detections", "homography_to_affine", "compose",
-           "apply_to_points", "apply_to_boxes"]
+__all__ = [
+    "IDENTITY",
+    "CMCConfig",
+    "CameraMotionCompensator",
+    "apply_to_boxes",
+    "apply_to_points",
+    "compose",
+    "estimate_ecc",
+    "estimate_from_detections",
+    "estimate_orb",
+    "fit_transform",
+    "homography_to_affine",
+]
 
 Model = Literal["translation", "similarity", "affine", "homography"]
 
@@ -154,12 +164,19 @@ def _rescale(A: np.ndarray, scale: float) -> np.ndarray:
 
 def estimate_ecc(prev: np.ndarray, cur: np.ndarray, model: Model = "affine", scale: float = 0.5,
                  max_iter: int = 100, eps: float = 1e-5, mask_boxes: np.ndarray | None = None,
-                 init: np.ndarray | None = None) -> np.ndarray | None:
+                 init: np.ndarray | None = None, return_cc: bool = False):
     """ECC alignment (``cv2.findTransformECC``) of ``cur`` to ``prev``; ``A`` prev -> cur, or None.
 
     ``scale`` downsizes both frames first (speed); ``mask_boxes`` (current-frame xyxy) are left out
     of the fit (moving objects). ``init`` is an initial prev -> cur guess (full resolution).
+    With ``return_cc`` returns ``(A, cc)``: ECC's final correlation coefficient (1 = perfect
+    alignment; a low value flags a failed alignment, e.g. a jump too large for ECC).
     """
+    A, cc = _ecc(prev, cur, model, scale, max_iter, eps, mask_boxes, init)
+    return (A, cc) if return_cc else A
+
+
+def _ecc(prev, cur, model, scale, max_iter, eps, mask_boxes, init):
     g0, g1 = _gray(prev, scale), _gray(cur, scale)
     motion = {"translation": cv2.MOTION_TRANSLATION, "similarity": cv2.MOTION_EUCLIDEAN,
               "affine": cv2.MOTION_AFFINE, "homography": cv2.MOTION_HOMOGRAPHY}[model]
@@ -175,14 +192,14 @@ def estimate_ecc(prev: np.ndarray, cur: np.ndarray, model: Model = "affine", sca
     criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, int(max_iter), float(eps))
     try:
         # template = prev, input = cur: prev(x) ~ cur(W x), so W maps prev -> cur
-        _, W = cv2.findTransformECC(g0, g1, W, motion, criteria, mask, 5)
+        cc, W = cv2.findTransformECC(g0, g1, W, motion, criteria, mask, 5)
     except cv2.error:
-        return None
+        return None, 0.0
     if model == "homography":
         S = np.diag([scale, scale, 1.0])
         Hf = np.linalg.inv(S) @ W.astype(np.float64) @ S
-        return homography_to_affine(Hf, prev.shape[1], prev.shape[0])
-    return _rescale(W.astype(np.float64), scale)
+        return homography_to_affine(Hf, prev.shape[1], prev.shape[0]), float(cc)
+    return _rescale(W.astype(np.float64), scale), float(cc)
 
 
 def estimate_orb(prev: np.ndarray, cur: np.ndarray, model: Model = "affine", scale: float = 0.5,
@@ -210,7 +227,7 @@ def estimate_from_detections(prev_boxes: np.ndarray, cur_boxes: np.ndarray,
                              prev_embeddings: np.ndarray | None = None,
                              cur_embeddings: np.ndarray | None = None,
                              model: Model = "similarity", top_k: int = 5, threshold_scale: float = 0.5,
-                             min_inliers: int = 4, relation: RelationConfig = RelationConfig(),
+                             min_inliers: int = 4, relation: RelationConfig | None = None,
                              prev_neighbours: np.ndarray | None = None):
     """Global motion from two detection sets alone (no frames); ``(A or None, pairs (K, 2))``.
 
@@ -220,6 +237,7 @@ def estimate_from_detections(prev_boxes: np.ndarray, cur_boxes: np.ndarray,
     fit with threshold ``threshold_scale * median box size`` keeps the consistent ones. The
     returned ``pairs`` are (cur, prev) inlier correspondences, one per current box at most.
     """
+    relation = relation or RelationConfig()
     prev_boxes = np.asarray(prev_boxes, dtype=np.float64).reshape(-1, 4)
     cur_boxes = np.asarray(cur_boxes, dtype=np.float64).reshape(-1, 4)
     m, n = cur_boxes.shape[0], prev_boxes.shape[0]
@@ -316,6 +334,8 @@ class CMCConfig:
     ``method``: ``"ecc"`` / ``"orb"`` use frames (fall back to detections when a call has no
     frame), ``"detections"`` never looks at frames. ``scale`` downsizes frames for speed.
     ``max_translation`` (fraction of the image diagonal) rejects implausible frame estimates.
+    ECC results with a correlation below ``ecc_retry_cc`` are retried from an ORB initial guess;
+    below ``ecc_min_cc`` the frame estimate is dropped (the detection-based estimate is used).
     """
 
     method: Literal["ecc", "orb", "detections"] = "ecc"
@@ -326,6 +346,8 @@ class CMCConfig:
     mask_objects: bool = True
     detection_model: Model = "similarity"
     detection_top_k: int = 5
+    ecc_retry_cc: float = 0.9
+    ecc_min_cc: float = 0.6
     max_translation: float = 0.5
 
 
@@ -358,17 +380,20 @@ class CameraMotionCompensator:
             if self._prev_frame is not None and self._prev_frame.shape == frame.shape:
                 mask = cur_boxes if cfg.mask_objects else None
                 if cfg.method == "ecc":
-                    A = estimate_ecc(self._prev_frame, frame, cfg.model, cfg.scale, cfg.ecc_iterations,
-                                     mask_boxes=mask)
-                    if A is None or not self._plausible(A, frame.shape):
-                        # ECC fails on large motion: retry from an ORB initial guess
+                    A, cc = estimate_ecc(self._prev_frame, frame, cfg.model, cfg.scale, cfg.ecc_iterations,
+                                         mask_boxes=mask, return_cc=True)
+                    if A is None or cc < cfg.ecc_retry_cc or not self._plausible(A, frame.shape):
+                        # ECC fails on large motion: retry from an ORB initial guess, keep the better
                         A0 = estimate_orb(self._prev_frame, frame, "similarity", cfg.scale,
                                           cfg.orb_features, mask_boxes_prev=self._prev_boxes,
                                           mask_boxes_cur=mask)
-                        A = None if A0 is None else estimate_ecc(
-                            self._prev_frame, frame, cfg.model, cfg.scale, cfg.ecc_iterations,
-                            mask_boxes=mask, init=A0)
-                        A = A if A is not None else A0
+                        if A0 is not None:
+                            A1, cc1 = estimate_ecc(self._prev_frame, frame, cfg.model, cfg.scale,
+                                                   cfg.ecc_iterations, mask_boxes=mask, init=A0,
+                                                   return_cc=True)
+                            A, cc = (A1, cc1) if A1 is not None and cc1 > cc else (A, cc)
+                    if cc < cfg.ecc_min_cc:
+                        A = None  # no trustworthy frame estimate: the detections decide below
                 else:
                     A = estimate_orb(self._prev_frame, frame, cfg.model, cfg.scale, cfg.orb_features,
                                      mask_boxes_prev=self._prev_boxes if cfg.mask_objects else None,

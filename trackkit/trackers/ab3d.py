@@ -183,13 +183,12 @@ class Tracker3D:
         predicted = self.model.boxes(bank.x) if len(bank) else np.zeros((0, 7))
         pairs, born = self._associate(dets, predicted)
         bank.update(pairs[:, 0], dets, pairs[:, 1], self.model)
-        first_new = len(bank)
         bank.spawn(dets, np.sort(born), self.model)
-        early = self.frame_count <= self.config.min_hits
-        if early:  # as AB3DMOT: no warm-up delay at the sequence start
-            bank.state[first_new:] = TrackState.CONFIRMED
         bank.step_states(self.lifecycle)
-        return self._report(bank.state != TrackState.TENTATIVE)
+        report = bank.state != TrackState.TENTATIVE
+        if self.frame_count <= self.config.min_hits:  # as AB3DMOT: no warm-up at the sequence start
+            report = np.ones(len(bank), dtype=bool)
+        return self._report(report)
 
     def _associate(self, dets: Detections, predicted: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(pairs (K, 2) track row / det row, det rows that start tracks)``."""

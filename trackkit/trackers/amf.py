@@ -28,7 +28,7 @@ import numpy as np
 from ..association.appearance import HistogramConfig, color_histogram_embeddings
 from ..association.cascade import associate
 from ..association.relation import RelationConfig
-from ..core import Detections, Tracks, TrackState
+from ..core import Detections, TrackState
 from ..errors import InputError
 from ..motion.adaptive import ModeConfig, MotionMode, refine_global_motion, relation_stage, select_mode
 from ..motion.cmc import IDENTITY, CameraMotionCompensator, CMCConfig, compose
@@ -104,6 +104,7 @@ class AMF(LMOT):
         self.histograms = HistogramConfig()
         self.last_mode = MotionMode.NORMAL
         self.last_warp = IDENTITY.copy()
+        self.embedding_momentum = cfg.embedding_momentum
 
     def reset(self) -> None:
         super().reset()
@@ -141,24 +142,30 @@ class AMF(LMOT):
             predicted = self.model.boxes(bank.x)
         return predicted
 
-    # -- one frame ----------------------------------------------------------------------------
-    def _step(self, dets: Detections, frame: np.ndarray | None) -> Tracks:
-        cfg, bank = self.config, self.bank
+    # -- LMOT's hooks ------------------------------------------------------------------------
+    def _reference(self) -> np.ndarray:
+        """Tracks seen in the previous frame: the mode's denominator and the relation neighbours."""
+        bank = self.bank
+        return (bank.time_since_update == 1) & (bank.state != TrackState.TENTATIVE)
+
+    def pre_association(self, dets: Detections, predicted: np.ndarray, frame: np.ndarray | None):
         dets = self._with_embeddings(dets, frame)
-        predicted = self.predict_tracks()
-        # tracks seen in the previous frame: the mode's denominator and the relation neighbours
-        reference = (bank.time_since_update == 1) & (bank.state != TrackState.TENTATIVE)
-        high = dets.scores >= cfg.high_thresh
-        low = ~high & (dets.scores >= cfg.low_thresh)
         self.last_warp = IDENTITY.copy()
         if self.cmc is not None:
-            predicted = self._compensate(predicted, dets, high, reference, frame)
-        rows, high_rows, low_rows = np.arange(len(bank)), np.nonzero(high)[0], np.nonzero(low)[0]
+            high = dets.scores >= self.config.high_thresh
+            predicted = self._compensate(predicted, dets, high, self._reference(), frame)
+        return dets, predicted
+
+    def associate(self, predicted: np.ndarray, dets: Detections, high_rows: np.ndarray, low_rows: np.ndarray):
+        """Stage 1 by IoU; abnormal frames: relation filter (Algorithm 1 l. 5-10); stage 2 as LMOT."""
+        cfg, bank = self.config, self.bank
+        reference = self._reference()
+        rows = np.arange(len(bank))
         first = associate(self.cost_function(predicted, dets, cfg.fuse_score), rows, high_rows,
                           cfg.match_thresh_high, cfg.matcher)  # type: ignore[arg-type]
         n_matched = int(reference[first.pairs[:, 0]].sum())
         self.last_mode = select_mode(n_matched, int(reference.sum()), self.modes)
-        make_cost = lambda pred: self.cost_function(pred, dets, cfg.fuse_score)  # noqa: E731
+        make_cost = lambda pred: self.cost_function(pred, dets, cfg.fuse_score)
         res = None
         if self.last_mode == MotionMode.ABNORMAL and high_rows.size:
             res = relation_stage(bank, self.model, predicted, dets, rows, high_rows, self.relation,
@@ -175,9 +182,7 @@ class AMF(LMOT):
         pool = np.concatenate([low_rows, first.unmatched_dets])
         second = associate(self.cost_function(predicted, dets, False), first.unmatched_tracks, pool,
                            cfg.match_thresh_low, cfg.matcher)  # type: ignore[arg-type]
-        pairs = np.concatenate([first.pairs, second.pairs])
-        bank.update(pairs[:, 0], dets, pairs[:, 1], self.model, embedding_momentum=cfg.embedding_momentum)
-        return self.finish_frame(dets, second.unmatched_dets)
+        return first, second
 
 
 @dataclass

@@ -107,15 +107,28 @@ class LMOT(BoxTracker):
         if cfg.freeze_lost_scale:
             bank.x[bank.state == _LOST, self.model.scale_velocity_index] = 0.0
         predicted = self.predict_tracks()
+        dets, predicted = self.pre_association(dets, predicted, frame)
         high = dets.scores >= cfg.high_thresh
         low = ~high & (dets.scores >= cfg.low_thresh)
-        first, second = two_stage(
-            self.cost_function(predicted, dets, cfg.fuse_score), np.arange(len(bank)),
-            np.nonzero(high)[0], np.nonzero(low)[0], cfg.match_thresh_high, cfg.match_thresh_low,
-            cfg.matcher, cost_fn_low=self.cost_function(predicted, dets, False))
+        first, second = self.associate(predicted, dets, np.nonzero(high)[0], np.nonzero(low)[0])
         pairs = np.concatenate([first.pairs, second.pairs])
-        bank.update(pairs[:, 0], dets, pairs[:, 1], self.model)
+        bank.update(pairs[:, 0], dets, pairs[:, 1], self.model, embedding_momentum=self.embedding_momentum)
         return self.finish_frame(dets, second.unmatched_dets)
+
+    # hooks for trackers built on LMOT's pipeline (AMF: trackkit/trackers/amf.py)
+    embedding_momentum: float | None = None
+
+    def pre_association(self, dets: Detections, predicted: np.ndarray, frame: np.ndarray | None):
+        """After prediction, before association: may add embeddings or warp the states (CMC)."""
+        return dets, predicted
+
+    def associate(self, predicted: np.ndarray, dets: Detections, high_rows: np.ndarray, low_rows: np.ndarray):
+        """LMOT's two-stage cascade; returns ``(first, second)`` :class:`~..association.cascade.Association`."""
+        cfg = self.config
+        return two_stage(
+            self.cost_function(predicted, dets, cfg.fuse_score), np.arange(len(self.bank)),
+            high_rows, low_rows, cfg.match_thresh_high, cfg.match_thresh_low,
+            cfg.matcher, cost_fn_low=self.cost_function(predicted, dets, False))
 
     def finish_frame(self, dets: Detections, unmatched_dets: np.ndarray) -> Tracks:
         """Birth from unmatched confident detections, life-cycle step, report (shared by AMF etc.)."""

@@ -63,14 +63,20 @@ class LMOT3DConfig:
 
     @classmethod
     def kitti(cls, class_name: str) -> LMOT3DConfig:
-        """Per-class settings for the KITTI PointRCNN detections."""
+        """Per-class settings for the KITTI PointRCNN detections.
+
+        Affinities, thresholds and matchers are AB3DMOT's per-class choices; the cascade split
+        (``high_score`` 0, the logit of p = 0.5), the lost buffer and the number of coasting
+        frames reported were chosen per class on the 10 training sequences of the data folder
+        (``benchmarks/kitti3d.py``; see ``benchmarks/RESULTS.md``).
+        """
         table = {
             "Car": dict(metric="giou3d", high_score=0.0, threshold_high=-0.2, threshold_low=-0.2,
-                        min_hits=1, max_age=4, report_lost=1),
+                        min_hits=1, max_age=8, report_lost=1),
             "Pedestrian": dict(metric="giou3d", high_score=0.0, threshold_high=-0.4, threshold_low=-0.4,
-                               matcher="greedy", min_hits=1, max_age=4, report_lost=3),
+                               matcher="greedy", min_hits=1, max_age=4, report_lost=0),
             "Cyclist": dict(metric="dist3d", high_score=0.0, threshold_high=6.0, threshold_low=6.0,
-                            min_hits=1, max_age=4, report_lost=3),
+                            min_hits=3, max_age=4, report_lost=1),
         }
         if class_name not in table:
             raise InputError(f"no KITTI setting for class {class_name!r}", field="class")

@@ -1,0 +1,128 @@
+"""3D trackers: AB3DMOT parity on real KITTI files, cascade behaviour, ids, yaw flips, end to end."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from trackkit.core import Detections
+from trackkit.geometry.boxes3d import iou3d_matrix
+from trackkit.io.kitti import label_path, pointrcnn_path, read_kitti_labels, read_kitti_results
+from trackkit.trackers import make_tracker
+from trackkit.trackers.ab3d import AB3D, AB3DConfig, PerClassTracker3D
+from trackkit.trackers.lmot3d import LMOT3D, LMOT3DConfig
+from trackkit.trackers.run3d import make_tracker_3d, results_to_table, track_kitti_file, track_kitti_root
+
+
+def _cars(t: int, n: int = 3) -> np.ndarray:
+    """n cars 6 m apart driving along +x at 1 m/frame (KITTI camera frame)."""
+    b = np.zeros((n, 7))
+    b[:, 0] = np.arange(n) * 0.0 + t * 1.0
+    b[:, 2] = 10.0 + 6.0 * np.arange(n)
+    b[:, 1] = 1.6
+    b[:, 3:6] = [4.0, 1.6, 1.5]
+    return b
+
+
+def _dets(boxes: np.ndarray, scores=None, cls: int = 2) -> Detections:
+    n = len(boxes)
+    scores = np.full(n, 5.0) if scores is None else np.asarray(scores, dtype=float)
+    return Detections(np.tile([100.0, 100, 200, 200], (n, 1)), scores, np.full(n, cls), boxes3d=boxes)
+
+
+@pytest.mark.parametrize("tracker", [AB3D(), LMOT3D()])
+def test_constant_velocity_cars_keep_their_ids(tracker):
+    rng = np.random.default_rng(0)
+    ids = None
+    for t in range(30):
+        boxes = _cars(t) + rng.normal(0, 0.05, (3, 7)) * [1, 0, 1, 0, 0, 0, 0.2]
+        perm = rng.permutation(3)  # input order must not matter
+        out = tracker.update(_dets(boxes[perm]))
+        if t >= 3:
+            assert len(out) == 3
+            order = np.argsort(out.boxes3d[:, 2])
+            if ids is None:
+                ids = out.ids[order]
+            assert (out.ids[order] == ids).all()
+            # det_index points back at the input row the track was updated from
+            np.testing.assert_allclose(np.sort(out.det_index), [0, 1, 2])
+            np.testing.assert_allclose(out.boxes3d[:, 2], boxes[perm][out.det_index, 2], atol=0.2)
+    # the filter learned the velocity (1 m/frame along x)
+    np.testing.assert_allclose(out.velocities[:, 0], 1.0, atol=0.1)
+
+
+def test_backward_detection_keeps_the_track():
+    tr = AB3D()
+    for t in range(10):
+        b = _cars(t, 1)
+        if t in (5, 6):
+            b[:, 6] += np.pi  # the detector flips the heading
+        out = tr.update(_dets(b))
+    assert out.ids.tolist() == [1]
+    assert abs(np.cos(out.boxes3d[0, 6])) > 0.99
+
+
+def test_low_score_detections_extend_but_never_start_tracks():
+    cfg = LMOT3DConfig(high_score=1.0, min_hits=1, report_lost=0)
+    tr = LMOT3D(cfg)
+    out = tr.update(_dets(_cars(0, 2), scores=[5.0, 0.2]))  # second car only low-score
+    assert len(out) == 1
+    for t in range(1, 5):
+        out = tr.update(_dets(_cars(t, 1), scores=[0.3]))  # the tracked car, now low-score
+        assert out.ids.tolist() == [1] and out.det_index.tolist() == [0]
+    # AB3DMOT starts a track from every detection
+    ab = AB3D(AB3DConfig(min_hits=1))
+    assert len(ab.update(_dets(_cars(0, 2), scores=[5.0, 0.2]))) == 2
+
+
+def test_per_class_trackers_keep_classes_apart():
+    tr = PerClassTracker3D({2: lambda: AB3D(AB3DConfig(min_hits=1)), 1: lambda: AB3D(AB3DConfig.kitti("Pedestrian"))})
+    boxes = _cars(0, 2)
+    for t in range(3):
+        boxes = _cars(t, 2)
+        d = Detections(np.zeros((2, 4)), [5.0, 5.0], [2, 1], boxes3d=boxes, has_2d=False)
+        out = tr.update(d)
+    assert sorted(out.classes.tolist()) == [1, 2]
+    assert len(set(out.ids.tolist())) == 2
+
+
+def test_registry_and_update_array():
+    tr = make_tracker("lmot3d", min_hits="1")
+    arr = np.column_stack([_cars(0), np.full(3, 5.0), np.full(3, 2.0)])
+    out = tr.update_array(arr)
+    assert out.shape == (3, 10) and sorted(out[:, 7].tolist()) == [1.0, 2.0, 3.0]
+    assert isinstance(make_tracker("ab3d"), AB3D)
+
+
+@pytest.mark.parametrize("cls", ["Car", "Pedestrian"])
+def test_ab3d_reproduces_ab3dmot_output(kitti_root, cls):
+    """Row-for-row parity with AB3DMOT's published output on the same PointRCNN file."""
+    root = kitti_root / "train"
+    n = read_kitti_labels(label_path(root, "0000")).n_frames
+    res = track_kitti_file(make_tracker_3d("ab3d", cls), pointrcnn_path(root, cls, "0000"), n_frames=n)
+    ours = results_to_table(res)
+    ref = read_kitti_results(kitti_root / "reference" / "ab3dmot_train" / "0000.txt").of_type(cls)
+    assert len(ours) == len(ref)
+    ob, rb = ours.by_frame(), ref.by_frame()
+    assert sorted(ob) == sorted(rb)
+    id_map: dict[int, int] = {}
+    for f, r in rb.items():
+        o = ob[f]
+        m = iou3d_matrix(r.boxes3d, o.boxes3d)
+        assert (m.max(axis=1) > 0.999).all(), f"frame {f}"
+        j = m.argmax(axis=1)
+        np.testing.assert_allclose(o.scores[j], r.scores, atol=1e-3)
+        # the same id partition: each reference id maps to one of ours for the whole sequence
+        for ri, oi in zip(r.ids.tolist(), o.ids[j].tolist()):
+            assert id_map.setdefault(ri, oi) == oi
+    assert len(set(id_map.values())) == len(id_map)
+
+
+def test_track_kitti_root_end_to_end(kitti_root, tmp_path):
+    root = kitti_root / "train"
+    run = track_kitti_root(lambda c: make_tracker_3d("lmot3d", c), root, ["0000"], ["Car", "Cyclist"], tmp_path)
+    back = read_kitti_results(tmp_path / "0000.txt")
+    assert set(back.types.tolist()) <= {"Car", "Cyclist"} and len(back) > 100
+    # ids are unique across classes within the file
+    for i in np.unique(back.ids):
+        assert len(set(back.types[back.ids == i].tolist())) == 1
+    assert run.frames["Car"] == read_kitti_labels(label_path(root, "0000")).n_frames
