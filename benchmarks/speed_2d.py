@@ -38,13 +38,13 @@ from pathlib import Path
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
-import numpy as np  # noqa: E402
+import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from peers import adapter_names, make_adapter, package_version  # noqa: E402
+from peers import adapter_names, make_adapter, package_version
 
-from trackkit.datasets.synthetic import crowd_scene  # noqa: E402
-from trackkit.paths import data_root  # noqa: E402
+from trackkit.datasets.synthetic import crowd_scene
+from trackkit.paths import data_root
 
 
 @dataclass
@@ -145,6 +145,19 @@ def warm_up(name: str, workload: Workload, frames: int) -> None:
         adapter.update(f)
 
 
+def source_revision() -> str | None:
+    """``git describe --always --dirty`` of the checkout being measured (None outside git)."""
+    import subprocess
+
+    try:
+        out = subprocess.run(["git", "describe", "--always", "--dirty"], check=False,
+                             cwd=Path(__file__).resolve().parent,
+                             capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.strip() or None
+
+
 def check_import(name: str) -> str | None:
     """None if the tracker can be built, else the reason."""
     try:
@@ -228,6 +241,7 @@ def main(argv: list[str] | None = None) -> int:
     for n, reason in skipped.items():
         print(f"skipped {n}: {reason}", file=sys.stderr)
 
+    revision = source_revision()
     clock = CLOCKS[args.clock]
     overhead = clock_overhead_ns(clock)
     print(f"clock {args.clock}: {overhead} ns per timed call subtracted", file=sys.stderr)
@@ -272,7 +286,7 @@ def main(argv: list[str] | None = None) -> int:
                    "ratio_to_fastest_peer": None, "fastest_peer": fastest,
                    "dets_per_frame": round(w.detections / max(w.frames, 1), 2),
                    "sequences": len(w.sequences), "version": package_version(n), "clock": args.clock,
-                   "clock_overhead_ns": overhead}
+                   "clock_overhead_ns": overhead, "revision": revision}
             if n in skipped:
                 rec.update(status="skipped", reason=skipped[n])
             elif n not in best:

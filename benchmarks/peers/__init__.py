@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["ADAPTERS", "Adapter", "make_adapter", "adapter_names", "package_version"]
+__all__ = ["ADAPTERS", "Adapter", "adapter_names", "make_adapter", "package_version"]
 
 
 class Adapter:

@@ -33,7 +33,7 @@ from __future__ import annotations
 import numpy as np
 from filterpy.kalman import KalmanFilter
 
-__all__ = ["SortReference", "ReferenceBoxTracker", "iou_batch", "associate"]
+__all__ = ["ReferenceBoxTracker", "SortReference", "associate", "iou_batch"]
 
 
 def iou_batch(boxes_a: np.ndarray, boxes_b: np.ndarray) -> np.ndarray:

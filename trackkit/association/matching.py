@@ -47,6 +47,10 @@ def match(cost: np.ndarray, limit: float = np.inf, method: Method = "jv"):
         return _EMPTY_PAIRS.copy(), np.arange(n_rows), np.arange(n_cols)
     if method == "greedy":
         return _finish(_greedy(cost, admissible), n_rows, n_cols)
+    if admissible.sum(axis=0).max() <= 1 and admissible.sum(axis=1).max() <= 1:
+        # every row and column has at most one admissible partner: the components are single
+        # pairs, which any optimal assignment takes (exact; skips the solver on most frames)
+        return _finish(np.argwhere(admissible), n_rows, n_cols)
     if method == "jv":
         pairs = _lapjv(cost, admissible, limit)
     elif method == "hungarian":

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..association.matching import match
+from ..association.sparse import match_sparse
 from ..core import Detections, Tracks, TrackState
 from ..errors import InputError
 from ..geometry.boxes3d import Frame, candidate_pairs, giou3d_candidates, iou3d_pairs
@@ -31,7 +31,7 @@ from ..lifecycle import LifecycleConfig, TrackBank
 from ..motion.kalman3d import Box3DModel, Box3DNoise
 from . import register_tracker
 
-__all__ = ["AB3DConfig", "AB3D", "Tracker3D", "PerClassTracker3D", "affinity_cost"]
+__all__ = ["AB3DConfig", "AB3D", "Tracker3D", "PerClassTracker3D", "affinity_pairs", "match_pairs"]
 
 
 class _Dets3D:
@@ -72,39 +72,57 @@ class TrackBank3D(TrackBank):
         return ids
 
 
-def affinity_cost(metric: str, tracks3d: np.ndarray, dets3d: np.ndarray, threshold: float,
-                  frame: Frame = "camera") -> tuple[np.ndarray, float]:
-    """``(cost, limit)``: a distance matrix (``inf`` = never match) and its admissible maximum.
+def affinity_pairs(metric: str, tracks3d: np.ndarray, dets3d: np.ndarray, threshold: float,
+                   frame: Frame = "camera"):
+    """Admissible track/detection pairs as ``(rows, cols, cost, limit)`` (sparse: never N x M).
 
     ``giou3d`` / ``iou3d``: cost ``1 - affinity``, admissible when the affinity is ``>= threshold``
     (limit ``1 - threshold``); ``dist3d``: centre distance, admissible when ``<= threshold``
-    metres. Only candidate pairs are evaluated (see
-    :func:`~trackkit.geometry.boxes3d.giou3d_candidates`); the rest stay ``inf``.
+    metres. Only candidate pairs are evaluated (AABB sweep with a provable GIoU bound, see
+    :func:`~trackkit.geometry.boxes3d.giou3d_candidates`).
     """
-    n, m = tracks3d.shape[0], dets3d.shape[0]
-    cost = np.full((n, m), np.inf)
     limit = float(threshold) if metric == "dist3d" else 1.0 - float(threshold)
-    if n == 0 or m == 0:
-        return cost, limit
     if metric == "giou3d":
         i, j, g = giou3d_candidates(tracks3d, dets3d, threshold, frame)
         ok = g >= threshold
-        cost[i[ok], j[ok]] = 1.0 - g[ok]
-    elif metric == "iou3d":
+        return i[ok], j[ok], 1.0 - g[ok], limit
+    if metric == "iou3d":
         i, j, g = iou3d_pairs(tracks3d, dets3d, frame)
         ok = (g >= threshold) & (g > 0)
-        cost[i[ok], j[ok]] = 1.0 - g[ok]
-    elif metric == "dist3d":
-        pt = tracks3d[:, :3]
-        pd = dets3d[:, :3]
-        i, j = candidate_pairs(np.column_stack([pt[:, 0], pt[:, 2], pt[:, 0], pt[:, 2]]),
-                               np.column_stack([pd[:, 0], pd[:, 2], pd[:, 0], pd[:, 2]]), margin=threshold)
+        return i[ok], j[ok], 1.0 - g[ok], limit
+    if metric == "dist3d":
+        pt, pd = tracks3d[:, :3], dets3d[:, :3]
+        i, j = candidate_pairs(pt[:, [0, 2, 0, 2]], pd[:, [0, 2, 0, 2]], margin=threshold)
         d = np.sqrt(((pt[i] - pd[j]) ** 2).sum(axis=1))
         ok = d <= threshold
-        cost[i[ok], j[ok]] = d[ok]
-    else:
-        raise InputError(f"unknown 3D metric {metric!r}; choose giou3d, iou3d or dist3d", field="metric")
-    return cost, limit
+        return i[ok], j[ok], d[ok], limit
+    raise InputError(f"unknown 3D metric {metric!r}; choose giou3d, iou3d or dist3d", field="metric")
+
+
+def match_pairs(rows: np.ndarray, cols: np.ndarray, cost: np.ndarray, n_rows: int, n_cols: int,
+                limit: float, method: str = "jv"):
+    """Assignment over listed admissible pairs: exact JV (:func:`~trackkit.association.sparse.match_sparse`)
+    for ``"jv"`` / ``"hungarian"``, cheapest-pair-first for ``"greedy"``.
+
+    Returns ``(pairs (K, 2), unmatched_rows, unmatched_cols)`` like :func:`.matching.match`.
+    """
+    if method == "greedy":
+        keep = cost <= limit
+        rows, cols, cost = rows[keep], cols[keep], cost[keep]
+        row_used = np.zeros(n_rows, dtype=bool)
+        col_used = np.zeros(n_cols, dtype=bool)
+        out = []
+        for k in np.argsort(cost, kind="stable").tolist():
+            r, c = rows[k], cols[k]
+            if not row_used[r] and not col_used[c]:
+                row_used[r] = col_used[c] = True
+                out.append((r, c))
+        pairs = np.asarray(out, dtype=np.int64).reshape(-1, 2)
+        pairs = pairs[np.argsort(pairs[:, 0], kind="stable")]
+        return pairs, np.flatnonzero(~row_used), np.flatnonzero(~col_used)
+    if method not in ("jv", "hungarian"):
+        raise InputError(f"unknown matching method {method!r}", field="matcher")
+    return match_sparse(rows, cols, cost, n_rows, n_cols, limit)
 
 
 @dataclass
@@ -164,12 +182,14 @@ class Tracker3D:
         return LifecycleConfig(min_hits=max(self.config.min_hits - 1, 0), max_age=self.config.max_age - 1,
                                tentative_max_age=self.config.max_age - 1)
 
-    def _cost(self, metric: str, threshold: float, track_rows: np.ndarray, dets: Detections,
-              det_rows: np.ndarray, predicted: np.ndarray) -> tuple[np.ndarray, float]:
-        cost, limit = affinity_cost(metric, predicted[track_rows], dets.boxes3d[det_rows], threshold,
-                             self.config.frame)  # type: ignore[arg-type]
-        same = self.bank.classes[track_rows][:, None] == dets.classes[det_rows][None, :]
-        return np.where(same, cost, np.inf), limit
+    def _pairs(self, metric: str, threshold: float, dets: Detections, det_rows: np.ndarray,
+               predicted: np.ndarray):
+        """Admissible ``(track rows, det rows, cost, limit)`` of the same class."""
+        i, j, c, limit = affinity_pairs(metric, predicted, dets.boxes3d[det_rows], threshold,
+                                        self.config.frame)  # type: ignore[arg-type]
+        j = det_rows[j]
+        same = self.bank.classes[i] == dets.classes[j]
+        return i[same], j[same], c[same], limit
 
     def update(self, dets: Detections | None = None) -> Tracks:
         """Advance one frame with this frame's detections (``boxes3d`` required; may be empty)."""
@@ -233,11 +253,9 @@ class AB3D(Tracker3D):
             ok = np.nonzero(dets.scores >= cfg.score_thresh)[0]
         else:
             ok = np.arange(len(dets))
-        rows = np.arange(len(self.bank))
-        cost, limit = self._cost(cfg.metric, cfg.threshold, rows, dets, ok, predicted)
-        pairs, _, unmatched = match(cost, limit, cfg.matcher)  # type: ignore[arg-type]
-        pairs[:, 1] = ok[pairs[:, 1]]
-        return pairs, ok[unmatched]
+        i, j, c, limit = self._pairs(cfg.metric, cfg.threshold, dets, ok, predicted)
+        pairs, _, unmatched = match_pairs(i, j, c, len(self.bank), len(dets), limit, cfg.matcher)
+        return pairs, unmatched[np.isin(unmatched, ok)] if len(ok) < len(dets) else unmatched
 
 
 class PerClassTracker3D:

@@ -4,8 +4,9 @@ The association of LMOT moved to oriented 3D boxes: stage 1 matches the confiden
 (score >= ``high_score``) against all tracks, active and lost, on the 3D affinity; stage 2
 matches the remaining detections (low-confidence ones and confident leftovers) against the
 tracks still unmatched, under its own limit. Only confident unmatched detections start tracks,
-so low-score detections can extend a track but never create one. The cascade is
-:func:`trackkit.association.cascade.two_stage` with a 3D cost; motion is the AB3DMOT model
+so low-score detections can extend a track but never create one. The cascade is the one of
+:func:`trackkit.association.cascade.two_stage` on sparse admissible pairs (3D scenes with
+thousands of boxes never build an N x M matrix); motion is the AB3DMOT model
 (:class:`~trackkit.motion.kalman3d.Box3DModel`); life cycle :class:`~trackkit.lifecycle.TrackBank`.
 
 Differences from AB3DMOT (:mod:`.ab3d`) beyond the cascade: tracks live longer in the lost
@@ -21,11 +22,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..association.cascade import two_stage
 from ..core import Detections
 from ..errors import InputError
 from . import register_tracker
-from .ab3d import Tracker3D
+from .ab3d import Tracker3D, match_pairs
 
 __all__ = ["LMOT3DConfig", "LMOT3D"]
 
@@ -102,14 +102,21 @@ class LMOT3D(Tracker3D):
         n_t, n_d = len(self.bank), len(dets)
         keep = dets.scores >= cfg.low_score
         high = keep & (dets.scores >= cfg.high_score)
-        # one cost matrix at the looser threshold; each stage applies its own limit
-        cost, _ = self._cost(cfg.metric, self._loose, np.arange(n_t), dets, np.arange(n_d), predicted)
-        limits = [self._limit(cfg.threshold_high), self._limit(cfg.threshold_low)]
-        first, second = two_stage(lambda r, c: cost[np.ix_(r, c)], np.arange(n_t), np.nonzero(high)[0],
-                                  np.nonzero(keep & ~high)[0], limits[0], limits[1], cfg.matcher)
-        pairs = np.concatenate([first.pairs, second.pairs])
-        left = second.unmatched_dets
-        return pairs, left[dets.scores[left] >= cfg.high_score]
+        # the admissible pairs once, at the looser threshold; each stage applies its own limit
+        i, j, c, _ = self._pairs(cfg.metric, self._loose, dets, np.flatnonzero(keep), predicted)
+        # stage 1: confident detections against all tracks
+        s1 = high[j]
+        p1, _, _ = match_pairs(i[s1], j[s1], c[s1], n_t, n_d, self._limit(cfg.threshold_high), cfg.matcher)
+        # stage 2: the other detections and confident leftovers against the tracks left over
+        t_free = np.ones(n_t, dtype=bool)
+        d_free = keep.copy()
+        t_free[p1[:, 0]] = False
+        d_free[p1[:, 1]] = False
+        s2 = t_free[i] & d_free[j]
+        p2, _, _ = match_pairs(i[s2], j[s2], c[s2], n_t, n_d, self._limit(cfg.threshold_low), cfg.matcher)
+        d_free[p2[:, 1]] = False
+        pairs = np.concatenate([p1, p2])
+        return pairs, np.flatnonzero(d_free & high)
 
     def _limit(self, threshold: float) -> float:
         return float(threshold) if self.config.metric == "dist3d" else 1.0 - float(threshold)
