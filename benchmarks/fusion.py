@@ -19,6 +19,12 @@ rows averaged over sequences like the seed's tables and ``seq="all"`` rows with 
 * Table 2: ``FP_removed_pct``, ``TP_lost_pct`` (mean over sequences) and MOTA better / worse / equal,
 * Table 3: ``union``, ``intersection``, ``svm-union`` of all members against the members.
 
+Operating points (``--max-tp-loss 0.02 --union-tp-loss 0.05`` by default, ``--svm-boundary`` for the SVM's
+own boundary): the FP-SVM drops a box below the 2% quantile of the training TPs' out-of-fold decision values
+(grouped 3-fold over the training sequences); inside SVM-Union the 5% quantile, since another member can
+supply a box one member drops. Both were chosen on the training sequences' leave-one-sequence-out results
+(KITTI Car and MOT15), so only held-out runs test them independently.
+
 Usage::
 
     python benchmarks/fusion.py --data ../shared/data/kitti/train --json kitti.json
@@ -303,11 +309,14 @@ def main(argv=None) -> int:
     ap.add_argument("--features", choices=sorted(FEATURE_SETS), default="relative+score")
     ap.add_argument("--C", type=float, default=1.0)
     ap.add_argument("--max-train", type=int, default=4000)
-    ap.add_argument("--union-tp-loss", type=float, default=None,
-                    help="operating point of the FP-SVMs inside svm-union (needs --max-tp-loss; default: same)")
-    ap.add_argument("--max-tp-loss", type=float, default=None,
-                    help="operating point: threshold at this quantile of out-of-fold training TP decisions "
-                         "(default: the SVM boundary)")
+    ap.add_argument("--union-tp-loss", type=float, default=0.05,
+                    help="operating point of the FP-SVMs inside svm-union (default 0.05: the other members "
+                         "make up for boxes one member drops)")
+    ap.add_argument("--svm-boundary", action="store_true",
+                    help="use the SVM's own decision boundary for both instead of the two operating points")
+    ap.add_argument("--max-tp-loss", type=float, default=0.02,
+                    help="FP-SVM operating point: threshold at this quantile of the out-of-fold decision values "
+                         "of the training TPs (default 0.02)")
     ap.add_argument("--members", default=None, help="comma list of member names (default: all)")
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
@@ -323,6 +332,8 @@ def main(argv=None) -> int:
         members = {k: members[k] for k in args.members.split(",")}
     loso = train_root.resolve() == root.resolve()
     fcfg = FEATURE_SETS[args.features]
+    if args.svm_boundary:
+        args.max_tp_loss = args.union_tp_loss = None
     svm = replace(FPConfig(), C=args.C, max_train=args.max_train, features=fcfg, max_tp_loss=args.max_tp_loss)
     print(f"fusion benchmark: {kind} root {root}, classes {classes}, members {list(members)}, "
           f"features {args.features} {feature_names(fcfg)}, training "

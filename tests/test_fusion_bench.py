@@ -39,6 +39,6 @@ def test_fusion_benchmark_records(mot15_root, tmp_path, capsys):
     for r in svm:
         m = member[r["seq"], r["tracker"]]
         assert r["FP"] <= m["FP"] and r["FN"] >= m["FN"]
-    mean = [r for r in recs if r["seq"] == "mean" and r["method"] == "member" and r["tracker"] == "sort"][0]
+    mean = next(r for r in recs if r["seq"] == "mean" and r["method"] == "member" and r["tracker"] == "sort")
     assert mean["MOTA"] == np.mean([member[s, "sort"]["MOTA"] for s in ("TUD-Stadtmitte", "KITTI-13")])
     assert "| svm-union |" in capsys.readouterr().out

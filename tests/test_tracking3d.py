@@ -126,3 +126,45 @@ def test_track_kitti_root_end_to_end(kitti_root, tmp_path):
     for i in np.unique(back.ids):
         assert len(set(back.types[back.ids == i].tolist())) == 1
     assert run.frames["Car"] == read_kitti_labels(label_path(root, "0000")).n_frames
+
+
+def test_bev_trails_and_plots():
+    from trackkit.viz.bev_tracks import bev_trails, draw_bev_trails, plot_bev_tracks
+
+    tr = AB3D(AB3DConfig(min_hits=1))
+    results = [(t, tr.update(_dets(_cars(t)))) for t in range(10)]
+    trails = bev_trails(results, "camera")
+    assert sorted(trails) == [1, 2, 3]
+    # camera BEV plane is (x, z): each car moves 1 m per frame along x at constant z
+    np.testing.assert_allclose(np.diff(trails[1][:, 1]), 1.0, atol=0.3)
+    np.testing.assert_allclose(trails[1][:, 2], trails[1][0, 2], atol=0.2)
+    img = draw_bev_trails(results, frame="camera")
+    assert img.ndim == 3 and (img != 30).any()
+    matplotlib = pytest.importorskip("matplotlib")
+    matplotlib.use("Agg")
+    fig = plot_bev_tracks(results, frame="camera")
+    assert len(fig.axes[0].lines) == 6  # 3 trails + 3 footprints
+
+
+def test_cli_track_kitti_file_and_root(kitti_root, tmp_path):
+    import subprocess
+    import sys
+
+    root = kitti_root / "train"
+    det = root / "pointrcnn_Pedestrian" / "0000.txt"
+    out = tmp_path / "ped.txt"
+    r = subprocess.run([sys.executable, "-m", "trackkit", "track", "--format", "kitti", str(det), "-o", str(out),
+                        "--tracker", "lmot3d"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    back = read_kitti_results(out)
+    assert set(back.types.tolist()) == {"Pedestrian"} and len(back) > 50
+    r = subprocess.run([sys.executable, "-m", "trackkit", "track", "--format", "kitti", str(root), "-o",
+                        str(tmp_path / "all"), "--seqs", "0000", "--classes", "Car", "--set", "Car.max_age=3"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert set(read_kitti_results(tmp_path / "all" / "0000.txt").types.tolist()) == {"Car"}
+    bad = tmp_path / "bad.txt"
+    bad.write_text("0,2,1,2,3\n")
+    r = subprocess.run([sys.executable, "-m", "trackkit", "track", "--format", "kitti", str(bad), "-o",
+                        str(tmp_path / "x.txt")], capture_output=True, text=True)
+    assert r.returncode == 1 and f"{bad}:1:" in r.stderr

@@ -55,7 +55,7 @@ def xysr_to_xyxy(z: np.ndarray) -> np.ndarray:
     z = np.asarray(z, dtype=np.float64)
     sr = z[..., 2] * z[..., 3]
     w = np.sqrt(sr, out=np.full(sr.shape, np.nan), where=sr >= 0)
-    h = z[..., 2] / w
+    h = np.divide(z[..., 2], w, out=np.full(sr.shape, np.nan), where=w > 0)
     out = np.empty(z.shape[:-1] + (4,))
     out[..., 0] = z[..., 0] - w / 2.0
     out[..., 1] = z[..., 1] - h / 2.0

@@ -394,6 +394,41 @@ def iou3d_matrix(a, b, frame: Frame = "camera") -> np.ndarray:
     return out
 
 
+class _Geom:
+    """Per-box quantities computed once and shared by the pair functions."""
+
+    __slots__ = ("corners", "aabb", "lo", "hi", "vol", "area", "centre", "rin")
+
+    def __init__(self, boxes: np.ndarray, frame: str) -> None:
+        self.corners = bev_corners(boxes, frame)  # type: ignore[arg-type]
+        self.aabb = np.concatenate([self.corners.min(axis=1), self.corners.max(axis=1)], axis=1)
+        self.lo, self.hi = height_interval(boxes, frame)  # type: ignore[arg-type]
+        self.area = boxes[:, 3] * boxes[:, 4]
+        self.vol = self.area * boxes[:, 5]
+        self.centre = self.corners.mean(axis=1)
+        self.rin = np.minimum(boxes[:, 3], boxes[:, 4]) / 2.0
+
+
+def _giou_geom(ga: _Geom, gb: _Geom, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    if len(i) == 0:
+        return np.zeros(0)
+    ca, cb = ga.corners[i], gb.corners[j]
+    ahi, bhi, alo, blo = ga.hi[i], gb.hi[j], ga.lo[i], gb.lo[j]
+    hov = np.minimum(ahi, bhi) - np.maximum(alo, blo)
+    span = np.maximum(ahi, bhi) - np.minimum(alo, blo)
+    aa, ba = ga.aabb[i], gb.aabb[j]
+    ov = ((aa[:, 0] <= ba[:, 2]) & (ba[:, 0] <= aa[:, 2]) & (aa[:, 1] <= ba[:, 3])
+          & (ba[:, 1] <= aa[:, 3]) & (hov > 0))
+    inter = np.zeros(len(i))
+    if ov.any():
+        inter[ov] = _intersection_area(ca[ov], cb[ov]) * hov[ov]
+    union = ga.vol[i] + gb.vol[j] - inter
+    hull = _hull_area(ca, cb) * span
+    with np.errstate(divide="ignore", invalid="ignore"):
+        iou = np.where(union > 0, inter / union, 0.0)
+        return iou - np.where(hull > 0, (hull - union) / hull, 0.0)
+
+
 def giou3d_pairs(a, b, i, j, frame: Frame = "camera") -> np.ndarray:
     """3D GIoU of the pairs ``(a[i], b[j])``: IoU minus the empty fraction of the enclosing volume."""
     a, b = _prep(a, b, frame)
@@ -401,22 +436,7 @@ def giou3d_pairs(a, b, i, j, frame: Frame = "camera") -> np.ndarray:
     j = np.asarray(j, dtype=np.int64)
     if len(i) == 0:
         return np.zeros(0)
-    ca, cb = bev_corners(a[i], frame), bev_corners(b[j], frame)
-    alo, ahi = height_interval(a, frame)
-    blo, bhi = height_interval(b, frame)
-    hov = np.clip(np.minimum(ahi[i], bhi[j]) - np.maximum(alo[i], blo[j]), 0.0, None)
-    span = np.maximum(ahi[i], bhi[j]) - np.minimum(alo[i], blo[j])
-    inter = np.zeros(len(i))
-    aa, ba = bev_aabb(a[i], frame), bev_aabb(b[j], frame)
-    ov = ((aa[:, 0] <= ba[:, 2]) & (ba[:, 0] <= aa[:, 2]) & (aa[:, 1] <= ba[:, 3])
-          & (ba[:, 1] <= aa[:, 3]) & (hov > 0))
-    if ov.any():
-        inter[ov] = _intersection_area(ca[ov], cb[ov]) * hov[ov]
-    union = box_volume(a)[i] + box_volume(b)[j] - inter
-    hull = _hull_area(ca, cb) * span
-    with np.errstate(divide="ignore", invalid="ignore"):
-        iou = np.where(union > 0, inter / union, 0.0)
-        return iou - np.where(hull > 0, (hull - union) / hull, 0.0)
+    return _giou_geom(_Geom(a, frame), _Geom(b, frame), i, j)
 
 
 def giou3d_matrix(a, b, frame: Frame = "camera") -> np.ndarray:
@@ -432,12 +452,15 @@ def giou3d_matrix(a, b, frame: Frame = "camera") -> np.ndarray:
 def giou3d_candidates(a, b, threshold: float, frame: Frame = "camera"):
     """Sparse 3D GIoU: ``(i, j, giou)`` for every pair that can reach ``giou >= threshold``.
 
-    Pairs left out provably have a lower GIoU: for BEV-disjoint boxes the GIoU is at most
-    ``(A_a + A_b) / H - 1`` with ``H`` the hull area, and ``H >= d (r_a + r_b)`` for centre
-    distance ``d`` and inscribed radii ``r = min(l, w) / 2`` (the hull holds the trapezoid
-    between the two diameters across the centre line). So only pairs within
-    ``d_max = (A_a + A_b,max) / ((1 + threshold)(r_a + r_b,min))`` are evaluated (sweep-and-prune
-    on AABBs grown by ``d_max``). Returned pairs may include some below ``threshold``.
+    Pairs left out provably have a lower GIoU. For BEV-disjoint boxes the GIoU is at most
+    ``(A_a + A_b) / H - 1`` (volumes over the hull prism, both bounded with the taller height),
+    and the hull area ``H >= d (r_a + r_b) + (A_a + A_b) / 2`` for centre distance ``d`` and
+    inscribed radii ``r = min(l, w) / 2``: the hull holds the trapezoid between the two chords
+    through the centres perpendicular to the centre line, and the far half of each box beyond
+    its chord. So a pair is evaluated only if its AABBs overlap or
+    ``d (r_a + r_b) <= (A_a + A_b) (1 / (1 + threshold) - 1 / 2)``; a sweep on AABBs grown by a
+    per-box bound of that distance finds them without an N x M array. Returned pairs may include
+    some below ``threshold``.
     """
     a, b = _prep(a, b, frame)
     n, m = a.shape[0], b.shape[0]
@@ -445,11 +468,18 @@ def giou3d_candidates(a, b, threshold: float, frame: Frame = "camera"):
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0)
     if threshold <= -1.0:
         i, j = np.divmod(np.arange(n * m, dtype=np.int64), m)
-    else:
-        area_a = a[:, 3] * a[:, 4]
-        r_a = np.minimum(a[:, 3], a[:, 4]) / 2.0
-        r_b = float(np.minimum(b[:, 3], b[:, 4]).min()) / 2.0
-        with np.errstate(divide="ignore"):
-            dmax = (area_a + float((b[:, 3] * b[:, 4]).max())) / ((1.0 + threshold) * (r_a + r_b))
-        i, j = candidate_pairs(bev_aabb(a, frame), bev_aabb(b, frame), margin=dmax)
-    return i, j, giou3d_pairs(a, b, i, j, frame)
+        return i, j, giou3d_pairs(a, b, i, j, frame)
+    k = max(1.0 / (1.0 + threshold) - 0.5, 0.0)
+    ga, gb = _Geom(a, frame), _Geom(b, frame)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dmax = np.nan_to_num(k * (ga.area + gb.area.max()) / (ga.rin + gb.rin.min()), nan=np.inf,
+                             posinf=np.inf)
+    box_a, box_b = ga.aabb, gb.aabb
+    i, j = candidate_pairs(box_a, box_b, margin=np.minimum(dmax, 1e12))
+    if len(i):
+        ov = ((box_a[i, 0] <= box_b[j, 2]) & (box_b[j, 0] <= box_a[i, 2])
+              & (box_a[i, 1] <= box_b[j, 3]) & (box_b[j, 1] <= box_a[i, 3]))
+        d = np.sqrt(((ga.centre[i] - gb.centre[j]) ** 2).sum(axis=1))
+        keep = ov | (d * (ga.rin[i] + gb.rin[j]) <= k * (ga.area[i] + gb.area[j]) * (1 + 1e-9) + 1e-12)
+        i, j = i[keep], j[keep]
+    return i, j, _giou_geom(ga, gb, i, j)

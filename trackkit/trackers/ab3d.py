@@ -185,11 +185,22 @@ class Tracker3D:
     def _pairs(self, metric: str, threshold: float, dets: Detections, det_rows: np.ndarray,
                predicted: np.ndarray):
         """Admissible ``(track rows, det rows, cost, limit)`` of the same class."""
-        i, j, c, limit = affinity_pairs(metric, predicted, dets.boxes3d[det_rows], threshold,
+        tc, dc = self.bank.classes, dets.classes[det_rows]
+        classes = np.intersect1d(tc, dc)
+        parts = []
+        for k in classes.tolist():  # one candidate search per class present on both sides
+            ti = np.flatnonzero(tc == k) if len(classes) > 1 or (tc != k).any() else np.arange(len(tc))
+            dj = np.flatnonzero(dc == k) if len(classes) > 1 or (dc != k).any() else np.arange(len(dc))
+            i, j, c, _ = affinity_pairs(metric, predicted[ti], dets.boxes3d[det_rows[dj]], threshold,
                                         self.config.frame)  # type: ignore[arg-type]
-        j = det_rows[j]
-        same = self.bank.classes[i] == dets.classes[j]
-        return i[same], j[same], c[same], limit
+            parts.append((ti[i], det_rows[dj[j]], c))
+        limit = float(threshold) if metric == "dist3d" else 1.0 - float(threshold)
+        if not parts:
+            e = np.zeros(0, dtype=np.int64)
+            return e, e, np.zeros(0), limit
+        if len(parts) == 1:
+            return (*parts[0], limit)
+        return (*(np.concatenate([p[q] for p in parts]) for q in range(3)), limit)
 
     def update(self, dets: Detections | None = None) -> Tracks:
         """Advance one frame with this frame's detections (``boxes3d`` required; may be empty)."""

@@ -1,0 +1,101 @@
+"""``trackkit track --format kitti``: track a KITTI detection file, a folder of them, or a KITTI root.
+
+Inputs (PointRCNN comma format, see :mod:`trackkit.io.kitti`):
+
+* one file — every class in it that is asked for is tracked with its own tracker (per-class
+  KITTI preset); the result file holds all classes;
+* a folder of ``*.txt`` detection files — each one as above, results under the output folder;
+* a KITTI-style root with ``pointrcnn_<Class>/NNNN.txt`` — every sequence and class
+  (:func:`~trackkit.trackers.run3d.track_kitti_root`), one result file per sequence.
+
+``settings`` are ``key=value`` overrides for every class or ``Class.key=value`` for one.
+"""
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+from ..core import Tracks
+from ..errors import InputError
+from ..io.kitti import KITTI_CLASSES, iter_kitti_detections, read_pointrcnn, write_kitti_results
+from .run3d import _concat, make_tracker_3d, track_kitti_root
+
+__all__ = ["track_kitti_path", "track_kitti_detections"]
+
+
+def _split(settings: Mapping[str, str] | None) -> dict[str, dict[str, str]]:
+    out: dict[str, dict[str, str]] = {}
+    for key, value in (settings or {}).items():
+        cls, _, name = key.rpartition(".")
+        out.setdefault(cls or "*", {})[name] = value
+    return out
+
+
+def _factory(tracker: str, settings: Mapping[str, str] | None):
+    per = _split(settings)
+
+    def make(cls: str):
+        return make_tracker_3d(tracker, cls, **{**per.get("*", {}), **per.get(cls, {})})
+
+    return make
+
+
+def track_kitti_detections(det_path: str | Path, out_path: str | Path, tracker: str = "lmot3d",
+                           classes: Sequence[str] = ("Car", "Pedestrian", "Cyclist"),
+                           settings: Mapping[str, str] | None = None) -> int:
+    """Track one multi-class detection file; write one result file. Returns the rows written."""
+    table = read_pointrcnn(det_path)
+    make = _factory(tracker, settings)
+    merged: dict[int, list[Tracks]] = {f: [] for f in range(table.n_frames)}
+    offset = 0
+    for cls in classes:
+        sel = table.classes == KITTI_CLASSES[cls]
+        if not sel.any():
+            continue
+        tr = make(cls)
+        top = 0
+        for f, dets in iter_kitti_detections(table.subset(sel), n_frames=table.n_frames):
+            t = tr.update(dets)
+            if len(t):
+                top = max(top, int(t.ids.max()))
+                t = Tracks(t.ids + offset, t.boxes, t.scores, t.classes, t.states, t.det_index, t.boxes3d,
+                           t.velocities)
+                merged[f].append(t)
+        offset += top
+    frames = [(f, _concat(ts)) for f, ts in merged.items() if ts]
+    return write_kitti_results(out_path, frames)
+
+
+def track_kitti_path(dets: str | Path, output: str | Path, tracker: str = "lmot3d",
+                     classes: Sequence[str] = ("Car", "Pedestrian", "Cyclist"), seqs: Sequence[str] | None = None,
+                     settings: Mapping[str, str] | None = None, progress: bool = False) -> int:
+    """CLI entry: see the module docstring. Prints one line per output file; returns 0."""
+    if dets is None:
+        raise InputError("a KITTI detection file, folder or root is required", field="dets")
+    for c in classes:
+        if c not in KITTI_CLASSES:
+            raise InputError(f"unknown KITTI class {c!r}; choose from {', '.join(KITTI_CLASSES)}",
+                             field="--classes")
+    src, out = Path(dets), Path(output)
+    if not src.exists():
+        raise InputError("not found", path=src)
+    if src.is_file():
+        dest = out / f"{src.stem}.txt" if out.is_dir() else out
+        n = track_kitti_detections(src, dest, tracker, classes, settings)
+        print(f"{src} -> {dest}: {n} track boxes")
+        return 0
+    if any((src / f"pointrcnn_{c}").is_dir() for c in classes):
+        present = [c for c in classes if (src / f"pointrcnn_{c}").is_dir()]
+        run = track_kitti_root(_factory(tracker, settings), src, seqs, present, out)
+        for seq, res in run.results.items():
+            print(f"{src / seq} -> {out / (seq + '.txt')}: {sum(len(t) for _, t in res)} track boxes")
+        return 0
+    files = sorted(src.glob("*.txt"))
+    if seqs is not None:
+        files = [f for f in files if f.stem in set(seqs)]
+    if not files:
+        raise InputError("no detection files (*.txt) or pointrcnn_<Class>/ folders", path=src)
+    for f in files:
+        n = track_kitti_detections(f, out / f.name, tracker, classes, settings)
+        print(f"{f} -> {out / f.name}: {n} track boxes")
+    return 0
