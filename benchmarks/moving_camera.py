@@ -26,8 +26,12 @@ from pathlib import Path
 import numpy as np
 
 from trackkit.association.appearance import cosine_similarity
-from trackkit.association.relation import (RelationConfig, fuse_similarity, relation_association,
-                                           relation_similarity)
+from trackkit.association.relation import (
+    RelationConfig,
+    fuse_similarity,
+    relation_association,
+    relation_similarity,
+)
 from trackkit.datasets.synthetic import SCENARIOS, moving_camera_scene, scenario
 from trackkit.eval.mot import evaluate_mot
 from trackkit.io.mot import iter_mot_detections, write_mot_results
@@ -46,8 +50,24 @@ TRACKERS = {
 DEFAULT_TRACKERS = "lmot,amf,amf+cmc,amf-seed"
 
 
-def run_scene(name: str, seed: int, trackers: list[str], workdir: Path, frames: int | None) -> list[dict]:
-    cfg = scenario(name, **({} if frames is None else {"n_frames": frames}))
+def _parse_settings(items: list[str]) -> dict:
+    """``key=value`` scene overrides; ``camera__key`` for camera fields; tuples as ``a:b``."""
+    out = {}
+    for item in items:
+        key, _, value = item.partition("=")
+        parts = [float(v) for v in value.split(":")]
+        out[key] = tuple(parts) if len(parts) > 1 else (int(parts[0]) if parts[0].is_integer()
+                                                         and key in ("n_frames", "n_objects", "width",
+                                                                     "height") else parts[0])
+    return out
+
+
+def run_scene(name: str, seed: int, trackers: list[str], workdir: Path, frames: int | None,
+              settings: dict | None = None) -> list[dict]:
+    over = dict(settings or {})
+    if frames is not None:
+        over["n_frames"] = frames
+    cfg = scenario(name, **over)
     scene = moving_camera_scene(cfg, seed)
     seq = scene.write(workdir, f"{name}-{seed}")
     built = {t: make_tracker(TRACKERS[t][0], **TRACKERS[t][1]) for t in trackers}
@@ -113,6 +133,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scenarios", default=",".join(SCENARIOS), help=f"from {', '.join(SCENARIOS)}")
     ap.add_argument("--trackers", default=DEFAULT_TRACKERS, help=f"from {', '.join(TRACKERS)}")
     ap.add_argument("--frames", type=int, default=None, help="override the scenes' frame count")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="scene setting override, e.g. miss_rate=0.1, n_objects=80, size_range=8:16, "
+                         "camera__scale_factor=1.5:2.0 (repeatable)")
     ap.add_argument("--timing", default="100,1000", help="object counts for the relation-filter timing ('' = skip)")
     ap.add_argument("--keep", type=Path, default=None, help="keep the generated sequences and results here")
     ap.add_argument("--json", type=Path, default=None, help="write the records here")
@@ -131,9 +154,9 @@ def main(argv: list[str] | None = None) -> int:
         work = args.keep or Path(tmp)
         for name in names:
             for seed in seeds:
-                records += run_scene(name, seed, trackers, work, args.frames)
+                records += run_scene(name, seed, trackers, work, args.frames, _parse_settings(args.set))
                 print(f"  done {name} seed {seed}", file=sys.stderr)
-    print(f"seeds {seeds}; mean over seeds (IDs summed)")
+    print(f"seeds {seeds}; settings {args.set or 'default'}; mean over seeds (IDs summed)")
     print(f"{'scenario':16s} {'tracker':14s} {'MOTA':>6s} {'IDF1':>6s} {'IDs':>5s} {'HOTA':>6s} {'abn.fr':>6s} {'fps':>7s}")
     for name in names:
         for t in trackers:

@@ -21,7 +21,8 @@ Run it in the benchmark venv (``bash benchmarks/make_bench_venv.sh``)::
     benchmarks/.venv-bench/bin/python benchmarks/speed_2d.py --json benchmarks/out/speed_2d.json
 
 Trackers that cannot be imported are reported as skipped with the reason.
-``--check-sort-parity`` also compares trackkit.sort with the SORT reference frame by frame.
+``--check-sort-parity`` also compares trackkit.sort with the SORT reference frame by frame (boxes to
+1e-6 and the id partition) on every workload.
 """
 from __future__ import annotations
 
@@ -214,7 +215,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--clock", choices=sorted(CLOCKS), default="cpu",
                     help="cpu: process CPU time (robust on a shared machine, default); wall: perf_counter")
     ap.add_argument("--check-sort-parity", action="store_true",
-                    help="also compare trackkit.sort with sort.reference on the MOT15 sequences")
+                    help="also compare trackkit.sort with sort.reference frame by frame on every workload")
     ap.add_argument("--json", default=None, help="write the records here (JSON list)")
     args = ap.parse_args(argv)
 
@@ -224,14 +225,12 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"unknown tracker(s) {', '.join(unknown)}; choose from {', '.join(adapter_names())}")
 
     workloads: list[Workload] = []
-    mot15_seqs = None
     if not args.no_mot15:
         # ROOT is the data root holding mot15/, or a MOT-style dataset folder itself
         base = data_root(args.data)
         root = base / "mot15" if (base / "mot15").is_dir() else base
         seqs = [s.strip() for s in args.seqs.split(",")] if args.seqs else None
-        mot15_seqs = load_mot_sequences(root, seqs)
-        workloads.append(Workload("mot15", mot15_seqs))
+        workloads.append(Workload("mot15", load_mot_sequences(root, seqs)))
     for n in [int(s) for s in args.sizes.split(",") if s.strip()]:
         workloads.append(Workload(f"synthetic-{n}",
                                   {f"crowd-{n}": crowd_scene(n, args.synthetic_frames, seed=args.seed)}))
@@ -305,16 +304,17 @@ def main(argv: list[str] | None = None) -> int:
 
     print_table(records, [w.name for w in workloads], names)
 
-    if args.check_sort_parity and mot15_seqs is not None:
-        if "trackkit.sort" in skipped or check_import("sort.reference"):
+    if args.check_sort_parity:
+        if check_import("trackkit.sort") or check_import("sort.reference"):
             print("sort parity: trackkit.sort or sort.reference unavailable", file=sys.stderr)
         else:
-            parity = sort_parity(mot15_seqs)
-            print("\ntrackkit.sort vs sort.reference (MOT15):")
-            for r in parity:
-                print(f"  {r['sequence']:16s} frames {r['frames']:5d}  identical {r['identical']!s:5s} "
-                      f"max |box diff| {r['max_box_diff']:.2e}  same id partition {r['same_id_partition']}")
-            records.extend({"check": "sort_parity", **r} for r in parity)
+            print("\ntrackkit.sort vs sort.reference, frame by frame:")
+            for w in workloads:
+                for r in sort_parity(w.sequences):
+                    print(f"  {w.name:15s} {r['sequence']:16s} frames {r['frames']:5d}  identical "
+                          f"{r['identical']!s:5s} max |box diff| {r['max_box_diff']:.2e}  "
+                          f"same id partition {r['same_id_partition']}")
+                    records.append({"check": "sort_parity", "dataset": w.name, **r})
 
     if args.json:
         from trackkit._atomic import atomic_write

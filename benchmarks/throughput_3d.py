@@ -56,7 +56,7 @@ def main(argv=None) -> int:
     records = []
     for name in [t for t in args.trackers.split(",") if t]:
         for scale in [int(s) for s in args.scales.split(",") if s]:
-            copies = 1 if scale <= 1 else max(1, int(round(scale / mean_boxes)))
+            copies = 1 if scale <= 1 else max(1, round(scale / mean_boxes))
             frames = seconds = boxes = 0.0
             tracks = 0
             for scene in scenes:

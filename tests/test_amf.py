@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from trackkit.core import Detections
-from trackkit.errors import InputError
 from trackkit.datasets.synthetic import crowd_scene, moving_camera_scene, scenario
+from trackkit.errors import InputError
 from trackkit.motion.adaptive import ModeConfig, MotionMode, select_mode
 from trackkit.trackers import make_tracker
 from trackkit.trackers.amf import AMF, AMFConfig
@@ -102,3 +102,24 @@ def test_registry_and_frames():
     assert lc.config.cmc == "ecc" and lc.config.mode_threshold == 0.0
     with pytest.raises(InputError):
         make_tracker("amf", cmc="bogus")
+
+
+def test_cli_track_and_eval_on_a_synthetic_sequence(tmp_path):
+    """End to end: scene -> MOT files -> `trackkit track --tracker amf` -> `trackkit eval`."""
+    import json
+    import subprocess
+    import sys
+
+    s = moving_camera_scene(scenario("sudden_climb", n_frames=50), seed=2)
+    seq = s.write(tmp_path)
+    out, metrics = tmp_path / "amf.txt", tmp_path / "m.json"
+    run = [sys.executable, "-m", "trackkit"]
+    r = subprocess.run(run + ["track", str(seq / "det" / "det.txt"), "--tracker", "amf", "--set", "cmc=detections", "-o", str(out),
+                              "--no-progress"], capture_output=True, text=True, check=False)
+    assert r.returncode == 0, r.stderr
+    r = subprocess.run(run + ["eval", "--gt", str(seq / "gt" / "gt.txt"), "--pred", str(out), "--json",
+                              str(metrics), "--quiet"], capture_output=True, text=True, check=False)
+    assert r.returncode == 0, r.stderr
+    flat = json.dumps(json.loads(metrics.read_text()))
+    mota = float(flat.split('"MOTA": ')[1].split(",")[0])
+    assert mota > 60.0

@@ -9,8 +9,17 @@ from hypothesis.extra.numpy import arrays
 from shapely.geometry import Polygon
 
 from trackkit.geometry.boxes3d import (
-    bev_corners, bev_iou_matrix, box_volume, camera_to_lidar, candidate_pairs, corners3d,
-    giou3d_matrix, height_interval, iou3d_matrix, lidar_to_camera, wrap_angle,
+    bev_corners,
+    bev_iou_matrix,
+    box_volume,
+    camera_to_lidar,
+    candidate_pairs,
+    corners3d,
+    giou3d_matrix,
+    height_interval,
+    iou3d_matrix,
+    lidar_to_camera,
+    wrap_angle,
 )
 
 FRAMES = ["camera", "lidar"]

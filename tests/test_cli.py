@@ -62,3 +62,27 @@ def test_demo_runs_on_bundled_sample(tmp_path):
     lines = {ln.split()[0]: ln.split() for ln in r.stdout.splitlines() if ln.startswith(("sort ", "lmot "))}
     assert float(lines["sort"][1]) == pytest.approx(71.7, abs=0.05)  # SORT's TUD-Stadtmitte MOTA
     assert (tmp_path / "lmot" / "TUD-Stadtmitte.txt").exists()
+
+
+def test_track_single_sequence_folder_to_file(tmp_path, capsys):
+    seq = tmp_path / "SEQ"
+    (seq / "det").mkdir(parents=True)
+    (seq / "det" / "det.txt").write_text("1,-1,10,20,30,40,0.9\n2,-1,11,20,30,40,0.9\n")
+    out = tmp_path / "res.txt"
+    assert main(["track", str(seq), "-o", str(out), "--tracker", "sort"]) == 0
+    assert out.read_text().startswith("1,1,")
+
+
+def test_set_parses_optional_fields():
+    from dataclasses import dataclass
+
+    from trackkit.trackers.base import apply_overrides
+
+    @dataclass
+    class Cfg:
+        radius: float | None = None
+        name: str | None = None
+
+    cfg = apply_overrides(Cfg(), {"radius": "12.5", "name": "ecc"})
+    assert cfg.radius == 12.5 and cfg.name == "ecc"
+    assert apply_overrides(Cfg(), {"radius": "none"}).radius is None

@@ -98,3 +98,16 @@ def test_gating_distance_is_mahalanobis():
         for j in range(5):
             r = z[j] - H @ x[i]
             assert abs(d[i, j] - r @ np.linalg.solve(S, r)) < 1e-9
+
+
+def test_warp_transforms_covariance_like_the_state():
+    """Warping then reading the state equals transforming the Gaussian by the same linear map."""
+    rng = np.random.default_rng(4)
+    for model in (SortBoxModel(), XYAHBoxModel()):
+        x, P = model.initiate(np.array([[100, 100, 150, 200.0]]))
+        x = x + rng.normal(0, 1, x.shape)
+        A = np.array([[1.5, 0, 3], [0, 1.5, -2]])
+        samples = x[0] + rng.multivariate_normal(np.zeros(x.shape[1]), P[0], size=4000)
+        ws, _ = model.warp(samples, np.broadcast_to(P[0], (4000,) + P[0].shape), A)
+        _, Pw = model.warp(x, P, A)
+        np.testing.assert_allclose(np.cov(ws.T), Pw[0], rtol=0.15, atol=1e-6)

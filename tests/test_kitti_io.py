@@ -7,7 +7,11 @@ import pytest
 from trackkit.core import Tracks
 from trackkit.errors import InputError
 from trackkit.io.kitti import (
-    iter_kitti_detections, kitti_sequences, read_kitti_labels, read_kitti_results, read_pointrcnn,
+    iter_kitti_detections,
+    kitti_sequences,
+    read_kitti_labels,
+    read_kitti_results,
+    read_pointrcnn,
     write_kitti_results,
 )
 from trackkit.io.nuscenes import centerpoint_scenes, iter_centerpoint, read_centerpoint

@@ -154,17 +154,17 @@ def test_cli_track_kitti_file_and_root(kitti_root, tmp_path):
     det = root / "pointrcnn_Pedestrian" / "0000.txt"
     out = tmp_path / "ped.txt"
     r = subprocess.run([sys.executable, "-m", "trackkit", "track", "--format", "kitti", str(det), "-o", str(out),
-                        "--tracker", "lmot3d"], capture_output=True, text=True)
+                        "--tracker", "lmot3d"], capture_output=True, text=True, check=False)
     assert r.returncode == 0, r.stderr
     back = read_kitti_results(out)
     assert set(back.types.tolist()) == {"Pedestrian"} and len(back) > 50
     r = subprocess.run([sys.executable, "-m", "trackkit", "track", "--format", "kitti", str(root), "-o",
                         str(tmp_path / "all"), "--seqs", "0000", "--classes", "Car", "--set", "Car.max_age=3"],
-                       capture_output=True, text=True)
+                       capture_output=True, text=True, check=False)
     assert r.returncode == 0, r.stderr
     assert set(read_kitti_results(tmp_path / "all" / "0000.txt").types.tolist()) == {"Car"}
     bad = tmp_path / "bad.txt"
     bad.write_text("0,2,1,2,3\n")
     r = subprocess.run([sys.executable, "-m", "trackkit", "track", "--format", "kitti", str(bad), "-o",
-                        str(tmp_path / "x.txt")], capture_output=True, text=True)
+                        str(tmp_path / "x.txt")], capture_output=True, text=True, check=False)
     assert r.returncode == 1 and f"{bad}:1:" in r.stderr

@@ -76,9 +76,11 @@ def run(args: argparse.Namespace) -> int:
             seqs = {k: seqs[k] for k in wanted}
         if not seqs:
             raise InputError("no sequences with det.txt or det/det.txt found", path=src)
-        if out.suffix == ".txt":
+        single = len(seqs) == 1 and next(iter(seqs.values())).folder == src
+        if out.suffix == ".txt" and not single:
             raise InputError("with several sequences, -o must be a folder", path=out)
-        jobs = [(sf.det, out / f"{seq}.txt", sf.length) for seq, sf in seqs.items()]
+        jobs = [(sf.det, out if single and out.suffix == ".txt" else out / f"{seq}.txt", sf.length)
+                for seq, sf in seqs.items()]
     tracker = make_tracker(name, **settings)
     # validate every input before writing any output
     for det, _, _ in jobs:

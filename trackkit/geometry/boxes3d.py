@@ -39,10 +39,25 @@ from typing import Literal
 import numpy as np
 
 __all__ = [
-    "Frame", "wrap_angle", "bev_params", "bev_corners", "corners3d", "height_interval",
-    "box_volume", "camera_to_lidar", "lidar_to_camera", "candidate_pairs",
-    "bev_intersection_pairs", "bev_iou_matrix", "iou3d_matrix", "giou3d_matrix", "iou3d_pairs",
-    "giou3d_pairs", "giou3d_candidates", "bev_aabb", "centre_distance_matrix",
+    "Frame",
+    "bev_aabb",
+    "bev_corners",
+    "bev_intersection_pairs",
+    "bev_iou_matrix",
+    "bev_params",
+    "box_volume",
+    "camera_to_lidar",
+    "candidate_pairs",
+    "centre_distance_matrix",
+    "corners3d",
+    "giou3d_candidates",
+    "giou3d_matrix",
+    "giou3d_pairs",
+    "height_interval",
+    "iou3d_matrix",
+    "iou3d_pairs",
+    "lidar_to_camera",
+    "wrap_angle",
 ]
 
 Frame = Literal["camera", "lidar"]
@@ -271,8 +286,8 @@ def _hull_tables():
     convex polygon touching a line at one vertex, its two neighbours decide which side it is on,
     so a bridge needs only four tests.
     """
-    nxt = lambda k: (k + 1) % 4  # noqa: E731
-    prv = lambda k: (k + 3) % 4  # noqa: E731
+    nxt = lambda k: (k + 1) % 4
+    prv = lambda k: (k + 3) % 4
     ends, tests = [], []
     for k in range(4):
         ends.append((k, nxt(k)))
@@ -397,7 +412,7 @@ def iou3d_matrix(a, b, frame: Frame = "camera") -> np.ndarray:
 class _Geom:
     """Per-box quantities computed once and shared by the pair functions."""
 
-    __slots__ = ("corners", "aabb", "lo", "hi", "vol", "area", "centre", "rin")
+    __slots__ = ("aabb", "area", "centre", "corners", "hi", "lo", "rin", "vol")
 
     def __init__(self, boxes: np.ndarray, frame: str) -> None:
         self.corners = bev_corners(boxes, frame)  # type: ignore[arg-type]

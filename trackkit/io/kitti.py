@@ -29,9 +29,19 @@ from ..errors import InputError
 from ..geometry.boxes3d import wrap_angle
 
 __all__ = [
-    "KITTI_CLASSES", "KITTI_CLASS_NAMES", "KittiTable", "read_kitti_labels", "read_kitti_results",
-    "read_pointrcnn", "read_kitti_detections", "iter_kitti_detections", "write_kitti_results",
-    "kitti_sequences", "pointrcnn_path", "label_path", "alpha_from_box",
+    "KITTI_CLASSES",
+    "KITTI_CLASS_NAMES",
+    "KittiTable",
+    "alpha_from_box",
+    "iter_kitti_detections",
+    "kitti_sequences",
+    "label_path",
+    "pointrcnn_path",
+    "read_kitti_detections",
+    "read_kitti_labels",
+    "read_kitti_results",
+    "read_pointrcnn",
+    "write_kitti_results",
 ]
 
 # class ids used by the PointRCNN files (and as Detections.classes for KITTI data)

@@ -15,7 +15,7 @@ from ..core import Detections
 from ..errors import InputError
 from .kitti import KITTI_CLASS_NAMES, KittiTable, iter_kitti_detections, read_pointrcnn
 
-__all__ = ["CENTERPOINT_CLASS_NAMES", "read_centerpoint", "iter_centerpoint", "centerpoint_scenes"]
+__all__ = ["CENTERPOINT_CLASS_NAMES", "centerpoint_scenes", "iter_centerpoint", "read_centerpoint"]
 
 CENTERPOINT_CLASS_NAMES: dict[int, str] = {**KITTI_CLASS_NAMES, **{k: f"class{k}" for k in range(4, 11)}}
 

@@ -8,10 +8,19 @@ climbed or turned suddenly) the local relation filter decides instead
 
 :func:`relation_stage` is that abnormal-mode stage as a reusable function over a
 :class:`~trackkit.lifecycle.TrackBank`, so any 2D tracker can call it. Beyond the seed, with
-``consistency=True`` the relation matches are checked for one global camera motion (RANSAC
-similarity fit, :func:`trackkit.motion.cmc.fit_transform`); when one is found, every track state
-is warped by it (camera-motion compensation from the detections alone) and the IoU association
-is redone on the compensated predictions, which also keeps the Kalman velocities sane.
+``consistency=True`` the relation matches are checked for one global camera motion: a RANSAC
+similarity fit to the relation filter's one-to-one matches, and one to the top-k relation /
+appearance candidates of every detection (:func:`trackkit.motion.cmc.estimate_from_detections`,
+more robust with few objects); the hypothesis under which more detections overlap a warped
+track wins. When one is found, every track state is warped by it (camera-motion compensation
+from the detections alone) and the IoU association is redone on the compensated predictions,
+which also keeps the Kalman velocities sane. When none is found the IoU matches stand and the
+relation filter decides only among what they left. Tracks matched by the relation filter alone
+restart their motion state at their detection (their prediction was wrong).
+
+:func:`refine_global_motion` is the normal-mode counterpart: a global motion fitted to the IoU
+matches (a steadily rotating or zooming camera leaves the objects far from the image centre
+unmatched), applied when it is not negligible.
 """
 from __future__ import annotations
 
@@ -23,7 +32,8 @@ import numpy as np
 from ..association.cascade import Association, associate
 from ..association.relation import RelationConfig, box_scale, relation_association
 from ..core import Detections
-from .cmc import fit_transform
+from ..geometry.boxes2d import iou_matrix
+from .cmc import apply_to_boxes, estimate_from_detections, fit_transform
 
 __all__ = [
     "ModeConfig",
@@ -127,13 +137,22 @@ def relation_stage(bank, model, predicted: np.ndarray, dets: Detections, track_r
     if not consistency or make_cost is None:
         _restart(bank, model, dets, assoc)
         return RelationStageResult(assoc, None)
-    A = None
+    # candidate global motions: from the relation filter's one-to-one matches, and from the
+    # top-k relation/appearance candidates of every detection (more robust with few objects)
+    hypotheses = []
     if len(pairs) >= min_inliers:
         src = predicted[assoc.pairs[:, 0]]
         dst = dets.boxes[assoc.pairs[:, 1]]
         thr = consistency_scale * float(np.median(box_scale(dst)))
         A, _ = fit_transform((src[:, :2] + src[:, 2:]) / 2.0, (dst[:, :2] + dst[:, 2:]) / 2.0, "similarity",
                              threshold=max(thr, 1.0), min_inliers=min_inliers)
+        hypotheses.append(A)
+    ref = track_rows[reference[track_rows]]
+    hypotheses.append(estimate_from_detections(
+        predicted[ref], dets.boxes[det_rows], None if emb_t is None else bank.embeddings[ref], emb_d,
+        relation=relation, min_inliers=min_inliers)[0])
+    A = _best_by_overlap([h for h in hypotheses if h is not None], predicted[track_rows],
+                         dets.boxes[det_rows], iou_limit)
     if A is None:
         if iou_first is None or not len(iou_first.pairs):
             _restart(bank, model, dets, assoc)
@@ -158,3 +177,15 @@ def _restart(bank, model, dets: Detections, assoc: Association) -> None:
     if len(assoc.pairs):
         rows, det_rows = assoc.pairs[:, 0], assoc.pairs[:, 1]
         bank.x[rows], bank.P[rows] = model.initiate(dets.boxes[det_rows])
+
+
+def _best_by_overlap(hypotheses: list[np.ndarray], track_boxes: np.ndarray, det_boxes: np.ndarray,
+                     iou_limit: float) -> np.ndarray | None:
+    """The warp under which most detections overlap a warped track (IoU above ``1 - iou_limit``)."""
+    if not hypotheses:
+        return None
+    if len(hypotheses) == 1:
+        return hypotheses[0]
+    score = [int((iou_matrix(apply_to_boxes(A, track_boxes), det_boxes).max(axis=0, initial=0.0)
+                  > 1.0 - iou_limit).sum()) for A in hypotheses]  # a handful of hypotheses
+    return hypotheses[int(np.argmax(score))]

@@ -243,7 +243,8 @@ class XYAHBoxModel(BoxMotionModel):
 def _warp_centre_scale(x: np.ndarray, P: np.ndarray, A: np.ndarray, area_index: int | None):
     """Move centres (and their velocities) by the affine ``A (2, 3)``; scale sizes by its scale.
 
-    Used for camera-motion compensation; positions get ``M c + t``, velocities ``M v``.
+    Used for camera-motion compensation; positions get ``M c + t``, velocities ``M v``, sizes
+    (area or height) and their velocities the scale; the covariance is transformed alike.
     """
     A = np.asarray(A, dtype=np.float64)
     M, t = A[:, :2], A[:, 2]
@@ -261,5 +262,9 @@ def _warp_centre_scale(x: np.ndarray, P: np.ndarray, A: np.ndarray, area_index: 
     T = np.eye(x.shape[1])
     T[0:2, 0:2] = M
     T[half:half + 2, half:half + 2] = M
+    if area_index is not None:
+        T[area_index, area_index] = T[6, 6] = scale ** 2
+    else:
+        T[3, 3] = T[7, 7] = scale
     P = T @ P @ T.T
     return x, P

@@ -23,7 +23,7 @@ import numpy as np
 from ..geometry.boxes3d import wrap_angle
 from .kalman import BatchKalman, constant_velocity_matrices
 
-__all__ = ["Box3DNoise", "Box3DModel", "boxes_to_state", "state_to_boxes"]
+__all__ = ["Box3DModel", "Box3DNoise", "boxes_to_state", "state_to_boxes"]
 
 # toolkit box (x, y, z, l, w, h, yaw) <-> measurement (x, y, z, yaw, l, w, h)
 _BOX_TO_Z = np.array([0, 1, 2, 6, 3, 4, 5])
@@ -91,14 +91,15 @@ class Box3DModel:
         yaw difference is obtuse and the measured yaw moved within pi/2 of the state's."""
         x = x.copy()
         z = z.copy()
-        x[:, 3] = wrap_angle(x[:, 3])
-        z[:, 3] = wrap_angle(z[:, 3])
-        diff = np.abs(z[:, 3] - x[:, 3])
+        xy = wrap_angle(x[:, 3])
+        zy = wrap_angle(z[:, 3])
+        z[:, 3] = zy
+        diff = np.abs(zy - xy)
         flip = (diff > np.pi / 2) & (diff < 3 * np.pi / 2)
-        x[flip, 3] = wrap_angle(x[flip, 3] + np.pi)
+        xy = np.where(flip, wrap_angle(xy + np.pi), xy)
         # now |diff| < pi/2 or > 3 pi/2; the latter is the same angle 2 pi away
-        far = np.abs(z[:, 3] - x[:, 3]) >= 3 * np.pi / 2
-        x[far, 3] += np.where(z[far, 3] > 0, 2 * np.pi, -2 * np.pi)
+        far = np.abs(zy - xy) >= 3 * np.pi / 2
+        x[:, 3] = np.where(far, xy + np.where(zy > 0, 2 * np.pi, -2 * np.pi), xy)
         return x, z
 
     def update(self, x: np.ndarray, P: np.ndarray, boxes: np.ndarray):

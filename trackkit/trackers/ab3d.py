@@ -31,13 +31,13 @@ from ..lifecycle import LifecycleConfig, TrackBank
 from ..motion.kalman3d import Box3DModel, Box3DNoise
 from . import register_tracker
 
-__all__ = ["AB3DConfig", "AB3D", "Tracker3D", "PerClassTracker3D", "affinity_pairs", "match_pairs"]
+__all__ = ["AB3D", "AB3DConfig", "PerClassTracker3D", "Tracker3D", "affinity_pairs", "match_pairs"]
 
 
 class _Dets3D:
     """The view of :class:`Detections` the track bank sees: ``boxes`` are the 3D boxes."""
 
-    __slots__ = ("boxes", "scores", "classes", "index", "embeddings")
+    __slots__ = ("boxes", "classes", "embeddings", "index", "scores")
 
     def __init__(self, dets: Detections) -> None:
         self.boxes = dets.boxes3d
@@ -107,6 +107,8 @@ def match_pairs(rows: np.ndarray, cols: np.ndarray, cost: np.ndarray, n_rows: in
     Returns ``(pairs (K, 2), unmatched_rows, unmatched_cols)`` like :func:`.matching.match`.
     """
     if method == "greedy":
+        if rows.size == 0:
+            return np.zeros((0, 2), dtype=np.int64), np.arange(n_rows), np.arange(n_cols)
         keep = cost <= limit
         rows, cols, cost = rows[keep], cols[keep], cost[keep]
         row_used = np.zeros(n_rows, dtype=bool)
@@ -122,6 +124,8 @@ def match_pairs(rows: np.ndarray, cols: np.ndarray, cost: np.ndarray, n_rows: in
         return pairs, np.flatnonzero(~row_used), np.flatnonzero(~col_used)
     if method not in ("jv", "hungarian"):
         raise InputError(f"unknown matching method {method!r}", field="matcher")
+    if rows.size == 0:
+        return np.zeros((0, 2), dtype=np.int64), np.arange(n_rows), np.arange(n_cols)
     return match_sparse(rows, cols, cost, n_rows, n_cols, limit)
 
 
@@ -153,9 +157,9 @@ class AB3DConfig:
     def kitti(cls, class_name: str) -> AB3DConfig:
         """AB3DMOT's published KITTI configuration for ``Car``, ``Pedestrian`` or ``Cyclist``."""
         table = {
-            "Car": dict(metric="giou3d", threshold=-0.2, matcher="jv", min_hits=3, max_age=2),
-            "Pedestrian": dict(metric="giou3d", threshold=-0.4, matcher="greedy", min_hits=1, max_age=4),
-            "Cyclist": dict(metric="dist3d", threshold=6.0, matcher="jv", min_hits=3, max_age=4),
+            "Car": {"metric": "giou3d", "threshold": -0.2, "matcher": "jv", "min_hits": 3, "max_age": 2},
+            "Pedestrian": {"metric": "giou3d", "threshold": -0.4, "matcher": "greedy", "min_hits": 1, "max_age": 4},
+            "Cyclist": {"metric": "dist3d", "threshold": 6.0, "matcher": "jv", "min_hits": 3, "max_age": 4},
         }
         if class_name not in table:
             raise InputError(f"no KITTI setting for class {class_name!r}", field="class")
@@ -167,8 +171,8 @@ class Tracker3D:
 
     config: AB3DConfig
 
-    def __init__(self, noise: Box3DNoise = Box3DNoise()) -> None:
-        self.model = Box3DModel(noise)
+    def __init__(self, noise: Box3DNoise | None = None) -> None:
+        self.model = Box3DModel(noise or Box3DNoise())
         self.bank = TrackBank3D()
         self.frame_count = 0
 
@@ -186,15 +190,19 @@ class Tracker3D:
                predicted: np.ndarray):
         """Admissible ``(track rows, det rows, cost, limit)`` of the same class."""
         tc, dc = self.bank.classes, dets.classes[det_rows]
-        classes = np.intersect1d(tc, dc)
-        parts = []
-        for k in classes.tolist():  # one candidate search per class present on both sides
-            ti = np.flatnonzero(tc == k) if len(classes) > 1 or (tc != k).any() else np.arange(len(tc))
-            dj = np.flatnonzero(dc == k) if len(classes) > 1 or (dc != k).any() else np.arange(len(dc))
-            i, j, c, _ = affinity_pairs(metric, predicted[ti], dets.boxes3d[det_rows[dj]], threshold,
-                                        self.config.frame)  # type: ignore[arg-type]
-            parts.append((ti[i], det_rows[dj[j]], c))
         limit = float(threshold) if metric == "dist3d" else 1.0 - float(threshold)
+        parts = []
+        if len(tc) and len(dc):
+            lo = tc.min()
+            if lo == tc.max() == dc.min() == dc.max():  # one class (the per-class KITTI case)
+                i, j, c, _ = affinity_pairs(metric, predicted, dets.boxes3d[det_rows], threshold,
+                                            self.config.frame)  # type: ignore[arg-type]
+                return i, det_rows[j], c, limit
+            for k in np.intersect1d(tc, dc).tolist():  # one candidate search per shared class
+                ti, dj = np.flatnonzero(tc == k), np.flatnonzero(dc == k)
+                i, j, c, _ = affinity_pairs(metric, predicted[ti], dets.boxes3d[det_rows[dj]], threshold,
+                                            self.config.frame)  # type: ignore[arg-type]
+                parts.append((ti[i], det_rows[dj[j]], c))
         if not parts:
             e = np.zeros(0, dtype=np.int64)
             return e, e, np.zeros(0), limit

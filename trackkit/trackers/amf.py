@@ -7,14 +7,17 @@ filter (relative relation vectors fused with appearance, JV) replaces the IoU st
 (:func:`trackkit.motion.adaptive.relation_stage`). Stage 2 (low-score detections, IoU) and the
 life cycle are LMOT's own.
 
-Beyond the seed (both configurable):
+Beyond the seed (all configurable):
 
 * ``consistency``: relation matches are checked for one global motion; when found, all states
-  are warped by it and IoU association is redone (camera-motion compensation from detections).
+  are warped by it and IoU association is redone (camera-motion compensation from detections);
+  tracks matched by the relation filter alone restart their motion state at the detection.
+* ``refine_motion``: in normal frames a global motion fitted to the IoU matches is applied when
+  it is not negligible (steady rotation / zoom; :func:`trackkit.motion.adaptive.refine_global_motion`).
 * ``cmc``: camera-motion compensation *every* frame before association (``"ecc"``/``"orb"`` from
   frames, falling back to ``"detections"`` when ``update`` gets no frame;
-  :class:`trackkit.motion.cmc.CameraMotionCompensator`). ``cmc`` with ``mode_threshold=0``
-  is plain LMOT + CMC (registered as ``lmot+cmc``).
+  :class:`trackkit.motion.cmc.CameraMotionCompensator`). ``cmc`` with ``mode_threshold=0``,
+  no refinement and no appearance is plain LMOT + CMC (registered as ``lmot+cmc``).
 
 Appearance: detector embeddings when the detections carry them, else (``appearance="auto"``) a
 colour-histogram embedding of each box computed from the frame passed to ``update``.
@@ -190,7 +193,9 @@ class LMOTCMCConfig(AMFConfig):
     """``lmot+cmc``: LMOT with every-frame camera-motion compensation (ECC), no relation filter."""
 
     mode_threshold: float = 0.0
+    refine_motion: bool = False
     cmc: str = "ecc"
+    appearance: str = "none"
 
 
 register_tracker("amf", AMF, AMFConfig)

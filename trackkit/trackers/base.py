@@ -52,10 +52,27 @@ def apply_overrides(config: Any, overrides: dict[str, Any]) -> Any:
                     value = int(value)
                 elif isinstance(current, float):
                     value = float(value)
+                elif current is None:  # optional field: the value's own literal type
+                    value = _literal(value)
             except ValueError:
                 raise InputError(f"cannot parse {value!r} as {type(current).__name__}", field=key) from None
         typed[key] = value
     return replace(config, **typed)
+
+
+def _literal(text: str) -> Any:
+    """``"none"`` -> None, ``"true"``/``"false"`` -> bool, else int, float, or the string itself."""
+    low = text.strip().lower()
+    if low in ("none", "null", ""):
+        return None
+    if low in ("true", "false"):
+        return low == "true"
+    for cast in (int, float):
+        try:
+            return cast(text)
+        except ValueError:
+            pass
+    return text
 
 
 class BoxTracker:

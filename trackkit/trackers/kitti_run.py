@@ -20,7 +20,7 @@ from ..errors import InputError
 from ..io.kitti import KITTI_CLASSES, iter_kitti_detections, read_pointrcnn, write_kitti_results
 from .run3d import _concat, make_tracker_3d, track_kitti_root
 
-__all__ = ["track_kitti_path", "track_kitti_detections"]
+__all__ = ["track_kitti_detections", "track_kitti_path"]
 
 
 def _split(settings: Mapping[str, str] | None) -> dict[str, dict[str, str]]:

@@ -27,7 +27,7 @@ from ..errors import InputError
 from . import register_tracker
 from .ab3d import Tracker3D, match_pairs
 
-__all__ = ["LMOT3DConfig", "LMOT3D"]
+__all__ = ["LMOT3D", "LMOT3DConfig"]
 
 
 @dataclass
@@ -71,12 +71,12 @@ class LMOT3DConfig:
         (``benchmarks/kitti3d.py``; see ``benchmarks/RESULTS.md``).
         """
         table = {
-            "Car": dict(metric="giou3d", high_score=0.0, threshold_high=-0.2, threshold_low=-0.2,
-                        min_hits=1, max_age=8, report_lost=1),
-            "Pedestrian": dict(metric="giou3d", high_score=0.0, threshold_high=-0.4, threshold_low=-0.4,
-                               matcher="greedy", min_hits=1, max_age=4, report_lost=0),
-            "Cyclist": dict(metric="dist3d", high_score=0.0, threshold_high=6.0, threshold_low=6.0,
-                            min_hits=3, max_age=4, report_lost=1),
+            "Car": {"metric": "giou3d", "high_score": 0.0, "threshold_high": -0.2, "threshold_low": -0.2,
+                        "min_hits": 1, "max_age": 8, "report_lost": 1},
+            "Pedestrian": {"metric": "giou3d", "high_score": 0.0, "threshold_high": -0.4, "threshold_low": -0.4,
+                               "matcher": "greedy", "min_hits": 1, "max_age": 4, "report_lost": 0},
+            "Cyclist": {"metric": "dist3d", "high_score": 0.0, "threshold_high": 6.0, "threshold_low": 6.0,
+                            "min_hits": 3, "max_age": 4, "report_lost": 1},
         }
         if class_name not in table:
             raise InputError(f"no KITTI setting for class {class_name!r}", field="class")
@@ -113,6 +113,8 @@ class LMOT3D(Tracker3D):
         t_free[p1[:, 0]] = False
         d_free[p1[:, 1]] = False
         s2 = t_free[i] & d_free[j]
+        if not s2.any():
+            return p1, np.flatnonzero(d_free & high)
         p2, _, _ = match_pairs(i[s2], j[s2], c[s2], n_t, n_d, self._limit(cfg.threshold_low), cfg.matcher)
         d_free[p2[:, 1]] = False
         pairs = np.concatenate([p1, p2])

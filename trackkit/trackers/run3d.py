@@ -12,12 +12,25 @@ import numpy as np
 from ..core import Tracks
 from ..errors import InputError
 from ..io.kitti import (
-    KITTI_CLASSES, KittiTable, iter_kitti_detections, kitti_sequences, label_path, pointrcnn_path,
-    read_kitti_labels, read_pointrcnn, write_kitti_results,
+    KITTI_CLASSES,
+    KittiTable,
+    iter_kitti_detections,
+    kitti_sequences,
+    label_path,
+    pointrcnn_path,
+    read_kitti_labels,
+    read_pointrcnn,
+    write_kitti_results,
 )
 
-__all__ = ["TRACKERS_3D", "make_tracker_3d", "track_kitti_file", "track_kitti_root", "KittiRun",
-           "results_to_table"]
+__all__ = [
+    "TRACKERS_3D",
+    "KittiRun",
+    "make_tracker_3d",
+    "results_to_table",
+    "track_kitti_file",
+    "track_kitti_root",
+]
 
 
 def _registry() -> dict[str, tuple[type, type]]:

@@ -17,6 +17,8 @@ from ..geometry.boxes3d import bev_corners, bev_params
 from .bev import BevView, draw_bev
 from .colors import id_colors
 
+_VIEW = BevView(forward=(0.0, 70.0), lateral=(-35.0, 35.0))
+
 __all__ = ["bev_trails", "draw_bev_trails", "plot_bev_tracks"]
 
 
@@ -38,7 +40,7 @@ def bev_trails(results: Iterable[tuple[int, Tracks]], frame: str = "camera",
 
 
 def draw_bev_trails(results: list[tuple[int, Tracks]], at: int | None = None, frame: str = "camera",
-                    view: BevView = BevView(forward=(0.0, 70.0), lateral=(-35.0, 35.0)),
+                    view: BevView = _VIEW,
                     thickness: int = 2) -> np.ndarray:
     """BGR image: trails of every id up to frame ``at`` (default: last) and the boxes at ``at``."""
     if not results:
