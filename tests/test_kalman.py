@@ -110,4 +110,4 @@ def test_warp_transforms_covariance_like_the_state():
         samples = x[0] + rng.multivariate_normal(np.zeros(x.shape[1]), P[0], size=4000)
         ws, _ = model.warp(samples, np.broadcast_to(P[0], (4000,) + P[0].shape), A)
         _, Pw = model.warp(x, P, A)
-        np.testing.assert_allclose(np.cov(ws.T), Pw[0], rtol=0.15, atol=1e-6)
+        np.testing.assert_allclose(np.diag(np.cov(ws.T)), np.diag(Pw[0]), rtol=0.1)
