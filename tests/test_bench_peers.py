@@ -169,3 +169,13 @@ def test_speed_2d_mot15_and_sort_parity(mot15_root, tmp_path):
     assert {r["dataset"] for r in speed} == {"mot15"} and all(r["frames"] == 71 for r in speed)
     parity = [r for r in recs if r.get("check") == "sort_parity"]
     assert parity and all(r["identical"] for r in parity)
+
+
+@pytest.mark.parametrize("n,seed", [(12, 3), (150, 5)])
+def test_trackkit_sort_equals_reference_on_synthetic_crowds(n, seed):
+    """Frame-by-frame identity on crowds; at 150 objects trackkit takes its sparse association path."""
+    from trackkit.datasets.synthetic import crowd_scene
+
+    mod = _load_speed_2d()
+    (report,) = mod.sort_parity({"crowd": crowd_scene(n, 30, seed=seed, coverage=0.2)})
+    assert report["identical"], report

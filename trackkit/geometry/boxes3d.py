@@ -251,14 +251,19 @@ def _clip_edges_area(P: np.ndarray, Q: np.ndarray, from_p: np.ndarray) -> np.nda
     elen = np.abs(ex) + np.abs(ey)
     tol = 1e-10 * elen * (elen + np.abs(dx) + np.abs(dy))
     parallel = np.abs(slope) <= tol
-    collinear = parallel & (np.abs(c0) <= tol)
-    coll_out = collinear & ~(from_p[:, None, None] & ((ex * dx + ey * dy) > 0))
-    outside = (coll_out | (parallel & (c0 < 0) & ~collinear)).any(axis=2)
     with np.errstate(divide="ignore", invalid="ignore"):
         t = -c0 / slope
-    lo = np.where((slope > 0) & ~parallel, t, 0.0).max(axis=2)
-    hi = np.where((slope < 0) & ~parallel, t, 1.0).min(axis=2)
-    length = np.where(outside, 0.0, np.clip(np.minimum(hi, 1.0) - np.maximum(lo, 0.0), 0.0, None))
+    if parallel.any():  # parallel or collinear edge pairs: the tie rules
+        collinear = parallel & (np.abs(c0) <= tol)
+        coll_out = collinear & ~(from_p[:, None, None] & ((ex * dx + ey * dy) > 0))
+        outside = (coll_out | (parallel & (c0 < 0) & ~collinear)).any(axis=2)
+        lo = np.where((slope > 0) & ~parallel, t, 0.0).max(axis=2)
+        hi = np.where((slope < 0) & ~parallel, t, 1.0).min(axis=2)
+        length = np.where(outside, 0.0, np.clip(np.minimum(hi, 1.0) - np.maximum(lo, 0.0), 0.0, None))
+    else:
+        lo = np.where(slope > 0, t, 0.0).max(axis=2)
+        hi = np.where(slope < 0, t, 1.0).min(axis=2)
+        length = np.clip(np.minimum(hi, 1.0) - np.maximum(lo, 0.0), 0.0, None)
     return 0.5 * (length * (P[..., 0] * d[..., 1] - P[..., 1] * d[..., 0])).sum(axis=1)
 
 
@@ -324,18 +329,23 @@ def _hull_area(ca: np.ndarray, cb: np.ndarray) -> np.ndarray:
         p = p - p[:, :4].mean(axis=1, keepdims=True)
         scale = np.abs(p).max(axis=(1, 2)) + 1e-300
         tol = (1e-12 * scale ** 2)[:, None, None]
-        dup = np.zeros(p.shape[:2], dtype=bool)
-        dup[:, 4:] = (np.abs(p[:, 4:, None, :] - p[:, None, :4, :]).max(-1)
-                      <= 1e-9 * scale[:, None, None]).any(axis=2)
+        dup_b = (np.abs(p[:, 4:, None, :] - p[:, None, :4, :]).max(-1)
+                 <= 1e-9 * scale[:, None, None]).any(axis=2)
         pi, pj = p[:, ii], p[:, jj]  # (k, E, 2)
         dvec = pj - pi
         rel = p[:, _HULL_TESTS] - pi[:, :, None, :]  # (k, E, 4, 2)
         cr = dvec[:, :, None, 0] * rel[..., 1] - dvec[:, :, None, 1] * rel[..., 0]
         dd = (dvec ** 2).sum(-1)
-        dot = dvec[:, :, None, 0] * rel[..., 0] + dvec[:, :, None, 1] * rel[..., 1]
-        within = (dot >= -tol) & (dot <= dd[..., None] + tol)
-        ok = (cr > tol) | ((np.abs(cr) <= tol) & within) | dup[:, _HULL_TESTS]
-        edge = ok.all(axis=2) & (dd > tol[:, :, 0]) & ~dup[:, ii] & ~dup[:, jj]
+        near = np.abs(cr) <= tol
+        if near.any() or dup_b.any():  # collinear points or shared corners: the tie rules
+            dup = np.zeros(p.shape[:2], dtype=bool)
+            dup[:, 4:] = dup_b
+            dot = dvec[:, :, None, 0] * rel[..., 0] + dvec[:, :, None, 1] * rel[..., 1]
+            within = (dot >= -tol) & (dot <= dd[..., None] + tol)
+            ok = (cr > tol) | (near & within) | dup[:, _HULL_TESTS]
+            edge = ok.all(axis=2) & (dd > tol[:, :, 0]) & ~dup[:, ii] & ~dup[:, jj]
+        else:
+            edge = (cr > tol).all(axis=2)
         contrib = pi[..., 0] * pj[..., 1] - pi[..., 1] * pj[..., 0]
         out[s:s + step] = 0.5 * np.where(edge, contrib, 0.0).sum(axis=1)
     return out

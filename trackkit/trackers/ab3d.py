@@ -77,8 +77,8 @@ def affinity_pairs(metric: str, tracks3d: np.ndarray, dets3d: np.ndarray, thresh
     """Admissible track/detection pairs as ``(rows, cols, cost, limit)`` (sparse: never N x M).
 
     ``giou3d`` / ``iou3d``: cost ``1 - affinity``, admissible when the affinity is ``>= threshold``
-    (limit ``1 - threshold``); ``dist3d``: centre distance, admissible when ``<= threshold``
-    metres. Only candidate pairs are evaluated (AABB sweep with a provable GIoU bound, see
+    (limit ``1 - threshold``); ``dist3d``: distance of the boxes' geometric centres (as AB3DMOT),
+    admissible when ``<= threshold`` metres. Only candidate pairs are evaluated (AABB sweep with a provable GIoU bound, see
     :func:`~trackkit.geometry.boxes3d.giou3d_candidates`).
     """
     limit = float(threshold) if metric == "dist3d" else 1.0 - float(threshold)
@@ -90,8 +90,11 @@ def affinity_pairs(metric: str, tracks3d: np.ndarray, dets3d: np.ndarray, thresh
         i, j, g = iou3d_pairs(tracks3d, dets3d, frame)
         ok = (g >= threshold) & (g > 0)
         return i[ok], j[ok], 1.0 - g[ok], limit
-    if metric == "dist3d":
-        pt, pd = tracks3d[:, :3], dets3d[:, :3]
+    if metric == "dist3d":  # between geometric centres (camera boxes store the bottom centre)
+        pt, pd = tracks3d[:, :3].copy(), dets3d[:, :3].copy()
+        if frame == "camera":
+            pt[:, 1] -= tracks3d[:, 5] / 2.0
+            pd[:, 1] -= dets3d[:, 5] / 2.0
         i, j = candidate_pairs(pt[:, [0, 2, 0, 2]], pd[:, [0, 2, 0, 2]], margin=threshold)
         d = np.sqrt(((pt[i] - pd[j]) ** 2).sum(axis=1))
         ok = d <= threshold
