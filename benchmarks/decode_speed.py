@@ -11,7 +11,6 @@ same arrays for comparison (one intra-op thread, like the NumPy code).
 from __future__ import annotations
 
 import argparse
-import json
 import time
 
 import numpy as np
@@ -114,8 +113,9 @@ def main(argv=None) -> int:
     for r in records:
         print("| " + " | ".join(str(r[c]).ljust(w) for c, w in zip(cols, widths)) + " |")
     if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(records, fh, indent=1)
+        from trackkit._atomic import write_json
+
+        write_json(args.json, records)
     return 0
 
 

@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import argparse
 import io
-import json
 import os
 import sys
 import tempfile
@@ -164,10 +163,9 @@ def main(argv=None) -> int:
     print(f"({len(seqs)} sequences, {records[0]['frames']} frames, {records[0]['gt_boxes']} gt boxes, "
           f"{records[0]['pred_boxes']} predicted boxes; best of {args.repeat})")
     if args.json:
-        from trackkit._atomic import atomic_write
+        from trackkit._atomic import write_json
 
-        with atomic_write(args.json) as fh:
-            json.dump(records, fh, indent=1)
+        write_json(args.json, records)
     return 0
 
 

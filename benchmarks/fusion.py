@@ -34,7 +34,6 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from dataclasses import dataclass, field, replace
@@ -348,8 +347,9 @@ def main(argv=None) -> int:
         for r in flat:
             r.update(train_root=str(train_root), loso=loso, features=args.features, C=args.C,
                      max_tp_loss=args.max_tp_loss, union_tp_loss=args.union_tp_loss)
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(flat, indent=1, default=float))
+        from trackkit._atomic import write_json
+
+        write_json(args.json, flat)
         print(f"\nwrote {len(flat)} records to {args.json}")
     return 0
 

@@ -15,12 +15,11 @@ tracker ``reference``.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import tempfile
 from pathlib import Path
 
-from trackkit._atomic import atomic_write
+from trackkit._atomic import write_json
 from trackkit.eval.kitti import KittiConfig, evaluate_kitti
 from trackkit.io.kitti import kitti_sequences
 from trackkit.paths import data_root
@@ -91,8 +90,7 @@ def main(argv=None) -> int:
         cells = [f"{r[c]:.2f}" if isinstance(r[c], float) and c not in ("fps",) else str(r[c]) for c in cols]
         print("| " + " | ".join(cells) + " |")
     if args.json:
-        with atomic_write(args.json) as fh:
-            json.dump(records, fh, indent=1)
+        write_json(args.json, records)
     return 0
 
 

@@ -10,7 +10,6 @@ with ``sequence == "COMBINED"`` for the devkit-style combination over the sequen
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -60,10 +59,9 @@ def main(argv: list[str] | None = None) -> int:
         cells = "".join(f"{r[f]:8.1f}" if isinstance(r[f], float) else f"{r[f]:8d}" for f in FIELDS)
         print(f"{r['tracker']:<16}{r['sequence']:<18}{cells}")
     if args.json:
-        from trackkit._atomic import atomic_write
+        from trackkit._atomic import write_json
 
-        with atomic_write(args.json) as fh:
-            json.dump(records, fh, indent=1)
+        write_json(args.json, records)
     return 0
 
 

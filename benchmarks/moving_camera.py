@@ -17,7 +17,6 @@ embeddings and CMC included, frame rendering and file I/O excluded).
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import tempfile
 import time
@@ -170,10 +169,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"relation filter, {n} objects: {rec['ms_per_frame']:.2f} ms/frame "
               f"({rec['ms_similarity']:.2f} ms without the JV matching)")
     if args.json is not None:
-        from trackkit._atomic import atomic_write
+        from trackkit._atomic import write_json
 
-        with atomic_write(args.json) as fh:
-            json.dump(records, fh, indent=1)
+        write_json(args.json, records)
     return 0
 
 

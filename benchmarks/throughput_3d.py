@@ -13,14 +13,13 @@ cost grows with size). Trackers are class-aware (pairs of different classes are 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from trackkit._atomic import atomic_write
+from trackkit._atomic import write_json
 from trackkit.core import Detections
 from trackkit.io.nuscenes import centerpoint_scenes, iter_centerpoint
 from trackkit.paths import data_root
@@ -79,8 +78,7 @@ def main(argv=None) -> int:
     for r in records:
         print("| " + " | ".join(str(r[c]) for c in cols) + " |")
     if args.json:
-        with atomic_write(args.json) as fh:
-            json.dump(records, fh, indent=1)
+        write_json(args.json, records)
     return 0
 
 

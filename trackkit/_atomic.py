@@ -36,3 +36,23 @@ def atomic_write(path: str | Path, mode: str = "w", encoding: str | None = "utf-
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
         raise
+
+
+def write_json(path: str | Path, obj, indent: int = 1) -> None:
+    """Write ``obj`` as JSON atomically (non-finite floats become null, numpy scalars plain numbers)."""
+    import json
+    import math
+
+    def clean(o):
+        if isinstance(o, dict):
+            return {str(k): clean(v) for k, v in o.items()}
+        if isinstance(o, (list, tuple)):
+            return [clean(v) for v in o]
+        if hasattr(o, "item") and not isinstance(o, (str, bytes)):  # numpy scalar
+            o = o.item()
+        if isinstance(o, float) and not math.isfinite(o):
+            return None
+        return o
+
+    with atomic_write(path) as fh:
+        json.dump(clean(obj), fh, indent=indent)
