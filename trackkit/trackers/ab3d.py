@@ -169,6 +169,11 @@ class AB3DConfig:
         return cls(**table[class_name])
 
 
+_EMPTY_TRACKS = Tracks(np.zeros(0, dtype=np.int64), np.zeros((0, 4)), np.zeros(0), np.zeros(0, dtype=np.int64),
+                       np.zeros(0, dtype=np.int8), np.zeros(0, dtype=np.int64), boxes3d=np.zeros((0, 7)),
+                       velocities=np.zeros((0, 3)))
+
+
 class Tracker3D:
     """Shared frame loop of the 3D trackers: predict, associate (subclass), update, birth, report."""
 
@@ -221,6 +226,8 @@ class Tracker3D:
             raise InputError("3D trackers need Detections.boxes3d", field="boxes3d")
         self.frame_count += 1
         bank = self.bank
+        if not len(bank) and not len(dets):  # nothing to track: nothing changes (most frames of rare classes)
+            return _EMPTY_TRACKS
         bank.predict(self.model)
         predicted = self.model.boxes(bank.x) if len(bank) else np.zeros((0, 7))
         pairs, born = self._associate(dets, predicted)
