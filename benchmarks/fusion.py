@@ -316,6 +316,9 @@ def main(argv=None) -> int:
     ap.add_argument("--max-tp-loss", type=float, default=0.02,
                     help="FP-SVM operating point: threshold at this quantile of the out-of-fold decision values "
                          "of the training TPs (default 0.02)")
+    ap.add_argument("--tp-loss-weight", choices=("box", "sequence"), default="box",
+                    help="count the training TPs of the operating-point quantile per box (default) or give every "
+                         "training sequence equal weight, so the loss is the mean over sequences (FPConfig)")
     ap.add_argument("--members", default=None, help="comma list of member names (default: all)")
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
@@ -333,7 +336,8 @@ def main(argv=None) -> int:
     fcfg = FEATURE_SETS[args.features]
     if args.svm_boundary:
         args.max_tp_loss = args.union_tp_loss = None
-    svm = replace(FPConfig(), C=args.C, max_train=args.max_train, features=fcfg, max_tp_loss=args.max_tp_loss)
+    svm = replace(FPConfig(), C=args.C, max_train=args.max_train, features=fcfg, max_tp_loss=args.max_tp_loss,
+                  tp_loss_weight=args.tp_loss_weight)
     print(f"fusion benchmark: {kind} root {root}, classes {classes}, members {list(members)}, "
           f"features {args.features} {feature_names(fcfg)}, training "
           f"{'leave-one-sequence-out' if loso else f'on {train_root}'}")
@@ -346,7 +350,8 @@ def main(argv=None) -> int:
         flat = [{k: v for k, v in r.items() if k != "_raw"} for r in recs] + agg
         for r in flat:
             r.update(train_root=str(train_root), loso=loso, features=args.features, C=args.C,
-                     max_tp_loss=args.max_tp_loss, union_tp_loss=args.union_tp_loss)
+                     max_tp_loss=args.max_tp_loss, union_tp_loss=args.union_tp_loss,
+                     tp_loss_weight=args.tp_loss_weight)
         from trackkit._atomic import write_json
 
         write_json(args.json, flat)

@@ -137,3 +137,48 @@ def test_grouped_calibration_uses_out_of_fold_decisions():
     q10 = model.at_tp_loss(0.10)
     assert q10.threshold == pytest.approx(np.quantile(dec, 0.10)) and q10.threshold > model.threshold
     assert model.at_tp_loss(0.05).threshold == pytest.approx(model.threshold)
+
+
+def test_sequence_weighted_calibration_targets_mean_loss_over_sequences():
+    # one big easy sequence and one small hard one (its TPs are smaller, like the FPs)
+    Xa, ya = _data(1500, 31)
+    Xb, yb = _data(120, 32)
+    Xb[yb == 1, 0] *= 0.6
+    X, y = np.concatenate([Xa, Xb]), np.concatenate([ya, yb])
+    groups = np.repeat([0, 1], [len(ya), len(yb)])
+
+    def losses(model):
+        dec = model.decision_function(X)
+        return [float((dec[(groups == g) & (y == 1)] <= model.threshold).mean()) for g in (0, 1)]
+
+    cfg = FPConfig(max_tp_loss=0.05, calibrate_folds=0)
+    box = train_fp_classifier(X, y, cfg, groups=groups)
+    seq = train_fp_classifier(X, y, FPConfig(max_tp_loss=0.05, calibrate_folds=0, tp_loss_weight="sequence"),
+                              groups=groups)
+    assert box.info["calibration"] == "in-sample"
+    assert seq.info["calibration"] == "in-sample, sequence-weighted"
+    # box weighting: 5% of all TPs pooled; the small hard sequence loses much more than 5%
+    lb = losses(box)
+    assert (lb[0] * (ya == 1).sum() + lb[1] * (yb == 1).sum()) / (y == 1).sum() == pytest.approx(0.05, abs=0.01)
+    assert lb[1] > 0.10
+    # sequence weighting: the mean over the two sequences is 5%, so the threshold is lower
+    assert np.mean(losses(seq)) == pytest.approx(0.05, abs=0.015)
+    assert seq.threshold < box.threshold
+    with pytest.raises(InputError, match="groups"):
+        train_fp_classifier(X, y, FPConfig(max_tp_loss=0.05, tp_loss_weight="sequence"))
+    with pytest.raises(InputError, match="tp_loss_weight"):
+        train_fp_classifier(X, y, FPConfig(max_tp_loss=0.05, tp_loss_weight="frame"), groups=groups)
+
+
+def test_weighted_quantiles_match_numpy_for_equal_weights():
+    from trackkit.fusion.classifier import _weighted_quantiles
+
+    v = np.random.default_rng(5).normal(size=37)
+    q = np.linspace(0, 1, 11)
+    np.testing.assert_allclose(_weighted_quantiles(v, q, np.full(37, 3.0)), np.quantile(v, q, method="hazen"))
+    np.testing.assert_allclose(_weighted_quantiles(v, q), np.quantile(v, q))
+    # integer weights = repeating the values
+    w = np.arange(1, 38) % 4 + 1.0
+    np.testing.assert_allclose(_weighted_quantiles(v, [0.02, 0.3, 0.77], w),
+                               np.quantile(np.repeat(v, w.astype(int)), [0.02, 0.3, 0.77], method="hazen"),
+                               atol=0.05)

@@ -61,6 +61,12 @@ class FPConfig:
             values come from a grouped k-fold over the training sequences (out-of-sample, so the
             loss on new sequences is what was asked for); otherwise from the fitted model itself.
         calibrate_folds: number of sequence-grouped folds of that calibration (0 = in-sample).
+        tp_loss_weight: how the training TPs are counted in that quantile. ``"box"``: every TP box once
+            (the loss over all boxes pooled). ``"sequence"`` (needs ``groups``): every training sequence
+            weighs 1 in total, so the threshold loses ``max_tp_loss`` of the TPs *on average over
+            sequences*, the quantity issue 6's target is stated in. Matters when sequences hold very
+            different numbers of TPs (KITTI Pedestrian: 6 to 526 per sequence): the box-weighted quantile
+            follows the big sequences, and the small ones, whose TPs are atypical, lose far more.
         max_train: largest training set; bigger sets are subsampled (stratified, seeded) to bound the
             SVC's O(n^2) fit.
         seed: subsampling seed.
@@ -73,6 +79,7 @@ class FPConfig:
     threshold: float = 0.0
     max_tp_loss: float | None = None
     calibrate_folds: int = 3
+    tp_loss_weight: str = "box"
     max_train: int = 6000
     seed: int = 0
     features: FeatureConfig = field(default_factory=FeatureConfig)
@@ -246,21 +253,36 @@ def _fit(X: np.ndarray, y: np.ndarray, config: FPConfig, feature_names, threshol
     return model
 
 
-def _out_of_fold_tp_decisions(X, y, groups, config: FPConfig, feature_names) -> np.ndarray | None:
-    """Decision values of the training TPs from models fitted without their sequence (grouped k-fold)."""
+def _weighted_quantiles(values: np.ndarray, q, weights: np.ndarray | None = None):
+    """Quantiles of ``values`` (``np.quantile``); with ``weights``, of the weighted empirical
+    distribution: each value sits at the mid-point of its share of the total weight, linear in between,
+    clamped at the ends (for equal weights this is ``np.quantile(..., method="hazen")``)."""
+    if weights is None:
+        return np.quantile(values, q)
+    order = np.argsort(values, kind="stable")
+    v, w = values[order], weights[order].astype(np.float64)
+    cw = np.cumsum(w)
+    return np.interp(q, (cw - w / 2.0) / cw[-1], v)
+
+
+def _out_of_fold_tp_decisions(X, y, groups, config: FPConfig, feature_names
+                              ) -> tuple[np.ndarray, np.ndarray] | None:
+    """Decision values of the training TPs from models fitted without their sequence (grouped k-fold),
+    with the group of each value."""
     uniq = np.unique(groups)
     k = min(config.calibrate_folds, uniq.size)
     if k < 2:
         return None
     fold_of = {g: i % k for i, g in enumerate(uniq)}
     fold = np.array([fold_of[g] for g in groups])
-    out = []
+    out, grp = [], []
     for f in range(k):
         tr, te = fold != f, (fold == f) & (y == 1)
         if not te.any() or (y[tr] == 1).sum() == 0 or (y[tr] == 0).sum() == 0:
             continue
         out.append(_fit(X[tr], y[tr], config, feature_names, 0.0).decision_function(X[te]))
-    return np.concatenate(out) if out else None
+        grp.append(groups[te])
+    return (np.concatenate(out), np.concatenate(grp)) if out else None
 
 
 def train_fp_classifier(X, y, config: FPConfig = FPConfig(),
@@ -293,23 +315,37 @@ def train_fp_classifier(X, y, config: FPConfig = FPConfig(),
     model = _fit(X, y, config, feature_names, config.threshold)
     calibration = None
     if config.max_tp_loss is not None:
-        dec = None
+        if config.tp_loss_weight not in ("box", "sequence"):
+            raise InputError(f"tp_loss_weight must be 'box' or 'sequence', got {config.tp_loss_weight!r}",
+                             field="tp_loss_weight")
+        if config.tp_loss_weight == "sequence" and groups is None:
+            raise InputError("tp_loss_weight='sequence' needs the sequence of each row (groups)", field="groups")
+        dec = dec_groups = None
         if groups is not None and config.calibrate_folds >= 2:
-            dec = _out_of_fold_tp_decisions(X, y, groups, config, feature_names)
-            calibration = None if dec is None else f"grouped {min(config.calibrate_folds, np.unique(groups).size)}-fold"
+            oof = _out_of_fold_tp_decisions(X, y, groups, config, feature_names)
+            if oof is not None:
+                dec, dec_groups = oof
+                calibration = f"grouped {min(config.calibrate_folds, np.unique(groups).size)}-fold"
         if dec is None:
             dec = model.decision_function(X[y == 1])
+            dec_groups = None if groups is None else groups[y == 1]
             calibration = "in-sample"
-        model.threshold = float(np.quantile(dec, config.max_tp_loss))
+        weights = None
+        if config.tp_loss_weight == "sequence":
+            _, inv, counts = np.unique(dec_groups, return_inverse=True, return_counts=True)
+            weights = 1.0 / counts[inv]
+            calibration += ", sequence-weighted"
+        model.threshold = float(_weighted_quantiles(dec, config.max_tp_loss, weights))
         quantiles = np.round(np.arange(0.0, 0.501, 0.01), 2)
-        table = {"quantiles": quantiles.tolist(), "thresholds": np.quantile(dec, quantiles).tolist()}
+        table = {"quantiles": quantiles.tolist(),
+                 "thresholds": np.asarray(_weighted_quantiles(dec, quantiles, weights)).tolist()}
     dec_all = model.decision_function(X)
     dropped = dec_all <= model.threshold
     model.info = {"n_tp": n_tp, "n_fp": n_fp, "n_fit": model.info["n_fit"], "C": config.C,
                   "calibration": calibration, "threshold": model.threshold,
                   "tp_loss_table": table if config.max_tp_loss is not None else None,
                   "gamma_param": config.gamma, "class_weight": config.class_weight,
-                  "max_tp_loss": config.max_tp_loss,
+                  "max_tp_loss": config.max_tp_loss, "tp_loss_weight": config.tp_loss_weight,
                   "train_fp_removed_pct": 100.0 * float(dropped[y == 0].mean()),
                   "train_tp_lost_pct": 100.0 * float(dropped[y == 1].mean()), **(info or {})}
     return model
