@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import numpy as np
+import shapely
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -65,7 +66,10 @@ def _box_sets(draw):
 def _shapely_ref(a, b, frame):
     pa = [Polygon(c) for c in bev_corners(a, frame)]
     pb = [Polygon(c) for c in bev_corners(b, frame)]
-    inter = np.array([[p.intersection(q).area for q in pb] for p in pa]).reshape(len(pa), len(pb))
+    # snap-rounding overlay: GEOS's floating overlay (shapely 2.2.0) returns an empty intersection for
+    # some coincident polygons, e.g. a box and the same box turned by pi
+    inter = np.array([[shapely.intersection(p, q, grid_size=1e-12).area for q in pb] for p in pa]
+                     ).reshape(len(pa), len(pb))
     hull = np.array([[p.union(q).convex_hull.area for q in pb] for p in pa]).reshape(len(pa), len(pb))
     alo, ahi = height_interval(a, frame)
     blo, bhi = height_interval(b, frame)

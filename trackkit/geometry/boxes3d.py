@@ -107,9 +107,10 @@ def bev_corners(boxes, frame: Frame = "camera") -> np.ndarray:
     c, s = np.cos(theta), np.sin(theta)
     dx = _LOCAL[None, :, 0] * (b[:, 3:4] / 2.0)
     dy = _LOCAL[None, :, 1] * (b[:, 4:5] / 2.0)
-    u = centre[:, 0:1] + c[:, None] * dx - s[:, None] * dy
-    v = centre[:, 1:2] + s[:, None] * dx + c[:, None] * dy
-    return np.stack([u, v], axis=-1)
+    out = np.empty((b.shape[0], 4, 2))
+    out[:, :, 0] = centre[:, 0:1] + c[:, None] * dx - s[:, None] * dy
+    out[:, :, 1] = centre[:, 1:2] + s[:, None] * dx + c[:, None] * dy
+    return out
 
 
 def height_interval(boxes, frame: Frame = "camera"):
@@ -201,7 +202,8 @@ def candidate_pairs(box_a: np.ndarray, box_b: np.ndarray, margin: float | np.nda
     n, m = box_a.shape[0], box_b.shape[0]
     if n == 0 or m == 0:
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
-    margin = np.broadcast_to(np.asarray(margin, dtype=np.float64), (n,))
+    if not (isinstance(margin, np.ndarray) and margin.shape == (n,) and margin.dtype == np.float64):
+        margin = np.broadcast_to(np.asarray(margin, dtype=np.float64), (n,))
     a_lo = box_a[:, 0] - margin
     a_hi = box_a[:, 2] + margin
     if n * m <= 4096:  # small: dense test is cheaper than sorting
@@ -227,6 +229,11 @@ def candidate_pairs(box_a: np.ndarray, box_b: np.ndarray, margin: float | np.nda
     return i[ok], j[ok]
 
 
+def _mean4(c: np.ndarray, keepdims: bool = False) -> np.ndarray:
+    """Mean over axis 1 of ``(K, 4, 2)`` corners: exactly ``c.mean(axis=1)`` (sum / 4) without its overhead."""
+    return np.add.reduce(c, axis=1, keepdims=keepdims) / 4.0
+
+
 def _cross(ax, ay, bx, by):
     return ax * by - ay * bx
 
@@ -234,12 +241,13 @@ def _cross(ax, ay, bx, by):
 _NEXT = np.array([1, 2, 3, 0])
 
 
-def _clip_edges_area(P: np.ndarray, Q: np.ndarray, from_p: np.ndarray) -> np.ndarray:
+def _clip_edges_area(P: np.ndarray, Q: np.ndarray, n_from_p: int) -> np.ndarray:
     """Green's-theorem contribution of the edges of ``P (K, 4, 2)`` that lie inside ``Q (K, 4, 2)``.
 
-    Coordinates must already be relative to a per-pair origin. ``from_p (K,)`` selects the tie
-    rule for edges lying on an edge of ``Q``: counted when running the same way (rows from A),
-    never (rows from B), so a shared boundary is counted exactly once.
+    Coordinates must already be relative to a per-pair origin. The first ``n_from_p`` rows come
+    from A, the others from B, which selects the tie rule for edges lying on an edge of ``Q``:
+    counted when running the same way (rows from A), never (rows from B), so a shared boundary
+    is counted exactly once. (``np.maximum(x, 0)`` below is what ``np.clip(x, 0, None)`` calls.)
     """
     d = P[:, _NEXT] - P  # edge vectors of P (K, 4, 2)
     e = Q[:, _NEXT] - Q  # edge vectors of Q (K, 4, 2)
@@ -255,15 +263,16 @@ def _clip_edges_area(P: np.ndarray, Q: np.ndarray, from_p: np.ndarray) -> np.nda
         t = -c0 / slope
     if parallel.any():  # parallel or collinear edge pairs: the tie rules
         collinear = parallel & (np.abs(c0) <= tol)
+        from_p = np.arange(P.shape[0]) < n_from_p
         coll_out = collinear & ~(from_p[:, None, None] & ((ex * dx + ey * dy) > 0))
         outside = (coll_out | (parallel & (c0 < 0) & ~collinear)).any(axis=2)
         lo = np.where((slope > 0) & ~parallel, t, 0.0).max(axis=2)
         hi = np.where((slope < 0) & ~parallel, t, 1.0).min(axis=2)
-        length = np.where(outside, 0.0, np.clip(np.minimum(hi, 1.0) - np.maximum(lo, 0.0), 0.0, None))
+        length = np.where(outside, 0.0, np.maximum(np.minimum(hi, 1.0) - np.maximum(lo, 0.0), 0.0))
     else:
         lo = np.where(slope > 0, t, 0.0).max(axis=2)
         hi = np.where(slope < 0, t, 1.0).min(axis=2)
-        length = np.clip(np.minimum(hi, 1.0) - np.maximum(lo, 0.0), 0.0, None)
+        length = np.maximum(np.minimum(hi, 1.0) - np.maximum(lo, 0.0), 0.0)
     return 0.5 * (length * (P[..., 0] * d[..., 1] - P[..., 1] * d[..., 0])).sum(axis=1)
 
 
@@ -274,12 +283,11 @@ def _intersection_area(ca: np.ndarray, cb: np.ndarray) -> np.ndarray:
     for s in range(0, k, _CHUNK):
         A, B = ca[s:s + _CHUNK], cb[s:s + _CHUNK]
         n = A.shape[0]
-        origin = A.mean(axis=1, keepdims=True)
+        origin = _mean4(A, keepdims=True)
         P = np.concatenate([A, B]) - np.concatenate([origin, origin])
         Q = np.concatenate([P[n:], P[:n]])
-        from_p = np.arange(2 * n) < n
-        both = _clip_edges_area(P, Q, from_p)
-        out[s:s + n] = np.clip(both[:n] + both[n:], 0.0, None)
+        both = _clip_edges_area(P, Q, n)
+        out[s:s + n] = np.maximum(both[:n] + both[n:], 0.0)
     return out
 
 
@@ -326,7 +334,7 @@ def _hull_area(ca: np.ndarray, cb: np.ndarray) -> np.ndarray:
     step = _CHUNK // 2
     for s in range(0, K, step):
         p = np.concatenate([ca[s:s + step], cb[s:s + step]], axis=1)
-        p = p - p[:, :4].mean(axis=1, keepdims=True)
+        p = p - _mean4(p[:, :4], keepdims=True)
         scale = np.abs(p).max(axis=(1, 2)) + 1e-300
         tol = (1e-12 * scale ** 2)[:, None, None]
         dup_b = (np.abs(p[:, 4:, None, :] - p[:, None, :4, :]).max(-1)
@@ -335,9 +343,9 @@ def _hull_area(ca: np.ndarray, cb: np.ndarray) -> np.ndarray:
         dvec = pj - pi
         rel = p[:, _HULL_TESTS] - pi[:, :, None, :]  # (k, E, 4, 2)
         cr = dvec[:, :, None, 0] * rel[..., 1] - dvec[:, :, None, 1] * rel[..., 0]
-        dd = (dvec ** 2).sum(-1)
         near = np.abs(cr) <= tol
         if near.any() or dup_b.any():  # collinear points or shared corners: the tie rules
+            dd = (dvec ** 2).sum(-1)
             dup = np.zeros(p.shape[:2], dtype=bool)
             dup[:, 4:] = dup_b
             dot = dvec[:, :, None, 0] * rel[..., 0] + dvec[:, :, None, 1] * rel[..., 1]
@@ -430,8 +438,21 @@ class _Geom:
         self.lo, self.hi = height_interval(boxes, frame)  # type: ignore[arg-type]
         self.area = boxes[:, 3] * boxes[:, 4]
         self.vol = self.area * boxes[:, 5]
-        self.centre = self.corners.mean(axis=1)
+        self.centre = _mean4(self.corners)
         self.rin = np.minimum(boxes[:, 3], boxes[:, 4]) / 2.0
+
+    @classmethod
+    def pair(cls, a: np.ndarray, b: np.ndarray, frame: str) -> tuple[_Geom, _Geom]:
+        """``(_Geom(a), _Geom(b))`` computed in one pass over both sets (every quantity is per
+        box, so the values are the ones of two separate passes; half the NumPy calls)."""
+        both = cls(np.concatenate([a, b]), frame)
+        n = a.shape[0]
+        ga, gb = cls.__new__(cls), cls.__new__(cls)
+        for name in cls.__slots__:
+            v = getattr(both, name)
+            setattr(ga, name, v[:n])
+            setattr(gb, name, v[n:])
+        return ga, gb
 
 
 def _giou_geom(ga: _Geom, gb: _Geom, i: np.ndarray, j: np.ndarray) -> np.ndarray:
@@ -444,11 +465,16 @@ def _giou_geom(ga: _Geom, gb: _Geom, i: np.ndarray, j: np.ndarray) -> np.ndarray
     aa, ba = ga.aabb[i], gb.aabb[j]
     ov = ((aa[:, 0] <= ba[:, 2]) & (ba[:, 0] <= aa[:, 2]) & (aa[:, 1] <= ba[:, 3])
           & (ba[:, 1] <= aa[:, 3]) & (hov > 0))
-    inter = np.zeros(len(i))
-    if ov.any():
-        inter[ov] = _intersection_area(ca[ov], cb[ov]) * hov[ov]
+    if ov.all():
+        inter = _intersection_area(ca, cb) * hov
+    else:
+        inter = np.zeros(len(i))
+        if ov.any():
+            inter[ov] = _intersection_area(ca[ov], cb[ov]) * hov[ov]
     union = ga.vol[i] + gb.vol[j] - inter
     hull = _hull_area(ca, cb) * span
+    if union.min() > 0 and hull.min() > 0:  # the usual case: both divisions defined
+        return inter / union - (hull - union) / hull
     with np.errstate(divide="ignore", invalid="ignore"):
         iou = np.where(union > 0, inter / union, 0.0)
         return iou - np.where(hull > 0, (hull - union) / hull, 0.0)
@@ -495,16 +521,19 @@ def giou3d_candidates(a, b, threshold: float, frame: Frame = "camera"):
         i, j = np.divmod(np.arange(n * m, dtype=np.int64), m)
         return i, j, giou3d_pairs(a, b, i, j, frame)
     k = max(1.0 / (1.0 + threshold) - 0.5, 0.0)
-    ga, gb = _Geom(a, frame), _Geom(b, frame)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        dmax = np.nan_to_num(k * (ga.area + gb.area.max()) / (ga.rin + gb.rin.min()), nan=np.inf,
-                             posinf=np.inf)
+    ga, gb = _Geom.pair(a, b, frame)
+    num, den = k * (ga.area + gb.area.max()), ga.rin + gb.rin.min()
+    if den.min() > 0 and np.isfinite(num).all():  # the usual case: no 0/0, no inf to map
+        dmax = num / den
+    else:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            dmax = np.nan_to_num(num / den, nan=np.inf, posinf=np.inf)
     box_a, box_b = ga.aabb, gb.aabb
     i, j = candidate_pairs(box_a, box_b, margin=np.minimum(dmax, 1e12))
     if len(i):
-        ov = ((box_a[i, 0] <= box_b[j, 2]) & (box_b[j, 0] <= box_a[i, 2])
-              & (box_a[i, 1] <= box_b[j, 3]) & (box_b[j, 1] <= box_a[i, 3]))
-        d = np.sqrt(((ga.centre[i] - gb.centre[j]) ** 2).sum(axis=1))
+        aa, bb = box_a[i], box_b[j]
+        ov = ((aa[:, 0] <= bb[:, 2]) & (bb[:, 0] <= aa[:, 2]) & (aa[:, 1] <= bb[:, 3]) & (bb[:, 1] <= aa[:, 3]))
+        d = np.sqrt(np.add.reduce((ga.centre[i] - gb.centre[j]) ** 2, axis=1))
         keep = ov | (d * (ga.rin[i] + gb.rin[j]) <= k * (ga.area[i] + gb.area[j]) * (1 + 1e-9) + 1e-12)
         i, j = i[keep], j[keep]
     return i, j, _giou_geom(ga, gb, i, j)

@@ -23,7 +23,7 @@ import numpy as np
 from ..geometry.boxes3d import wrap_angle
 from .kalman import BatchKalman, constant_velocity_matrices
 
-__all__ = ["Box3DModel", "Box3DNoise", "boxes_to_state", "state_to_boxes"]
+__all__ = ["BlockBox3DModel", "Box3DModel", "Box3DNoise", "boxes_to_state", "state_to_boxes"]
 
 # toolkit box (x, y, z, l, w, h, yaw) <-> measurement (x, y, z, yaw, l, w, h)
 _BOX_TO_Z = np.array([0, 1, 2, 6, 3, 4, 5])
@@ -118,3 +118,111 @@ class Box3DModel:
     @staticmethod
     def velocities(x: np.ndarray) -> np.ndarray:
         return x[:, 7:10].copy()
+
+
+_HALF_PI = np.pi / 2
+_THREE_HALF_PI = 3 * np.pi / 2
+_TWO_PI = 2.0 * np.pi
+
+
+def _wrap(a: np.ndarray) -> np.ndarray:
+    """:func:`wrap_angle` for float64 arrays (no conversion): ``(a + pi) % 2 pi - pi``."""
+    return (a + np.pi) % _TWO_PI - np.pi
+
+
+class BlockBox3DModel(Box3DModel):
+    """:class:`Box3DModel` with the covariance kept in its block-diagonal form ``(N, 13)``.
+
+    ``F`` couples only each position with its velocity, ``H`` selects the first 7 states and
+    ``P0``, ``Q``, ``R`` are diagonal, so ``P`` stays block-diagonal through predict and update:
+    a variance per measured state (x, y, z, yaw, l, w, h), a position/velocity covariance per
+    axis and a velocity variance per axis. Columns: ``[0:7]`` the measured variances, ``[7:10]``
+    the x/vx, y/vy, z/vz covariances, ``[10:13]`` the velocity variances. Predict and update are
+    then a dozen elementwise operations instead of ``(N, 10, 10)`` matmuls and an inverse; with
+    ``dt = 1`` every product and sum is the one the dense equations evaluate (the dense ones add
+    only exact zeros), so states and covariances are bit-identical to :class:`Box3DModel`'s
+    (checked in the tests). The orientation correction is the same code.
+    """
+
+    def __init__(self, noise: Box3DNoise = Box3DNoise()) -> None:
+        super().__init__(noise)
+        self._q = np.diag(self.kf.Q)[:7].copy()
+        self._qv = np.diag(self.kf.Q)[7:].copy()
+        self._r = np.diag(self.kf.R).copy()
+        if np.count_nonzero(self.kf.Q - np.diag(np.diag(self.kf.Q))) or np.count_nonzero(
+                self.kf.R - np.diag(np.diag(self.kf.R))):  # pragma: no cover - Box3DNoise is diagonal
+            raise ValueError("BlockBox3DModel needs diagonal Q and R")
+        d0 = np.diag(self.P0)
+        self._p0 = np.concatenate([d0[:7], np.zeros(3), d0[7:]])
+        self._dt = float(noise.dt)
+
+    @staticmethod
+    def _correct_orientation(x: np.ndarray, z: np.ndarray):
+        """:meth:`Box3DModel.correct_orientation` (same operations, same results) on the caller's
+        copies ``x`` and ``z`` (changed in place), skipping the steps that change nothing."""
+        xy = _wrap(x[:, 3])
+        zy = _wrap(z[:, 3])
+        z[:, 3] = zy
+        diff = np.abs(zy - xy)
+        flip = (diff > _HALF_PI) & (diff < _THREE_HALF_PI)
+        if flip.any():
+            xy = np.where(flip, _wrap(xy + np.pi), xy)
+            far = np.abs(zy - xy) >= _THREE_HALF_PI
+        else:  # xy unchanged: |zy - xy| is diff
+            far = diff >= _THREE_HALF_PI
+        x[:, 3] = np.where(far, xy + np.where(zy > 0, 2 * np.pi, -2 * np.pi), xy) if far.any() else xy
+        return x, z
+
+    @staticmethod
+    def full_covariance(Pb: np.ndarray) -> np.ndarray:
+        """``(N, 13)`` block form -> ``(N, 10, 10)`` dense covariance."""
+        n = Pb.shape[0]
+        P = np.zeros((n, 10, 10))
+        d = np.arange(7)
+        P[:, d, d] = Pb[:, :7]
+        v = np.arange(7, 10)
+        P[:, v, v] = Pb[:, 10:]
+        P[:, v - 7, v] = P[:, v, v - 7] = Pb[:, 7:10]
+        return P
+
+    def initiate(self, boxes: np.ndarray):
+        n = boxes.shape[0]
+        x = np.zeros((n, 10))
+        x[:, :7] = boxes_to_state(boxes)
+        x[:, 3] = wrap_angle(x[:, 3])
+        return x, np.broadcast_to(self._p0, (n, 13)).copy()
+
+    def predict(self, x: np.ndarray, P: np.ndarray):
+        if x.shape[0] == 0:
+            return x, P
+        dt = self._dt
+        x = x.copy()
+        x[:, :3] += x[:, 7:] * dt
+        x[:, 3] = _wrap(x[:, 3])
+        D, C, V = P[:, :3], P[:, 7:10], P[:, 10:]
+        # (F P F^T)_pp = (P_pp + dt P_vp) + dt (P_pv + dt P_vv); _pv = P_pv + dt P_vv; _vv = P_vv
+        cv = C + V * dt
+        out = np.empty_like(P)
+        out[:, :3] = (D + C * dt) + cv * dt + self._q[:3]
+        out[:, 3:7] = P[:, 3:7] + self._q[3:]
+        out[:, 7:10] = cv
+        out[:, 10:] = V + self._qv
+        return x, out
+
+    def update(self, x: np.ndarray, P: np.ndarray, boxes: np.ndarray):
+        if x.shape[0] == 0:
+            return x, P
+        x, z = self._correct_orientation(x.copy(), np.asarray(boxes, dtype=np.float64)[:, _BOX_TO_Z])
+        D, C, V = P[:, :7], P[:, 7:10], P[:, 10:]
+        inv_s = 1.0 / (D + self._r)  # S = H P H^T + R is diagonal
+        kd = D * inv_s  # K[i, i]
+        kv = C * inv_s[:, :3]  # K[7 + a, a]
+        y = z - x[:, :7]
+        x[:, :7] += kd * y
+        x[:, 7:] += kv * y[:, :3]
+        x[:, 3] = _wrap(x[:, 3])
+        out = np.empty_like(P)
+        out[:, :7] = D - kd * D
+        out[:, 7:10] = ((C - kd[:, :3] * C) + (C - kv * D[:, :3])) * 0.5  # (P + P^T) / 2
+        out[:, 10:] = V - kv * C
+        return x, out

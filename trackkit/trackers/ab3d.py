@@ -1,7 +1,8 @@
 """AB3DMOT-class 3D tracker: 3D Kalman + 3D GIoU / IoU / distance + JV or greedy, per class.
 
 The baseline of Weng et al. (AB3DMOT, IROS 2020) composed from the shared core: the AB3DMOT
-constant-velocity model (:class:`~trackkit.motion.kalman3d.Box3DModel`), an affinity matrix
+constant-velocity model (:class:`~trackkit.motion.kalman3d.Box3DModel`, run in its bit-identical
+block-diagonal form :class:`~trackkit.motion.kalman3d.BlockBox3DModel`), an affinity matrix
 between predicted tracks and detections, one assignment, and :class:`~trackkit.lifecycle.TrackBank`
 for birth / confirmation / deletion. Its published KITTI settings per class
 (:meth:`AB3DConfig.kitti`): Car GIoU >= -0.2 with Hungarian, min_hits 3, max_age 2;
@@ -28,7 +29,7 @@ from ..core import Detections, Tracks, TrackState
 from ..errors import InputError
 from ..geometry.boxes3d import Frame, candidate_pairs, giou3d_candidates, iou3d_pairs
 from ..lifecycle import LifecycleConfig, TrackBank
-from ..motion.kalman3d import Box3DModel, Box3DNoise
+from ..motion.kalman3d import BlockBox3DModel, Box3DModel, Box3DNoise
 from . import register_tracker
 
 __all__ = ["AB3D", "AB3DConfig", "PerClassTracker3D", "Tracker3D", "affinity_pairs", "match_pairs"]
@@ -57,6 +58,7 @@ class TrackBank3D(TrackBank):
 
     def _alloc(self, n: int) -> None:
         super()._alloc(n)
+        self.P = np.zeros((n, 13))  # block-diagonal covariance (BlockBox3DModel)
         self.det_boxes = np.zeros((n, 7))
         self.det_boxes2d = np.zeros((n, 4))
 
@@ -169,6 +171,8 @@ class AB3DConfig:
         return cls(**table[class_name])
 
 
+_TENTATIVE = int(TrackState.TENTATIVE)  # a plain int: IntEnum attribute access costs a call per frame
+
 _EMPTY_TRACKS = Tracks(np.zeros(0, dtype=np.int64), np.zeros((0, 4)), np.zeros(0), np.zeros(0, dtype=np.int64),
                        np.zeros(0, dtype=np.int8), np.zeros(0, dtype=np.int64), boxes3d=np.zeros((0, 7)),
                        velocities=np.zeros((0, 3)))
@@ -180,7 +184,7 @@ class Tracker3D:
     config: AB3DConfig
 
     def __init__(self, noise: Box3DNoise | None = None) -> None:
-        self.model = Box3DModel(noise or Box3DNoise())
+        self.model = BlockBox3DModel(noise or Box3DNoise())
         self.bank = TrackBank3D()
         self.frame_count = 0
 
@@ -191,8 +195,12 @@ class Tracker3D:
     @property
     def lifecycle(self) -> LifecycleConfig:
         # TrackBank counts hits after birth and deletes when time_since_update > max_age
-        return LifecycleConfig(min_hits=max(self.config.min_hits - 1, 0), max_age=self.config.max_age - 1,
-                               tentative_max_age=self.config.max_age - 1)
+        key = (self.config.min_hits, self.config.max_age)
+        cached = getattr(self, "_lifecycle", None)
+        if cached is None or cached[0] != key:  # rebuilt only when the config changes
+            cached = self._lifecycle = (key, LifecycleConfig(
+                min_hits=max(key[0] - 1, 0), max_age=key[1] - 1, tentative_max_age=key[1] - 1))
+        return cached[1]
 
     def _pairs(self, metric: str, threshold: float, dets: Detections, det_rows: np.ndarray,
                predicted: np.ndarray):
@@ -234,7 +242,7 @@ class Tracker3D:
         bank.update(pairs[:, 0], dets, pairs[:, 1], self.model)
         bank.spawn(dets, np.sort(born), self.model)
         bank.step_states(self.lifecycle)
-        report = bank.state != TrackState.TENTATIVE
+        report = bank.state != _TENTATIVE
         if self.frame_count <= self.config.min_hits:  # as AB3DMOT: no warm-up at the sequence start
             report = np.ones(len(bank), dtype=bool)
         return self._report(report)
