@@ -131,6 +131,14 @@ class Detections:
         if arr.ndim != 2 or arr.shape[1] not in (5, 6):
             raise InputError(f"expected (N, 6) x1,y1,x2,y2,score,class or (N, 5), got {arr.shape}",
                              field="dets")
+        if index is None and arr.shape[1] == 6 and np.isfinite(arr).all() and not (
+                arr[:, 2:4] < arr[:, 0:2]).any():
+            # the common valid case, checked in one pass (the per-field path below names errors)
+            det = object.__new__(cls)
+            det.__dict__.update(boxes=arr[:, :4], scores=arr[:, 4], classes=arr[:, 5].astype(np.int64),
+                                embeddings=None, boxes3d=None,
+                                index=np.arange(arr.shape[0], dtype=np.int64), has_2d=True)
+            return det
         classes = arr[:, 5] if arr.shape[1] == 6 else None
         if classes is not None and not np.isfinite(classes).all():
             raise InputError("non-finite class id", field="class")
@@ -194,5 +202,10 @@ class Tracks:
 
     def to_array(self) -> np.ndarray:
         """``(M, 8)`` ``x1, y1, x2, y2, id, score, class, det_index`` (the common tracker output)."""
-        return np.column_stack([self.boxes, self.ids.astype(np.float64), self.scores,
-                                self.classes.astype(np.float64), self.det_index.astype(np.float64)])
+        out = np.empty((self.ids.shape[0], 8))
+        out[:, :4] = self.boxes
+        out[:, 4] = self.ids
+        out[:, 5] = self.scores
+        out[:, 6] = self.classes
+        out[:, 7] = self.det_index
+        return out

@@ -90,13 +90,14 @@ class TrackBank:
         """Kalman-update tracks ``rows`` with detections ``det_rows`` (both int arrays)."""
         if rows.size == 0:
             return
-        self.x[rows], self.P[rows] = model.update(self.x[rows], self.P[rows], dets.boxes[det_rows])
+        boxes = dets.boxes[det_rows]
+        self.x[rows], self.P[rows] = model.update(self.x[rows], self.P[rows], boxes)
         self.hits[rows] += 1
         self.hit_streak[rows] += 1
         self.time_since_update[rows] = 0
         self.scores[rows] = dets.scores[det_rows]
         self.det_index[rows] = dets.index[det_rows]
-        self.det_boxes[rows] = dets.boxes[det_rows]
+        self.det_boxes[rows] = boxes
         if self.embeddings is not None and dets.embeddings is not None:
             new = _unit(dets.embeddings[det_rows])
             if embedding_momentum is None:
@@ -110,7 +111,8 @@ class TrackBank:
         n = int(det_rows.size)
         if n == 0:
             return np.zeros(0, dtype=np.int64)
-        x, P = model.initiate(dets.boxes[det_rows])
+        boxes = dets.boxes[det_rows]
+        x, P = model.initiate(boxes)
         ids = np.arange(self._next_id, self._next_id + n, dtype=np.int64)
         self._next_id += n
         self.ids = np.concatenate([self.ids, ids])
@@ -123,9 +125,11 @@ class TrackBank:
         self.hit_streak = np.concatenate([self.hit_streak, zeros])
         self.age = np.concatenate([self.age, zeros])
         self.time_since_update = np.concatenate([self.time_since_update, zeros])
-        self.state = np.concatenate([self.state, np.full(n, _TENTATIVE, dtype=np.int8)])
+        state = np.empty(n, dtype=np.int8)
+        state.fill(_TENTATIVE)
+        self.state = np.concatenate([self.state, state])
         self.det_index = np.concatenate([self.det_index, dets.index[det_rows]])
-        self.det_boxes = np.concatenate([self.det_boxes, dets.boxes[det_rows]])
+        self.det_boxes = np.concatenate([self.det_boxes, boxes])
         if self.embeddings is not None:
             emb = (np.zeros((n, self.embedding_dim)) if dets.embeddings is None
                    else _unit(dets.embeddings[det_rows]))
@@ -147,13 +151,10 @@ class TrackBank:
         if not len(self):
             return
         tsu, state = self.time_since_update, self.state
-        matched = tsu == 0
-        tentative = state == _TENTATIVE
-        state[tentative & (self.hits >= cfg.min_hits)] = _CONFIRMED
-        established = state != _TENTATIVE
-        state[established & matched] = _CONFIRMED
-        state[established & ~matched] = _LOST
-        dead = tsu > np.where(state == _TENTATIVE, cfg.tentative_max_age, cfg.max_age)
+        # confirmed or lost after this frame: already established, or enough hits to confirm
+        established = (state != _TENTATIVE) | (self.hits >= cfg.min_hits)
+        np.copyto(state, np.where(tsu == 0, _CONFIRMED, _LOST), where=established)
+        dead = tsu > np.where(established, cfg.max_age, cfg.tentative_max_age)
         if dead.any():
             self.remove(dead)
 

@@ -44,8 +44,10 @@ def associate(cost_fn: CostFn, track_rows: np.ndarray, det_rows: np.ndarray, lim
         pairs, ut, ud = match_sparse(i, j, c, track_rows.size, det_rows.size, limit)
     else:
         pairs, ut, ud = match(cost_fn(track_rows, det_rows), limit, method)
-    return Association(np.stack([track_rows[pairs[:, 0]], det_rows[pairs[:, 1]]], axis=1),
-                       track_rows[ut], det_rows[ud])
+    out = np.empty((pairs.shape[0], 2), dtype=np.int64)  # (np.stack costs more calls)
+    out[:, 0] = track_rows[pairs[:, 0]]
+    out[:, 1] = det_rows[pairs[:, 1]]
+    return Association(out, track_rows[ut], det_rows[ud])
 
 
 def two_stage(cost_fn: CostFn, track_rows: np.ndarray, high_rows: np.ndarray, low_rows: np.ndarray,

@@ -26,6 +26,15 @@ def _finish(pairs: np.ndarray, n_rows: int, n_cols: int):
     return pairs, np.nonzero(~row_used)[0], np.nonzero(~col_used)[0]
 
 
+def one_to_one(pairs: np.ndarray, mask: np.ndarray) -> bool:
+    """No row and no column repeats among ``pairs = np.argwhere(mask)`` (i.e. every row and
+    column of ``mask`` has at most one True)."""
+    k = pairs.shape[0]
+    if k <= 64:  # the usual frame: a Python set beats four reductions over the matrix
+        return len(set(pairs[:, 0].tolist())) == k and len(set(pairs[:, 1].tolist())) == k
+    return bool(mask.sum(axis=0).max() <= 1 and mask.sum(axis=1).max() <= 1)
+
+
 def match(cost: np.ndarray, limit: float = np.inf, method: Method = "jv"):
     """Minimum-cost assignment with pairs above ``limit`` forbidden.
 
@@ -43,14 +52,15 @@ def match(cost: np.ndarray, limit: float = np.inf, method: Method = "jv"):
     if n_rows == 0 or n_cols == 0:
         return _EMPTY_PAIRS.copy(), np.arange(n_rows), np.arange(n_cols)
     admissible = np.isfinite(cost) & (cost <= limit)
-    if not admissible.any():
+    candidates = np.argwhere(admissible)
+    if candidates.shape[0] == 0:
         return _EMPTY_PAIRS.copy(), np.arange(n_rows), np.arange(n_cols)
     if method == "greedy":
         return _finish(_greedy(cost, admissible), n_rows, n_cols)
-    if admissible.sum(axis=0).max() <= 1 and admissible.sum(axis=1).max() <= 1:
+    if one_to_one(candidates, admissible):
         # every row and column has at most one admissible partner: the components are single
         # pairs, which any optimal assignment takes (exact; skips the solver on most frames)
-        return _finish(np.argwhere(admissible), n_rows, n_cols)
+        return _finish(candidates, n_rows, n_cols)
     if method == "jv":
         pairs = _lapjv(cost, admissible, limit)
     elif method == "hungarian":

@@ -41,12 +41,12 @@ def xyxy_to_xysr(b: np.ndarray) -> np.ndarray:
     """Centre x, centre y, area, aspect ratio w/h (the SORT measurement, Bewley et al. 2016)."""
     b = np.asarray(b, dtype=np.float64)
     out = np.empty(b.shape)
-    w = b[..., 2] - b[..., 0]
-    h = b[..., 3] - b[..., 1]
-    out[..., 0] = b[..., 0] + w / 2.0
-    out[..., 1] = b[..., 1] + h / 2.0
-    out[..., 2] = w * h
-    out[..., 3] = w / h
+    wh = b[..., 2:4] - b[..., 0:2]
+    w, h = wh[..., 0], wh[..., 1]
+    np.multiply(w, h, out=out[..., 2])
+    np.divide(w, h, out=out[..., 3])
+    wh /= 2.0
+    np.add(b[..., 0:2], wh, out=out[..., 0:2])
     return out
 
 
@@ -54,13 +54,15 @@ def xysr_to_xyxy(z: np.ndarray) -> np.ndarray:
     """Inverse of :func:`xyxy_to_xysr`; a negative area product gives NaN as in SORT."""
     z = np.asarray(z, dtype=np.float64)
     sr = z[..., 2] * z[..., 3]
-    w = np.sqrt(sr, out=np.full(sr.shape, np.nan), where=sr >= 0)
-    h = np.divide(z[..., 2], w, out=np.full(sr.shape, np.nan), where=w > 0)
+    wh = np.empty(sr.shape + (2,))
+    wh.fill(np.nan)  # (np.full and np.where cost more calls)
+    w = wh[..., 0]
+    np.sqrt(sr, out=w, where=sr >= 0)
+    np.divide(z[..., 2], w, out=wh[..., 1], where=w > 0)
+    wh /= 2.0
     out = np.empty(z.shape[:-1] + (4,))
-    out[..., 0] = z[..., 0] - w / 2.0
-    out[..., 1] = z[..., 1] - h / 2.0
-    out[..., 2] = z[..., 0] + w / 2.0
-    out[..., 3] = z[..., 1] + h / 2.0
+    np.subtract(z[..., 0:2], wh, out=out[..., 0:2])
+    np.add(z[..., 0:2], wh, out=out[..., 2:4])
     return out
 
 
@@ -105,7 +107,8 @@ def _pairwise(a: np.ndarray, b: np.ndarray):
 
 
 def _safe_div(num: np.ndarray, den: np.ndarray) -> np.ndarray:
-    return np.divide(num, den, out=np.zeros(np.broadcast_shapes(num.shape, den.shape)), where=den > 0)
+    shape = num.shape if num.shape == den.shape else np.broadcast_shapes(num.shape, den.shape)
+    return np.divide(num, den, out=np.zeros(shape), where=den > 0)
 
 
 def iou_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -87,8 +87,8 @@ class BatchKalman:
         if self._selects:
             # Joseph form (I-KH) P (I-KH)^T + K R K^T expanded with K S = P H^T: P - K H P.
             # Equal to filterpy's Joseph update to rounding (parity-tested), 3x fewer products.
-            P = P - K @ np.swapaxes(PHT, -1, -2)
-            P = (P + np.swapaxes(P, -1, -2)) * 0.5
+            P = P - K @ PHT.swapaxes(-1, -2)
+            P = (P + P.swapaxes(-1, -2)) * 0.5
         else:
             I_KH = self._eye - K @ self.H
             P = I_KH @ P @ np.swapaxes(I_KH, -1, -2) + K @ R @ np.swapaxes(K, -1, -2)
@@ -102,6 +102,99 @@ class BatchKalman:
         d = z[None, :, :] - mean[:, None, :]
         sol = np.linalg.solve(L, np.swapaxes(d, 1, 2))
         return (sol ** 2).sum(axis=1)
+
+
+class _Blocks:
+    """Elementwise Kalman steps for a covariance that stays block-diagonal.
+
+    Constant velocity on ``m`` measured quantities, the first ``k`` of which have a velocity
+    (state ``[q_0..q_{m-1}, v_0..v_{k-1}]``, ``H = [I 0]``) with diagonal ``Q``, ``R`` and ``P0``
+    (SORT's model, the XYAH model) never couples two quantities: ``P`` holds only the
+    ``(q_i, v_i)`` 2x2 blocks and the unmoving quantities' variances, so the filter's products
+    reduce to elementwise operations on strided views of the dense ``(N, d, d)`` array (which
+    stays the storage, as every user of ``P`` expects). Each entry is computed with the same
+    floating-point operations in the same order as :class:`BatchKalman`'s dense path (zero
+    products drop out exactly), so both give bit-identical results; a ``P`` with any other
+    non-zero (e.g. after a rotating camera warp) or non-finite entry takes the dense path.
+    Below ``min_rows`` tracks the dense path's four batched products cost fewer NumPy calls
+    than the elementwise steps, so it is used there too (measured: faster from ~64 tracks).
+    """
+
+    min_rows = 32
+
+    def __init__(self, dim_x: int, dim_z: int) -> None:
+        d, m = dim_x, dim_z
+        k = d - m
+        assert 0 < k <= m
+        self.d, self.m, self.k = d, m, k
+        step, span = d + 1, (k - 1) * (d + 1) + 1
+        # strided slices of the flattened (N, d*d) covariance: the four entries of every block
+        self.pp, self.pv = slice(0, span, step), slice(m, m + span, step)
+        self.vp, self.vv = slice(m * d, m * d + span, step), slice(m * step, m * step + span, step)
+        self.mm = slice(0, (m - 1) * step + 1, step)  # variances of the measured quantities
+        on = np.zeros((d, d), dtype=bool)
+        on[np.arange(d), np.arange(d)] = True
+        on[np.arange(k), m + np.arange(k)] = on[m + np.arange(k), np.arange(k)] = True
+        self._off = (~on).ravel().astype(np.float64)
+
+    def _applies(self, flat: np.ndarray) -> bool:
+        """All off-block entries are zero and all entries finite (``0 * inf`` is NaN, which
+        ``any`` counts; elementwise, as a BLAS dot may spin up threads for this tiny work)."""
+        return not (flat * self._off).any()
+
+    def predict(self, x: np.ndarray, P: np.ndarray, q: np.ndarray, copy_x: bool = True):
+        """``F x``, ``F P F^T + Q`` for diagonal ``Q`` (entries ``q``: ``(d,)`` or ``(N, d)``);
+        None when ``P`` is not block-diagonal."""
+        n, d, m = x.shape[0], self.d, self.m
+        if n < self.min_rows:
+            return None
+        flat = P.reshape(n, d * d)
+        if not self._applies(flat):
+            return None
+        if copy_x:
+            x = x.copy()
+        np.add(x[:, :self.k], x[:, m:], out=x[:, :self.k])
+        out = flat.copy()
+        pp, pv, vp, vv = out[:, self.pp], out[:, self.pv], out[:, self.vp], out[:, self.vv]
+        # (F P) F^T as the dense product sums it: pp' = (pp + vp) + (pv + vv), pv' = pv + vv,
+        # vp' = vp + vv, vv' = vv
+        t = pp + vp
+        np.add(pv, vv, out=pv)
+        np.add(t, pv, out=pp)
+        np.add(vp, vv, out=vp)
+        diag = out[:, ::d + 1]
+        np.add(diag, q, out=diag)
+        return x, out.reshape(n, d, d)
+
+    def update(self, x: np.ndarray, P: np.ndarray, z: np.ndarray, r: np.ndarray):
+        """Kalman update with diagonal ``R`` (entries ``r``: ``(m,)`` or ``(N, m)``), equal to
+        :meth:`BatchKalman.update`'s selecting path; None when ``P`` is not block-diagonal."""
+        n, d, m, k = x.shape[0], self.d, self.m, self.k
+        if n < self.min_rows:
+            return None
+        flat = P.reshape(n, d * d)
+        if not self._applies(flat):
+            return None
+        out = flat.copy()
+        pmm = flat[:, self.mm]
+        inv = 1.0 / (pmm + r)  # inv(S) of the diagonal S
+        gain = pmm * inv  # K's measured rows
+        y = z - x[:, :m]
+        x = x.copy()
+        x[:, :m] += gain * y
+        pp, pv, vp, vv = flat[:, self.pp], flat[:, self.pv], flat[:, self.vp], flat[:, self.vv]
+        kv = vp * inv[:, :k]  # K's velocity rows
+        x[:, m:] += kv * y[:, :k]
+        # P - K PHT^T, then (P + P^T) / 2, entry by entry
+        new_mm = pmm - gain * pmm
+        np.multiply(new_mm + new_mm, 0.5, out=out[:, self.mm])
+        cross = (pv - gain[:, :k] * vp) + (vp - kv * pp)
+        cross *= 0.5
+        out[:, self.pv] = cross
+        out[:, self.vp] = cross
+        new_vv = vv - kv * vp
+        np.multiply(new_vv + new_vv, 0.5, out=out[:, self.vv])
+        return x, out.reshape(n, d, d)
 
 
 class BoxMotionModel:
@@ -158,6 +251,8 @@ class SortBoxModel(BoxMotionModel):
         P0 *= noise.initial_uncertainty
         self.kf = BatchKalman(F, H, Q, R)
         self.P0 = P0
+        self._blocks = _Blocks(7, 4)
+        self._q, self._r = np.diag(Q).copy(), np.diag(R).copy()
 
     def initiate(self, boxes: np.ndarray):
         n = boxes.shape[0]
@@ -169,10 +264,13 @@ class SortBoxModel(BoxMotionModel):
         # SORT: stop the area shrinking through zero before predicting
         x = x.copy()
         x[(x[:, 6] + x[:, 2]) <= 0, 6] = 0.0
-        return self.kf.predict(x, P)
+        return self._blocks.predict(x, P, self._q, copy_x=False) or self.kf.predict(x, P)
 
     def update(self, x: np.ndarray, P: np.ndarray, boxes: np.ndarray):
-        return self.kf.update(x, P, xyxy_to_xysr(boxes))
+        if x.shape[0] == 0:
+            return x, P
+        z = xyxy_to_xysr(boxes)
+        return self._blocks.update(x, P, z, self._r) or self.kf.update(x, P, z)
 
     def boxes(self, x: np.ndarray) -> np.ndarray:
         return xysr_to_xyxy(x[:, :4])
@@ -198,6 +296,7 @@ class XYAHBoxModel(BoxMotionModel):
         F, H = constant_velocity_matrices(n_pos=4)
         self.kf = BatchKalman(F, H)
         self.noise = noise
+        self._blocks = _Blocks(8, 4)
 
     def _std(self, h: np.ndarray, pos: float, vel: float | None, aspect: float):
         cols = [pos * h, pos * h, np.full_like(h, aspect), pos * h]
@@ -226,12 +325,15 @@ class XYAHBoxModel(BoxMotionModel):
         h = x[:, 3]
         std = self._std(h, self.noise.std_position, self.noise.std_velocity, 1e-2)
         std[:, 6] = 1e-5
-        return self.kf.predict(x, P, self._diag(std))
+        return self._blocks.predict(x, P, std ** 2) or self.kf.predict(x, P, self._diag(std))
 
     def update(self, x: np.ndarray, P: np.ndarray, boxes: np.ndarray):
+        if x.shape[0] == 0:
+            return x, P
         h = x[:, 3]
-        R = self._diag(self._std(h, self.noise.std_position, None, 1e-1))
-        return self.kf.update(x, P, xyxy_to_xyah(boxes), R)
+        std = self._std(h, self.noise.std_position, None, 1e-1)
+        z = xyxy_to_xyah(boxes)
+        return self._blocks.update(x, P, z, std ** 2) or self.kf.update(x, P, z, self._diag(std))
 
     def boxes(self, x: np.ndarray) -> np.ndarray:
         return xyah_to_xyxy(x[:, :4])

@@ -103,8 +103,8 @@ class BoxTracker:
         """Predict all tracks one frame; drop those whose prediction is not finite; return boxes."""
         self.bank.predict(self.model)
         boxes = self.model.boxes(self.bank.x) if len(self.bank) else np.zeros((0, 4))
-        bad = ~np.isfinite(boxes).all(axis=1)
-        if bad.any():
+        if not np.isfinite(boxes).all():
+            bad = ~np.isfinite(boxes).all(axis=1)
             self.bank.remove(bad)
             boxes = boxes[~bad]
         return boxes

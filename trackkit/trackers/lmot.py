@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..association.cascade import two_stage
+from ..association.cascade import SPARSE_MIN_PAIRS, two_stage
 from ..association.costs import COST_FUNCTIONS, fuse_score, gate_classes
 from ..association.sparse import sparse_iou_distance
 from ..core import Detections, Tracks
@@ -82,7 +82,11 @@ class LMOT(BoxTracker):
         cfg, bank = self.config, self.bank
 
         def cost(track_rows: np.ndarray, det_rows: np.ndarray) -> np.ndarray:
-            c = self._cost(predicted[track_rows], dets.boxes[det_rows])
+            c = self._frame_cost(predicted, dets)
+            if c is None:
+                c = self._cost(predicted[track_rows], dets.boxes[det_rows])
+            else:  # entries depend only on their own pair: slicing equals recomputing
+                c = c[track_rows[:, None], det_rows]
             if fuse:
                 c = fuse_score(c, dets.scores[det_rows])
             if cfg.class_aware:
@@ -101,6 +105,20 @@ class LMOT(BoxTracker):
 
             cost.sparse = sparse  # type: ignore[attr-defined]
         return cost
+
+    _frame_cache: tuple | None = None
+
+    def _frame_cost(self, predicted: np.ndarray, dets: Detections) -> np.ndarray | None:
+        """The full tracks x detections cost of this frame, computed once and shared by both
+        stages (None for large frames, where the stages' sparse or subset costs are cheaper)."""
+        cache = self._frame_cache
+        if cache is not None and cache[0] is predicted and cache[1] is dets:
+            return cache[2]
+        if len(predicted) * len(dets) >= SPARSE_MIN_PAIRS:
+            return None
+        full = self._cost(predicted, dets.boxes)
+        self._frame_cache = (predicted, dets, full)
+        return full
 
     def _step(self, dets: Detections, frame: np.ndarray | None) -> Tracks:
         cfg, bank = self.config, self.bank

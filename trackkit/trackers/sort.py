@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..association.matching import match
+from ..association.matching import match, one_to_one
 from ..association.sparse import match_sparse, sparse_iou_distance
 from ..core import Detections, Tracks
 from ..geometry.boxes2d import iou_matrix
@@ -41,12 +41,13 @@ def sort_assignment(iou: np.ndarray, threshold: float) -> tuple[np.ndarray, np.n
     if iou.size == 0:
         return np.zeros((0, 2), dtype=np.int64), np.arange(n_dets)
     above = iou > threshold
-    if above.sum(axis=1).max() == 1 and above.sum(axis=0).max() == 1:
-        pairs = np.argwhere(above)
-    else:
-        pairs, _, _ = match(-iou, np.inf, "jv")
-    ok = iou[pairs[:, 0], pairs[:, 1]] >= threshold
+    pairs = np.argwhere(above)
     assigned = np.zeros(n_dets, dtype=bool)
+    if pairs.shape[0] and one_to_one(pairs, above):  # every pair is above the threshold
+        assigned[pairs[:, 0]] = True
+        return pairs, np.flatnonzero(~assigned)
+    pairs, _, _ = match(-iou, np.inf, "jv")
+    ok = iou[pairs[:, 0], pairs[:, 1]] >= threshold
     assigned[pairs[:, 0]] = True
     return pairs[ok], np.concatenate([np.flatnonzero(~assigned), pairs[~ok, 0]])
 
