@@ -77,9 +77,9 @@ def test_kitti_file_mode_2d(kitti_root, tmp_path):
         assert got["combined"]["Car"][key] == pytest.approx(direct["combined"]["Car"][key])
         assert got["sequences"]["0003"]["Car"][key] == pytest.approx(got["combined"]["Car"][key])
     assert (tmp_path / "sMOTA_recall_Car.png").is_file()
-    # 2D mode adds IDF1 / HOTA by TrackEval's Kitti2DBox rules (trackkit.fusion.labels adapter)
+    # 2D mode adds IDF1 / HOTA by TrackEval's Kitti2DBox rules (trackkit.eval.kitti2d)
     from trackkit.eval import engine
-    from trackkit.fusion.labels import kitti2d_sequence
+    from trackkit.eval.kitti2d import kitti2d_sequence
     from trackkit.io.kitti import read_kitti_labels
 
     p = read_kitti_labels(ref)

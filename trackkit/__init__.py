@@ -15,5 +15,18 @@ from .trackers import LMOT, SORT, LMOTConfig, SORTConfig, available_trackers, ma
 
 __version__ = "0.1.0"
 
-__all__ = ["Detections", "Tracks", "TrackState", "InputError", "TrackkitError", "LMOT", "SORT", "LMOTConfig",
-           "SORTConfig", "available_trackers", "make_tracker", "track_mot_file", "__version__"]
+__all__ = [
+           "LMOT",
+           "SORT",
+           "Detections",
+           "InputError",
+           "LMOTConfig",
+           "SORTConfig",
+           "TrackState",
+           "TrackkitError",
+           "Tracks",
+           "__version__",
+           "available_trackers",
+           "make_tracker",
+           "track_mot_file",
+]

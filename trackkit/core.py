@@ -18,7 +18,7 @@ import numpy as np
 
 from .errors import InputError
 
-__all__ = ["Detections", "Tracks", "TrackState"]
+__all__ = ["Detections", "TrackState", "Tracks"]
 
 
 class TrackState(IntEnum):

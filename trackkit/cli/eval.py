@@ -125,7 +125,7 @@ def _kitti_id_hota(args, out: dict) -> None:
     """KITTI 2D: add IDF1 / HOTA family (TrackEval's ``Kitti2DBox`` rules, the KITTI benchmark's
     HOTA evaluation) to every class entry. MOTA & co. stay AB3DMOT's (best-threshold) numbers."""
     from ..eval import engine
-    from ..fusion.labels import kitti2d_sequence
+    from ..eval.kitti2d import kitti2d_sequence
     from ..io.kitti import read_kitti_labels
 
     fams = [f for f in engine.parse_families(args.metrics) if f in ("identity", "hota")]

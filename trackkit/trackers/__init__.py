@@ -51,9 +51,17 @@ def available_trackers() -> list[str]:
     return sorted(TRACKERS)
 
 
-__all__ = ["LMOT", "LMOTConfig", "SORT", "SORTConfig", "BoxTracker", "make_tracker",
-           "register_tracker", "available_trackers"]
+__all__ = [
+    "LMOT",
+    "SORT",
+    "BoxTracker",
+    "LMOTConfig",
+    "SORTConfig",
+    "available_trackers",
+    "make_tracker",
+    "register_tracker",
+]
 
-from .run import run_frames, track_mot_file  # noqa: E402
+from .run import run_frames, track_mot_file
 
 __all__ += ["run_frames", "track_mot_file"]
