@@ -12,11 +12,13 @@ import sys
 from ..errors import TrackkitError
 
 # subcommand modules, in help order; each file is trackkit/cli/<name>.py
-COMMANDS = ("track", "eval", "demo", "fuse", "fp_train", "viz", "bench")
+COMMANDS = ("track", "eval", "demo", "fuse", "fp_train", "viz")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="trackkit", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="trackkit", description="Classical tracking-by-detection: track detection files or video, "
+                                     "evaluate (CLEAR, Identity, HOTA, KITTI sAMOTA), fuse trackers, draw.")
     from .. import __version__
 
     parser.add_argument("--version", action="version", version=f"trackkit {__version__}")

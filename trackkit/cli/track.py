@@ -31,7 +31,7 @@ def register(sub) -> None:
     p.add_argument("-o", "--output", required=True,
                    help="output file (single input file) or folder (one <SEQ>.txt per sequence)")
     p.add_argument("--tracker", default=None,
-                   help=f"tracker name ({', '.join(available_trackers())}); default lmot (ab3d for kitti)")
+                   help=f"tracker name ({', '.join(available_trackers())}); default lmot (lmot3d for kitti)")
     p.add_argument("--set", dest="settings", action="append", metavar="KEY=VALUE",
                    help="override a tracker config field, e.g. --set max_age=10 (repeatable)")
     p.add_argument("--format", choices=("mot", "kitti"), default="mot", help="input format (default mot)")
@@ -100,5 +100,5 @@ def _run_kitti(args: argparse.Namespace, settings: dict[str, str], progress: boo
         raise InputError(f"KITTI tracking is not available: {exc}", field="--format") from None
     classes = [c.strip() for c in (args.classes or "Car,Pedestrian,Cyclist").split(",") if c.strip()]
     seqs = [s.strip() for s in args.seqs.split(",")] if args.seqs else None
-    return int(track_kitti_path(args.dets, args.output, tracker=args.tracker or "ab3d",
+    return int(track_kitti_path(args.dets, args.output, tracker=args.tracker or "lmot3d",
                                 classes=classes, seqs=seqs, settings=settings, progress=progress) or 0)
