@@ -17,8 +17,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from . import engine
-from .mot import MotSequence, box_iou
+from .mot import MotSequence, assemble_sequence, box_iou
 
 __all__ = ["KITTI_NEIGHBOUR", "kitti2d_sequence"]
 
@@ -73,7 +72,7 @@ def kitti2d_sequence(gt: Any, pred: Any, cls: str, num_frames: int | None = None
     g_by = _split(g_frames, g_sel, num_frames)
     d_by = _split(g_frames, dc_sel, num_frames)
     p_by = _split(p_frames, np.ones(len(p_frames), bool), num_frames)
-    out_g, out_p, out_s, out_rows, removed = [], [], [], [], []
+    out, removed = [], []
     for gi, pi, di in zip(g_by, p_by, d_by):
         sim = box_iou(g_boxes[gi], p_boxes[pi])
         remove = np.zeros(len(pi), bool)
@@ -96,10 +95,5 @@ def kitti2d_sequence(gt: Any, pred: Any, cls: str, num_frames: int | None = None
             removed.append(pi[remove])
             pi, sim = pi[~remove], sim[:, ~remove]
         keep_g = ~bad_gt[gi]
-        out_g.append(g_ids[gi[keep_g]])
-        out_p.append(p_ids[pi])
-        out_s.append(sim[keep_g])
-        out_rows.append(pi)
-    data = engine.prepare_sequence(out_g, out_p, out_s, name=name)
-    rem = np.sort(np.concatenate(removed)) if removed else np.zeros(0, np.int64)
-    return MotSequence(data, out_rows, rem, np.arange(num_frames))
+        out.append((g_ids[gi[keep_g]], p_ids[pi], sim[keep_g], pi))
+    return assemble_sequence(out, removed, np.arange(num_frames), name)

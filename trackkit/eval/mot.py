@@ -76,6 +76,16 @@ class MotSequence:
     frames: np.ndarray                # the frame number of each entry (1 .. num_frames)
 
 
+def assemble_sequence(frames: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]],
+                      removed: list[np.ndarray], frame_numbers: np.ndarray, name: str = "") -> MotSequence:
+    """The :class:`MotSequence` of per-frame ``(gt_ids, pred_ids, similarity, pred_rows)`` after a
+    dataset's rules, with ``removed`` the prediction rows those rules dropped (shared by adapters)."""
+    data = engine.prepare_sequence([f[0] for f in frames], [f[1] for f in frames], [f[2] for f in frames],
+                                   name=name)
+    rem = np.sort(np.concatenate(removed)) if removed else np.zeros(0, np.int64)
+    return MotSequence(data, [f[3] for f in frames], rem, frame_numbers)
+
+
 def _split(frames: np.ndarray, n: int) -> list[np.ndarray]:
     """Row indices of each frame 1..n (stable)."""
     order = np.argsort(frames, kind="stable")
@@ -135,7 +145,7 @@ def mot_sequence(gt: Any, pred: Any, benchmark: str = "auto", num_frames: int | 
         drop_cls = np.isin(g_cls, DISTRACTORS[benchmark]) | low_vis
     use_distractors = bool(drop_cls.any())
     g_split, p_split = _split(g_frames, num_frames), _split(p_frames, num_frames)
-    out_g, out_p, out_s, out_rows, removed = [], [], [], [], []
+    out, removed = [], []
     for gr, pr, sim in zip(g_split, p_split, frame_ious(g_boxes, p_boxes, g_split, p_split)):
         if use_distractors and len(gr) and len(pr) and drop_cls[gr].any():
             m = sim.copy()
@@ -149,13 +159,8 @@ def mot_sequence(gt: Any, pred: Any, benchmark: str = "auto", num_frames: int | 
                 keep[gone] = False
                 pr, sim = pr[keep], sim[:, keep]
         kg = keep_gt[gr]
-        out_g.append(g_ids[gr[kg]])
-        out_p.append(p_ids[pr])
-        out_s.append(sim[kg])
-        out_rows.append(pr)
-    data = engine.prepare_sequence(out_g, out_p, out_s, name=name)
-    rem = np.sort(np.concatenate(removed)) if removed else np.zeros(0, np.int64)
-    return MotSequence(data, out_rows, rem, np.arange(1, num_frames + 1))
+        out.append((g_ids[gr[kg]], p_ids[pr], sim[kg], pr))
+    return assemble_sequence(out, removed, np.arange(1, num_frames + 1), name)
 
 
 def _line(table: Any, row: int) -> int | None:

@@ -25,9 +25,14 @@ def _plt():
     return plt
 
 
-def _save(fig, path: Path) -> Path:
+def _finish(plt, fig, ax, path: str | Path) -> Path:
+    """Grid, legend, atomic save, close: the common end of every plot."""
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower left")
+    path = Path(path)
     with atomic_write(path, "wb", encoding=None) as fh:
         fig.savefig(fh, format=path.suffix.lstrip(".") or "png", dpi=110)
+    plt.close(fig)
     return path
 
 
@@ -40,11 +45,7 @@ def plot_hota_alpha(hota: Mapping[str, np.ndarray], path: str | Path, title: str
         ax.plot(ALPHAS, 100 * vals, style, label=f"{key} ({100 * vals.mean():.1f})")
     ax.set(xlabel="alpha (localisation threshold)", ylabel="score (%)", xlim=(0, 1), ylim=(0, 100),
            title=title or "HOTA vs alpha")
-    ax.grid(alpha=0.3)
-    ax.legend(loc="lower left")
-    out = _save(fig, Path(path))
-    plt.close(fig)
-    return out
+    return _finish(plt, fig, ax, path)
 
 
 def plot_recall_curve(curve: Mapping[str, list], path: str | Path, title: str = "",
@@ -62,8 +63,4 @@ def plot_recall_curve(curve: Mapping[str, list], path: str | Path, title: str = 
         ax.plot(r[k], 100 * mo[k], "or", label=f"best MOTA {100 * mo[k]:.2f}")
     ax.set(xlabel="recall", ylabel="score (%)", xlim=(0, 1), ylim=(min(0, 100 * mo.min(initial=0)), 100),
            title=title or "sMOTA vs recall")
-    ax.grid(alpha=0.3)
-    ax.legend(loc="lower left")
-    out = _save(fig, Path(path))
-    plt.close(fig)
-    return out
+    return _finish(plt, fig, ax, path)
