@@ -11,6 +11,7 @@ Conventions (see README "Conventions"):
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from enum import IntEnum
 
@@ -116,6 +117,15 @@ class Detections:
     def __len__(self) -> int:
         return int(self.boxes.shape[0])
 
+    @property
+    def boxes_t(self) -> np.ndarray:
+        """``boxes`` field-major, ``(4, N)`` contiguous (the trackers' layout; computed once)."""
+        cached = self.__dict__.get("_boxes_t")
+        if cached is None:
+            cached = np.ascontiguousarray(self.boxes.T)
+            object.__setattr__(self, "_boxes_t", cached)
+        return cached
+
     @classmethod
     def empty(cls, embedding_dim: int | None = None, with_3d: bool = False) -> Detections:
         return cls(np.zeros((0, 4)), np.zeros(0), np.zeros(0, dtype=np.int64),
@@ -131,14 +141,17 @@ class Detections:
         if arr.ndim != 2 or arr.shape[1] not in (5, 6):
             raise InputError(f"expected (N, 6) x1,y1,x2,y2,score,class or (N, 5), got {arr.shape}",
                              field="dets")
-        if index is None and arr.shape[1] == 6 and np.isfinite(arr).all() and not (
-                arr[:, 2:4] < arr[:, 0:2]).any():
-            # the common valid case, checked in one pass (the per-field path below names errors)
-            det = object.__new__(cls)
-            det.__dict__.update(boxes=arr[:, :4], scores=arr[:, 4], classes=arr[:, 5].astype(np.int64),
-                                embeddings=None, boxes3d=None,
-                                index=np.arange(arr.shape[0], dtype=np.int64), has_2d=True)
-            return det
+        if index is None and arr.shape[1] == 6:
+            # the common valid case in few calls (the per-field path below names errors): a NaN or
+            # inf anywhere makes the sum non-finite, a NaN or negative width or height the minimum
+            cols = np.ascontiguousarray(arr.T)
+            if math.isfinite(cols.sum()) and (cols[2:4] - cols[0:2]).min() >= 0:
+                det = object.__new__(cls)
+                det.__dict__.update(boxes=arr[:, :4], scores=cols[4], classes=cols[5].astype(np.int64),
+                                    embeddings=None, boxes3d=None,
+                                    index=np.arange(arr.shape[0], dtype=np.int64), has_2d=True,
+                                    _boxes_t=cols[:4])
+                return det
         classes = arr[:, 5] if arr.shape[1] == 6 else None
         if classes is not None and not np.isfinite(classes).all():
             raise InputError("non-finite class id", field="class")

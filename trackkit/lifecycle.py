@@ -1,9 +1,9 @@
 """Track management over a struct of arrays: birth, confirmation, lost buffer, deletion, ids.
 
-:class:`TrackBank` holds every live track of a tracker in parallel arrays (Kalman state ``x``
-``(N, dim)`` and covariance ``P`` ``(N, dim, dim)``, counters, states) and changes them with
-vectorized operations; no per-track Python object exists. Rows stay in birth order, which keeps
-assignment tie-breaking identical to per-object reference trackers (SORT).
+:class:`TrackBank` holds every live track of a tracker in two field-major tables (floats: Kalman
+state, compact covariance, score, last detection box; ints: ids, classes, counters, states) and
+changes them with vectorized operations; no per-track Python object exists. Tracks stay in birth
+order, which keeps assignment tie-breaking identical to per-object reference trackers (SORT).
 
 Counter semantics follow SORT (Bewley et al. 2016): ``hits`` and ``hit_streak`` count updates
 *after* the birth detection; ``time_since_update`` is 0 on a frame the track was matched.
@@ -36,32 +36,79 @@ class LifecycleConfig:
     tentative_max_age: int = 0
 
 
+# rows of the int table (age and time_since_update adjacent: one add advances both)
+_IDS, _CLASSES, _HITS, _HIT_STREAK, _AGE, _TSU, _STATE, _DET_INDEX = range(8)
+_INT_FIELDS = ("ids", "classes", "hits", "hit_streak", "age", "time_since_update", "state", "det_index")
+
+
+def _int_field(row: int, doc: str) -> property:
+    def get(self: TrackBank) -> np.ndarray:
+        return self._i[row]
+
+    def put(self: TrackBank, value) -> None:
+        self._i[row] = value
+
+    return property(get, put, doc=doc)
+
+
+def _float_field(name: str, doc: str) -> property:
+    def get(self: TrackBank) -> np.ndarray:
+        rows, vector = self._layout[name]
+        v = self._f[rows]
+        return v.T if vector else v
+
+    def put(self: TrackBank, value) -> None:
+        rows, vector = self._layout[name]
+        value = np.asarray(value, dtype=np.float64)
+        self._f[rows] = value.T if vector else value
+
+    return property(get, put, doc=doc)
+
+
 class TrackBank:
-    """All live tracks of one tracker as parallel arrays, with vectorized life-cycle operations."""
+    """All live tracks of one tracker, with vectorized life-cycle operations.
 
-    _ROW_FIELDS = ("ids", "x", "P", "classes", "scores", "hits", "hit_streak", "age",
-                   "time_since_update", "state", "det_index", "det_boxes", "embeddings")
+    Storage is field-major: every per-track quantity is a row (or a block of rows) of one float
+    table ``(n_float, N)`` (state, compact covariance, score, last detection box, extra fields) and
+    one int table ``(8, N)`` (ids, classes, counters, state, det_index). Birth, deletion, gathering
+    and scattering the matched tracks are then one or two NumPy calls whatever the number of
+    fields, and the per-field arrays the filters see (``x`` is ``(N, dim)``, a transposed view)
+    have contiguous columns, so a frame with a handful of tracks costs few, fast calls.
+    Attributes (``x``, ``P``, ``ids``, ``scores``, ``state``, ...) are views into the tables:
+    reading and item assignment work as on plain arrays.
 
-    def __init__(self, dim_x: int, embedding_dim: int | None = None, first_id: int = 1) -> None:
+    ``cov_width`` (default: the model's compact covariance width, given by the tracker) keeps
+    ``P`` as ``(N, cov_width)`` rows of the float table; None keeps a dense ``(N, dim, dim)``
+    array instead, which trackers that warp the states (camera-motion compensation) need.
+    """
+
+    def __init__(self, dim_x: int, embedding_dim: int | None = None, first_id: int = 1,
+                 cov_width: int | None = None, det_dim: int = 4,
+                 extra_fields: dict[str, int] | None = None) -> None:
         self.dim_x = dim_x
         self.embedding_dim = embedding_dim
+        self.cov_width = cov_width
         self._next_id = first_id
         self._first_id = first_id
+        layout: dict[str, tuple] = {}
+        row = 0
+        for name, width in [("x", dim_x), ("P", cov_width or 0), ("scores", None), ("det_boxes", det_dim),
+                            *(extra_fields or {}).items()]:
+            if width is None:
+                layout[name] = (row, False)
+                row += 1
+            elif width:
+                layout[name] = (slice(row, row + width), True)
+                row += width
+        self._layout = layout
+        self._n_float = row
         self._alloc(0)
 
     def _alloc(self, n: int) -> None:
-        self.ids = np.zeros(n, dtype=np.int64)
-        self.x = np.zeros((n, self.dim_x))
-        self.P = np.zeros((n, self.dim_x, self.dim_x))
-        self.classes = np.zeros(n, dtype=np.int64)
-        self.scores = np.zeros(n)
-        self.hits = np.zeros(n, dtype=np.int64)
-        self.hit_streak = np.zeros(n, dtype=np.int64)
-        self.age = np.zeros(n, dtype=np.int64)
-        self.time_since_update = np.zeros(n, dtype=np.int64)
-        self.state = np.zeros(n, dtype=np.int8)
-        self.det_index = np.full(n, -1, dtype=np.int64)
-        self.det_boxes = np.zeros((n, 4))  # box of the last detection each track was updated from
+        self._f = np.zeros((self._n_float, n))
+        self._i = np.zeros((len(_INT_FIELDS), n), dtype=np.int64)
+        self._i[_DET_INDEX] = -1
+        self._P = None if self.cov_width else np.zeros((n, self.dim_x, self.dim_x))
         self.embeddings = None if self.embedding_dim is None else np.zeros((n, self.embedding_dim))
 
     def reset(self) -> None:
@@ -69,35 +116,86 @@ class TrackBank:
         self._alloc(0)
 
     def __len__(self) -> int:
-        return int(self.ids.shape[0])
+        return int(self._i.shape[1])
+
+    ids = _int_field(_IDS, "Track ids (positive, stable for a track's life).")
+    classes = _int_field(_CLASSES, "Class id of each track (from its birth detection).")
+    hits = _int_field(_HITS, "Matched updates after the birth detection.")
+    hit_streak = _int_field(_HIT_STREAK, "Consecutive matched frames (SORT's hit_streak).")
+    age = _int_field(_AGE, "Frames since birth.")
+    time_since_update = _int_field(_TSU, "Frames since the last matched update (0: matched this frame).")
+    state = _int_field(_STATE, "TrackState of each track (int).")
+    det_index = _int_field(_DET_INDEX, "Input index of this frame's detection, -1 if unmatched.")
+    x = _float_field("x", "Kalman states ``(N, dim_x)``.")
+    scores = _float_field("scores", "Score of the last detection each track was updated from.")
+    det_boxes = _float_field("det_boxes", "Box of the last detection each track was updated from.")
+
+    @property
+    def P(self) -> np.ndarray:
+        """Covariances: ``(N, cov_width)`` compact rows, or dense ``(N, dim, dim)``."""
+        return self._f[self._layout["P"][0]].T if self.cov_width else self._P
+
+    @P.setter
+    def P(self, value: np.ndarray) -> None:
+        value = np.asarray(value, dtype=np.float64)
+        if not self.cov_width:
+            self._P = value
+        elif value.ndim == 3:
+            raise ValueError("this track bank keeps compact covariances; a dense one (e.g. after a "
+                             "camera-motion warp) needs TrackBank(..., cov_width=None)")
+        else:
+            self._f[self._layout["P"][0]] = value.T
+
+    def boxes(self, model: BoxMotionModel) -> np.ndarray:
+        """Every track's box from its state (``(N, 4)`` for 2D models)."""
+        return model.boxes_t(self._f[self._layout["x"][0]]).T
 
     @property
     def confirmed(self) -> np.ndarray:
         return self.state != _TENTATIVE
 
+    def _extra(self, dets, det_rows: np.ndarray) -> dict[str, np.ndarray]:
+        """Values ``(K, width)`` of subclass fields for the tracks updated / born from ``det_rows``."""
+        return {}
+
     # -- the frame's operations ------------------------------------------------------------
     def predict(self, model: BoxMotionModel) -> None:
         """Advance every track one frame with the motion model; clear this frame's matches."""
-        if len(self):
-            self.x, self.P = model.predict(self.x, self.P)
-        self.age += 1
-        self.hit_streak[self.time_since_update > 0] = 0
-        self.time_since_update += 1
-        self.det_index[:] = -1
+        if not len(self):
+            return
+        if self.cov_width:
+            model.predict_t(self._f[self._layout["x"][0]], self._f[self._layout["P"][0]])
+        else:
+            model.predict_inplace(self.x, self._P)
+        ints = self._i
+        np.multiply(ints[_HIT_STREAK], ints[_TSU] == 0, out=ints[_HIT_STREAK])
+        ints[_AGE:_TSU + 1] += 1
+        ints[_DET_INDEX].fill(-1)
 
     def update(self, rows: np.ndarray, dets: Detections, det_rows: np.ndarray, model: BoxMotionModel,
                embedding_momentum: float | None = None) -> None:
         """Kalman-update tracks ``rows`` with detections ``det_rows`` (both int arrays)."""
         if rows.size == 0:
             return
-        boxes = dets.boxes[det_rows]
-        self.x[rows], self.P[rows] = model.update(self.x[rows], self.P[rows], boxes)
-        self.hits[rows] += 1
-        self.hit_streak[rows] += 1
-        self.time_since_update[rows] = 0
-        self.scores[rows] = dets.scores[det_rows]
-        self.det_index[rows] = dets.index[det_rows]
-        self.det_boxes[rows] = boxes
+        layout = self._layout
+        boxes_t = dets.boxes_t[:, det_rows]
+        sub = self._f[:, rows]  # every float field of the matched tracks, one gather
+        sx = layout["x"][0]
+        if self.cov_width:
+            sp = layout["P"][0]
+            sub[sx], sub[sp] = model.update_t(sub[sx], sub[sp], boxes_t)
+        else:
+            x, self._P[rows] = model.update(sub[sx].T, self._P[rows], boxes_t.T)
+            sub[sx] = x.T
+        sub[layout["scores"][0]] = dets.scores[det_rows]
+        sub[layout["det_boxes"][0]] = boxes_t
+        for name, value in self._extra(dets, det_rows).items():
+            sub[layout[name][0]] = value.T
+        self._f[:, rows] = sub
+        ints = self._i
+        ints[_HITS:_HIT_STREAK + 1, rows] += 1
+        ints[_TSU, rows] = 0
+        ints[_DET_INDEX, rows] = dets.index[det_rows]
         if self.embeddings is not None and dets.embeddings is not None:
             new = _unit(dets.embeddings[det_rows])
             if embedding_momentum is None:
@@ -111,25 +209,28 @@ class TrackBank:
         n = int(det_rows.size)
         if n == 0:
             return np.zeros(0, dtype=np.int64)
-        boxes = dets.boxes[det_rows]
-        x, P = model.initiate(boxes)
+        layout = self._layout
+        boxes_t = dets.boxes_t[:, det_rows]
+        new_f = np.empty((self._n_float, n))
+        if self.cov_width:
+            new_f[layout["x"][0]], new_f[layout["P"][0]] = model.initiate_compact_t(boxes_t)
+        else:
+            x, P = model.initiate(boxes_t.T)
+            new_f[layout["x"][0]] = x.T
+            self._P = np.concatenate([self._P, P])
+        new_f[layout["scores"][0]] = dets.scores[det_rows]
+        new_f[layout["det_boxes"][0]] = boxes_t
+        for name, value in self._extra(dets, det_rows).items():
+            new_f[layout[name][0]] = value.T
+        new_i = np.zeros((len(_INT_FIELDS), n), dtype=np.int64)
         ids = np.arange(self._next_id, self._next_id + n, dtype=np.int64)
         self._next_id += n
-        self.ids = np.concatenate([self.ids, ids])
-        self.x = np.concatenate([self.x, x])
-        self.P = np.concatenate([self.P, P])
-        self.classes = np.concatenate([self.classes, dets.classes[det_rows]])
-        self.scores = np.concatenate([self.scores, dets.scores[det_rows]])
-        zeros = np.zeros(n, dtype=np.int64)
-        self.hits = np.concatenate([self.hits, zeros])
-        self.hit_streak = np.concatenate([self.hit_streak, zeros])
-        self.age = np.concatenate([self.age, zeros])
-        self.time_since_update = np.concatenate([self.time_since_update, zeros])
-        state = np.empty(n, dtype=np.int8)
-        state.fill(_TENTATIVE)
-        self.state = np.concatenate([self.state, state])
-        self.det_index = np.concatenate([self.det_index, dets.index[det_rows]])
-        self.det_boxes = np.concatenate([self.det_boxes, boxes])
+        new_i[_IDS] = ids
+        new_i[_CLASSES] = dets.classes[det_rows]
+        new_i[_STATE] = _TENTATIVE
+        new_i[_DET_INDEX] = dets.index[det_rows]
+        self._f = np.concatenate((self._f, new_f), axis=1)
+        self._i = np.concatenate((self._i, new_i), axis=1)
         if self.embeddings is not None:
             emb = (np.zeros((n, self.embedding_dim)) if dets.embeddings is None
                    else _unit(dets.embeddings[det_rows]))
@@ -138,25 +239,27 @@ class TrackBank:
 
     def remove(self, mask: np.ndarray) -> None:
         """Delete the tracks where ``mask`` is True (order of the others is kept)."""
-        if not mask.any():
+        if not np.count_nonzero(mask):
             return
         keep = ~mask
-        for name in self._ROW_FIELDS:
-            arr = getattr(self, name)
-            if arr is not None:
-                setattr(self, name, arr[keep])
+        self._f = self._f[:, keep]
+        self._i = self._i[:, keep]
+        if self._P is not None:
+            self._P = self._P[keep]
+        if self.embeddings is not None:
+            self.embeddings = self.embeddings[keep]
 
     def step_states(self, cfg: LifecycleConfig) -> None:
         """Confirm, lose and delete tracks after this frame's updates (call once per frame)."""
         if not len(self):
             return
-        tsu, state = self.time_since_update, self.state
+        ints = self._i
+        tsu, state = ints[_TSU], ints[_STATE]
         # confirmed or lost after this frame: already established, or enough hits to confirm
-        established = (state != _TENTATIVE) | (self.hits >= cfg.min_hits)
+        established = (state != _TENTATIVE) | (ints[_HITS] >= cfg.min_hits)
         np.copyto(state, np.where(tsu == 0, _CONFIRMED, _LOST), where=established)
         dead = tsu > np.where(established, cfg.max_age, cfg.tentative_max_age)
-        if dead.any():
-            self.remove(dead)
+        self.remove(dead)
 
     # -- reporting ---------------------------------------------------------------------------
     def report(self, model: BoxMotionModel, mask: np.ndarray, detection_boxes: bool = False) -> Tracks:
@@ -165,13 +268,15 @@ class TrackBank:
         Boxes come from the filtered state, or with ``detection_boxes`` from the detection each
         matched track was updated from this frame (unmatched tracks keep the predicted box).
         """
-        rows = np.nonzero(mask)[0]
-        boxes = model.boxes(self.x[rows]) if rows.size else np.zeros((0, 4))
+        rows = mask.nonzero()[0]
+        f, ints = self._f[:, rows], self._i[:, rows]
+        layout = self._layout
+        boxes = model.boxes_t(f[layout["x"][0]]).T if rows.size else np.zeros((0, 4))
         if detection_boxes and rows.size:
-            matched = self.time_since_update[rows] == 0
-            boxes[matched] = self.det_boxes[rows[matched]]
-        return Tracks(self.ids[rows], boxes, self.scores[rows], self.classes[rows],
-                      self.state[rows], self.det_index[rows])
+            matched = ints[_TSU] == 0
+            boxes[matched] = f[layout["det_boxes"][0]].T[matched]
+        return Tracks(ints[_IDS], boxes, f[layout["scores"][0]], ints[_CLASSES],
+                      ints[_STATE].astype(np.int8), ints[_DET_INDEX])
 
 
 def _unit(v: np.ndarray) -> np.ndarray:

@@ -17,21 +17,21 @@ Method = Literal["jv", "hungarian", "greedy"]
 _EMPTY_PAIRS = np.zeros((0, 2), dtype=np.int64)
 
 
-def _finish(pairs: np.ndarray, n_rows: int, n_cols: int):
-    pairs = pairs.astype(np.int64, copy=False).reshape(-1, 2)
+def _finish(rows: np.ndarray, cols: np.ndarray, n_rows: int, n_cols: int):
+    """``(pairs (K, 2), unmatched rows, unmatched cols)`` from matched row and column indices."""
     row_used = np.zeros(n_rows, dtype=bool)
     col_used = np.zeros(n_cols, dtype=bool)
-    row_used[pairs[:, 0]] = True
-    col_used[pairs[:, 1]] = True
-    return pairs, np.nonzero(~row_used)[0], np.nonzero(~col_used)[0]
+    row_used[rows] = True
+    col_used[cols] = True
+    pairs = np.array((rows, cols), dtype=np.int64).T.reshape(-1, 2)  # (np.stack costs more calls)
+    return pairs, (~row_used).nonzero()[0], (~col_used).nonzero()[0]
 
 
-def one_to_one(pairs: np.ndarray, mask: np.ndarray) -> bool:
-    """No row and no column repeats among ``pairs = np.argwhere(mask)`` (i.e. every row and
-    column of ``mask`` has at most one True)."""
-    k = pairs.shape[0]
+def _distinct(rows: np.ndarray, cols: np.ndarray, mask: np.ndarray) -> bool:
+    """No row and no column repeats among the True entries ``(rows, cols)`` of ``mask``."""
+    k = rows.shape[0]
     if k <= 64:  # the usual frame: a Python set beats four reductions over the matrix
-        return len(set(pairs[:, 0].tolist())) == k and len(set(pairs[:, 1].tolist())) == k
+        return len(set(rows.tolist())) == k == len(set(cols.tolist()))
     return bool(mask.sum(axis=0).max() <= 1 and mask.sum(axis=1).max() <= 1)
 
 
@@ -51,23 +51,25 @@ def match(cost: np.ndarray, limit: float = np.inf, method: Method = "jv"):
     n_rows, n_cols = cost.shape
     if n_rows == 0 or n_cols == 0:
         return _EMPTY_PAIRS.copy(), np.arange(n_rows), np.arange(n_cols)
-    admissible = np.isfinite(cost) & (cost <= limit)
-    candidates = np.argwhere(admissible)
-    if candidates.shape[0] == 0:
+    admissible = cost <= limit  # False for NaN
+    if not np.isfinite(limit):
+        admissible &= np.isfinite(cost)
+    rows, cols = admissible.nonzero()
+    if rows.shape[0] == 0:
         return _EMPTY_PAIRS.copy(), np.arange(n_rows), np.arange(n_cols)
     if method == "greedy":
-        return _finish(_greedy(cost, admissible), n_rows, n_cols)
-    if one_to_one(candidates, admissible):
+        pairs = _greedy(cost, rows, cols, n_rows, n_cols)
+    elif _distinct(rows, cols, admissible):
         # every row and column has at most one admissible partner: the components are single
         # pairs, which any optimal assignment takes (exact; skips the solver on most frames)
-        return _finish(candidates, n_rows, n_cols)
-    if method == "jv":
+        return _finish(rows, cols, n_rows, n_cols)
+    elif method == "jv":
         pairs = _lapjv(cost, admissible, limit)
     elif method == "hungarian":
         pairs = _hungarian(cost, admissible, limit)
     else:
         raise ValueError(f"unknown matching method {method!r}")
-    return _finish(pairs, n_rows, n_cols)
+    return _finish(pairs[:, 0], pairs[:, 1], n_rows, n_cols)
 
 
 def _lapjv(cost: np.ndarray, admissible: np.ndarray, limit: float) -> np.ndarray:
@@ -80,10 +82,10 @@ def _lapjv(cost: np.ndarray, admissible: np.ndarray, limit: float) -> np.ndarray
         big = np.abs(cost[admissible]).max() * 4.0 + 1.0
         c = np.where(admissible, cost, big)
         _, x, _ = lap.lapjv(c, extend_cost=True)
-    rows = np.flatnonzero(x >= 0)
+    rows = (x >= 0).nonzero()[0]
     cols = x[rows]
     keep = admissible[rows, cols]
-    return np.stack([rows[keep], cols[keep]], axis=1)
+    return np.array((rows[keep], cols[keep])).T
 
 
 def _hungarian(cost: np.ndarray, admissible: np.ndarray, limit: float) -> np.ndarray:
@@ -105,11 +107,11 @@ def _hungarian(cost: np.ndarray, admissible: np.ndarray, limit: float) -> np.nda
     return pairs[admissible[pairs[:, 0], pairs[:, 1]]]
 
 
-def _greedy(cost: np.ndarray, admissible: np.ndarray) -> np.ndarray:
-    rr, cc = np.nonzero(admissible)
+def _greedy(cost: np.ndarray, rr: np.ndarray, cc: np.ndarray, n_rows: int, n_cols: int) -> np.ndarray:
+    """Cheapest admissible pair first over the admissible entries ``(rr, cc)``."""
     order = np.argsort(cost[rr, cc], kind="stable")
-    row_used = np.zeros(cost.shape[0], dtype=bool)
-    col_used = np.zeros(cost.shape[1], dtype=bool)
+    row_used = np.zeros(n_rows, dtype=bool)
+    col_used = np.zeros(n_cols, dtype=bool)
     out = []
     for i in order:  # O(#admissible); only admissible pairs are visited
         r, c = rr[i], cc[i]

@@ -82,14 +82,14 @@ def match_sparse(rows: np.ndarray, cols: np.ndarray, cost: np.ndarray, n_rows: i
             block = np.full((ur.size, uc.size), limit + 1.0)
             block[r_local, c_local] = c
             _, x, _ = lap.lapjv(block, extend_cost=True, cost_limit=float(limit) + 1e-12)
-            sel = np.flatnonzero(x >= 0)
+            sel = (x >= 0).nonzero()[0]
             ok = block[sel, x[sel]] <= limit
             out.append(np.stack([ur[sel[ok]], uc[x[sel[ok]]]], axis=1))
     pairs = np.concatenate(out).astype(np.int64) if out else np.zeros((0, 2), dtype=np.int64)
     pairs = pairs[np.argsort(pairs[:, 0], kind="stable")]
     row_used[pairs[:, 0]] = True
     col_used[pairs[:, 1]] = True
-    return pairs, np.flatnonzero(~row_used), np.flatnonzero(~col_used)
+    return pairs, (~row_used).nonzero()[0], (~col_used).nonzero()[0]
 
 
 def sparse_iou_distance(a: np.ndarray, b: np.ndarray):

@@ -3,12 +3,24 @@
 All functions take float arrays of shape ``(..., 4)`` and never loop in Python. ``xyxy`` is the
 internal convention; the others appear only at edges (files: ``xywh``; SORT's Kalman state:
 ``xysr`` = centre, area, aspect ratio w/h; ByteTrack-style state: ``xyah`` = centre, aspect, height).
+
+Functions ending in ``_t`` are the same operations on field-major arrays ``(4, N)`` (one row per
+coordinate, rows contiguous), the layout of :class:`~trackkit.lifecycle.TrackBank`: for the few
+boxes of a frame NumPy's per-call cost dominates, and calls on contiguous rows are the cheapest
+(strided or broadcast operands take a slower path). The row-major functions call them, so both
+give bit-identical results.
 """
 from __future__ import annotations
 
 import numpy as np
 
 _EPS = 1e-12
+
+
+def _rowwise(fn_t, b: np.ndarray) -> np.ndarray:
+    """Apply a field-major ``(4, N)`` function to ``(..., 4)`` boxes."""
+    flat = np.ascontiguousarray(b.reshape(-1, 4).T)
+    return fn_t(flat).T.reshape(b.shape)
 
 
 def xywh_to_xyxy(b: np.ndarray) -> np.ndarray:
@@ -40,70 +52,99 @@ def cxcywh_to_xyxy(b: np.ndarray) -> np.ndarray:
 def xyxy_to_xysr(b: np.ndarray) -> np.ndarray:
     """Centre x, centre y, area, aspect ratio w/h (the SORT measurement, Bewley et al. 2016)."""
     b = np.asarray(b, dtype=np.float64)
+    return _rowwise(xyxy_to_xysr_t, b)
+
+
+def xyxy_to_xysr_t(b: np.ndarray) -> np.ndarray:
+    """:func:`xyxy_to_xysr` on field-major boxes ``(4, N)``."""
     out = np.empty(b.shape)
-    wh = b[..., 2:4] - b[..., 0:2]
-    w, h = wh[..., 0], wh[..., 1]
-    np.multiply(w, h, out=out[..., 2])
-    np.divide(w, h, out=out[..., 3])
+    wh = b[2:4] - b[0:2]
+    np.multiply(wh[0], wh[1], out=out[2])
+    np.divide(wh[0], wh[1], out=out[3])
     wh /= 2.0
-    np.add(b[..., 0:2], wh, out=out[..., 0:2])
+    np.add(b[0:2], wh, out=out[0:2])
     return out
 
 
 def xysr_to_xyxy(z: np.ndarray) -> np.ndarray:
     """Inverse of :func:`xyxy_to_xysr`; a negative area product gives NaN as in SORT."""
     z = np.asarray(z, dtype=np.float64)
-    sr = z[..., 2] * z[..., 3]
-    wh = np.empty(sr.shape + (2,))
-    wh.fill(np.nan)  # (np.full and np.where cost more calls)
-    w = wh[..., 0]
-    np.sqrt(sr, out=w, where=sr >= 0)
-    np.divide(z[..., 2], w, out=wh[..., 1], where=w > 0)
-    wh /= 2.0
-    out = np.empty(z.shape[:-1] + (4,))
-    np.subtract(z[..., 0:2], wh, out=out[..., 0:2])
-    np.add(z[..., 0:2], wh, out=out[..., 2:4])
+    return _rowwise(xysr_to_xyxy_t, z)
+
+
+def xysr_to_xyxy_t(z: np.ndarray) -> np.ndarray:
+    """:func:`xysr_to_xyxy` on field-major states ``(4, N)`` (rows u, v, s, r)."""
+    sr = z[2] * z[3]
+    half = np.empty((2,) + sr.shape)
+    if sr.size and sr.min() > 0:  # the usual case (also False for NaN)
+        np.sqrt(sr, out=half[0])
+        np.divide(z[2], half[0], out=half[1])
+    else:  # without warnings: NaN width for a negative product, NaN height for a zero width
+        half.fill(np.nan)
+        np.sqrt(sr, out=half[0], where=sr >= 0)
+        np.divide(z[2], half[0], out=half[1], where=half[0] > 0)
+    half /= 2.0
+    out = np.empty((4,) + sr.shape)
+    np.subtract(z[0:2], half, out=out[0:2])
+    np.add(z[0:2], half, out=out[2:4])
     return out
 
 
 def xyxy_to_xyah(b: np.ndarray) -> np.ndarray:
     """Centre x, centre y, aspect ratio w/h, height."""
     b = np.asarray(b, dtype=np.float64)
+    return _rowwise(xyxy_to_xyah_t, b)
+
+
+def xyxy_to_xyah_t(b: np.ndarray) -> np.ndarray:
+    """:func:`xyxy_to_xyah` on field-major boxes ``(4, N)``."""
     out = np.empty(b.shape)
-    w = b[..., 2] - b[..., 0]
-    h = b[..., 3] - b[..., 1]
-    out[..., 0] = b[..., 0] + w / 2.0
-    out[..., 1] = b[..., 1] + h / 2.0
-    out[..., 2] = w / h
-    out[..., 3] = h
+    wh = b[2:4] - b[0:2]
+    np.divide(wh[0], wh[1], out=out[2])
+    out[3] = wh[1]
+    wh /= 2.0
+    np.add(b[0:2], wh, out=out[0:2])
     return out
 
 
 def xyah_to_xyxy(z: np.ndarray) -> np.ndarray:
     z = np.asarray(z, dtype=np.float64)
-    h = z[..., 3]
-    w = z[..., 2] * h
-    out = np.empty(z.shape[:-1] + (4,))
-    out[..., 0] = z[..., 0] - w / 2.0
-    out[..., 1] = z[..., 1] - h / 2.0
-    out[..., 2] = z[..., 0] + w / 2.0
-    out[..., 3] = z[..., 1] + h / 2.0
+    return _rowwise(xyah_to_xyxy_t, z)
+
+
+def xyah_to_xyxy_t(z: np.ndarray) -> np.ndarray:
+    """:func:`xyah_to_xyxy` on field-major states ``(4, N)`` (rows cx, cy, a, h)."""
+    half = np.empty((2,) + z.shape[1:])
+    np.multiply(z[2], z[3], out=half[0])
+    half[1] = z[3]
+    half /= 2.0
+    out = np.empty((4,) + z.shape[1:])
+    np.subtract(z[0:2], half, out=out[0:2])
+    np.add(z[0:2], half, out=out[2:4])
     return out
 
 
 def _pairwise(a: np.ndarray, b: np.ndarray):
     a = np.asarray(a, dtype=np.float64).reshape(-1, 4)
     b = np.asarray(b, dtype=np.float64).reshape(-1, 4)
-    at = a.T[:, :, None]  # (4, n, 1): few large ufunc calls instead of many small ones
-    bt = b.T[:, None, :]  # (4, 1, m)
-    lo = np.maximum(at[:2], bt[:2])
-    hi = np.minimum(at[2:], bt[2:])
-    wh = np.maximum(hi - lo, 0.0)
-    inter = wh[0] * wh[1]
-    area_a = (a[:, 2] - a[:, 0]) * (a[:, 3] - a[:, 1])
-    area_b = (b[:, 2] - b[:, 0]) * (b[:, 3] - b[:, 1])
-    union = (area_a[:, None] + area_b[None, :]) - inter
+    inter, union = _pairwise_t(np.ascontiguousarray(a.T), np.ascontiguousarray(b.T))
     return a, b, inter, union
+
+
+def _pairwise_t(at: np.ndarray, bt: np.ndarray):
+    """Intersection and union areas ``(n, m)`` of field-major boxes ``(4, n)`` and ``(4, m)``."""
+    lo = np.maximum(at[:2, :, None], bt[:2, None, :])  # (2, n, m): few large calls, not many small
+    hi = np.minimum(at[2:, :, None], bt[2:, None, :])
+    hi -= lo
+    np.maximum(hi, 0.0, out=hi)
+    inter = hi[0] * hi[1]
+    wa = at[2:] - at[:2]
+    wb = bt[2:] - bt[:2]
+    area_a = wa[0] * wa[1]
+    area_b = wb[0] * wb[1]
+    union = area_a[:, None] + area_b
+    union -= inter
+    return inter, union
 
 
 def _safe_div(num: np.ndarray, den: np.ndarray) -> np.ndarray:
@@ -113,7 +154,16 @@ def _safe_div(num: np.ndarray, den: np.ndarray) -> np.ndarray:
 
 def iou_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``(len(a), len(b))`` intersection over union of ``xyxy`` boxes (0 where the union is 0)."""
-    _, _, inter, union = _pairwise(a, b)
+    a = np.asarray(a, dtype=np.float64).reshape(-1, 4)
+    b = np.asarray(b, dtype=np.float64).reshape(-1, 4)
+    return iou_matrix_t(np.ascontiguousarray(a.T), np.ascontiguousarray(b.T))
+
+
+def iou_matrix_t(at: np.ndarray, bt: np.ndarray) -> np.ndarray:
+    """:func:`iou_matrix` of field-major boxes ``(4, n)`` and ``(4, m)``."""
+    inter, union = _pairwise_t(at, bt)
+    if union.size and union.min() > 0:  # the usual case (also False for NaN)
+        return np.divide(inter, union, out=inter)
     return _safe_div(inter, union)
 
 

@@ -18,7 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry.boxes2d import xyah_to_xyxy, xysr_to_xyxy, xyxy_to_xyah, xyxy_to_xysr
+from ..geometry.boxes2d import (xyah_to_xyxy, xyah_to_xyxy_t, xysr_to_xyxy, xysr_to_xyxy_t, xyxy_to_xyah,
+                               xyxy_to_xyah_t, xyxy_to_xysr, xyxy_to_xysr_t)
 
 
 def constant_velocity_matrices(n_pos: int, n_static: int = 0, dt: float = 1.0):
@@ -197,17 +198,129 @@ class _Blocks:
         return x, out.reshape(n, d, d)
 
 
-class BoxMotionModel:
-    """What a 2D tracker needs from a motion model: boxes in, boxes out, batched."""
+class _Compact:
+    """The block-diagonal covariance of :class:`_Blocks`, stored compactly as ``(N, m + 2k)``.
+
+    Columns: the ``m`` measured variances, then the ``k`` position/velocity covariances, then the
+    ``k`` velocity variances. The steps evaluate exactly the floating-point operations of
+    :class:`_Blocks` (and so of the dense path: bit-identical, tested), on a tenth of the data and
+    without the block-structure check, because a compact covariance cannot leave the structure.
+    Kept by :class:`~trackkit.lifecycle.TrackBank` as rows of its float table, so the column slices
+    below are contiguous and every step is a handful of fast ufunc calls even for a few tracks.
+    ``(a + a) * 0.5 == a`` exactly, so the dense path's symmetrisation changes only the cross terms.
+    """
+
+    def __init__(self, dim_x: int, dim_z: int) -> None:
+        self.d, self.m, self.k = dim_x, dim_z, dim_x - dim_z
+        self.width = dim_z + 2 * (dim_x - dim_z)
+
+    def from_dense(self, P: np.ndarray) -> np.ndarray:
+        """``(N, d, d)`` -> ``(N, width)``; raises when ``P`` has entries outside the blocks."""
+        d, m, k = self.d, self.m, self.k
+        out = np.empty((P.shape[0], self.width))
+        out[:, :m] = P[:, np.arange(m), np.arange(m)]
+        out[:, m:m + k] = P[:, np.arange(k), m + np.arange(k)]
+        out[:, m + k:] = P[:, m + np.arange(k), m + np.arange(k)]
+        if not np.array_equal(self.to_dense(out), P):
+            raise ValueError("covariance is not block-diagonal; keep it dense")
+        return out
+
+    def to_dense(self, C: np.ndarray) -> np.ndarray:
+        d, m, k = self.d, self.m, self.k
+        P = np.zeros((C.shape[0], d, d))
+        P[:, np.arange(m), np.arange(m)] = C[:, :m]
+        v = m + np.arange(k)
+        P[:, np.arange(k), v] = P[:, v, np.arange(k)] = C[:, m:m + k]
+        P[:, v, v] = C[:, m + k:]
+        return P
+
+    def predict_t(self, X: np.ndarray, C: np.ndarray, q_meas, q_vel) -> None:
+        """In place on field-major ``X (d, N)``, ``C (width, N)``: ``x = F x``; ``P = F P F^T + Q``
+        for diagonal ``Q`` given by its measured and velocity parts (``(m, 1)``/``(m, N)``, ``(k, ...)``)."""
+        m, k = self.m, self.k
+        X[:k] += X[m:]
+        pp, pv, vv = C[:k], C[m:m + k], C[m + k:]
+        t = pp + pv  # pp + vp, as the dense product sums it
+        pv += vv
+        np.add(t, pv, out=pp)
+        C[:m] += q_meas
+        vv += q_vel
+
+    def update_t(self, X: np.ndarray, C: np.ndarray, Z: np.ndarray, r):
+        """Kalman update of field-major ``X``, ``C`` with measurements ``Z (m, K)`` and diagonal
+        ``R`` (``(m, 1)`` or ``(m, K)``); returns new ``(X, C)``."""
+        m, k = self.m, self.k
+        pmm, pv, vv = C[:m], C[m:m + k], C[m + k:]
+        inv = pmm + r
+        np.divide(1.0, inv, out=inv)  # inv(S) of the diagonal S
+        gain = pmm * inv
+        y = Z - X[:m]
+        kv = pv * inv[:k]
+        X = X.copy()
+        X[m:] += kv * y[:k]
+        X[:m] += gain * y
+        out = np.empty_like(C)
+        cross = (pv - gain[:k] * pv) + (pv - kv * pmm[:k])
+        np.multiply(cross, 0.5, out=out[m:m + k])
+        np.subtract(pmm, gain * pmm, out=out[:m])
+        np.subtract(vv, kv * pv, out=out[m + k:])
+        return X, out
+
+
+def _column(v) -> np.ndarray:
+    """Per-entry noise for field-major kernels: ``(m,)`` -> ``(m, 1)``, ``(N, m)`` -> ``(m, N)``."""
+    v = np.asarray(v, dtype=np.float64)
+    return v[:, None] if v.ndim == 1 else v.T
+
+
+class FieldMajorDefaults:
+    """Field-major (``(dim, N)`` rows) entry points of a motion model, derived from its row-major
+    methods by transposing; the track bank calls these, models with compact covariances override
+    them with kernels that never transpose."""
+
+    def initiate_compact(self, boxes: np.ndarray):  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def initiate_compact_t(self, boxes_t: np.ndarray):
+        x, P = self.initiate_compact(boxes_t.T)
+        return x.T, P.T
+
+    def predict_t(self, X: np.ndarray, C: np.ndarray) -> None:
+        x, P = self.predict(X.T, C.T)  # type: ignore[attr-defined]
+        X[...], C[...] = x.T, P.T
+
+    def update_t(self, X: np.ndarray, C: np.ndarray, boxes_t: np.ndarray):
+        x, P = self.update(X.T, C.T, boxes_t.T)  # type: ignore[attr-defined]
+        return x.T, P.T
+
+    def boxes_t(self, X: np.ndarray) -> np.ndarray:
+        return self.boxes(X.T).T  # type: ignore[attr-defined]
+
+
+class BoxMotionModel(FieldMajorDefaults):
+    """What a 2D tracker needs from a motion model: boxes in, boxes out, batched.
+
+    The covariance ``P`` comes in two forms, and every method takes either: dense ``(N, d, d)``
+    (what :meth:`initiate` returns, the form of the filterpy parity tests and of camera-motion
+    warps) and, for models with block-diagonal noise, compact ``(N, cov_width)``
+    (:meth:`initiate_compact`; the track bank's default, the same numbers in a tenth of the space).
+    ``cov_width`` is None for models without a compact form. The ``*_t`` methods
+    (:class:`FieldMajorDefaults`) take the bank's field-major arrays (``x.T``, ``P.T``, ``boxes.T``).
+    """
 
     kf: BatchKalman
     scale_velocity_index: int  # state entry holding the box-size velocity
+    cov_width: int | None = None
 
     def initiate(self, boxes: np.ndarray):  # pragma: no cover - interface
         raise NotImplementedError
 
     def predict(self, x: np.ndarray, P: np.ndarray):  # pragma: no cover - interface
         raise NotImplementedError
+
+    def predict_inplace(self, x: np.ndarray, P: np.ndarray) -> None:
+        """:meth:`predict` writing into ``x`` and ``P`` (the track bank's views)."""
+        x[...], P[...] = self.predict(x, P)
 
     def update(self, x: np.ndarray, P: np.ndarray, boxes: np.ndarray):  # pragma: no cover
         raise NotImplementedError
@@ -218,6 +331,10 @@ class BoxMotionModel:
     def warp(self, x: np.ndarray, P: np.ndarray, A: np.ndarray):
         """Apply a 2x3 affine image warp (camera-motion compensation) to all states."""
         raise NotImplementedError
+
+    def dense(self, P: np.ndarray) -> np.ndarray:
+        """The dense ``(N, d, d)`` form of either covariance form."""
+        return P if P.ndim == 3 else self._compact.to_dense(P)
 
 
 @dataclass(frozen=True)
@@ -235,6 +352,7 @@ class SortBoxModel(BoxMotionModel):
     """SORT's constant-velocity model on ``[u, v, s, r]`` (centre, area, aspect ratio)."""
 
     scale_velocity_index = 6
+    cov_width = 10
 
     def __init__(self, noise: SortNoise = SortNoise()) -> None:
         # state order [u, v, s, r, u', v', s']: area moves, aspect does not
@@ -252,7 +370,11 @@ class SortBoxModel(BoxMotionModel):
         self.kf = BatchKalman(F, H, Q, R)
         self.P0 = P0
         self._blocks = _Blocks(7, 4)
+        self._compact = _Compact(7, 4)
         self._q, self._r = np.diag(Q).copy(), np.diag(R).copy()
+        self._c0 = self._compact.from_dense(P0[None])[0]
+        # field-major noise columns
+        self._q_meas, self._q_vel, self._r_col = self._q[:4, None], self._q[4:, None], self._r[:, None]
 
     def initiate(self, boxes: np.ndarray):
         n = boxes.shape[0]
@@ -260,23 +382,59 @@ class SortBoxModel(BoxMotionModel):
         x[:, :4] = xyxy_to_xysr(boxes)
         return x, np.broadcast_to(self.P0, (n, 7, 7)).copy()
 
+    def initiate_compact(self, boxes: np.ndarray):
+        X, C = self.initiate_compact_t(np.ascontiguousarray(np.asarray(boxes, dtype=np.float64).T))
+        return X.T, C.T
+
+    def initiate_compact_t(self, boxes_t: np.ndarray):
+        n = boxes_t.shape[1]
+        X = np.zeros((7, n))
+        X[:4] = xyxy_to_xysr_t(boxes_t)
+        C = np.empty((10, n))
+        C[...] = self._c0[:, None]
+        return X, C
+
     def predict(self, x: np.ndarray, P: np.ndarray):
+        if P.ndim == 2:
+            x, P = x.copy(), P.copy()
+            self.predict_t(x.T, P.T)
+            return x, P
         # SORT: stop the area shrinking through zero before predicting
         x = x.copy()
         x[(x[:, 6] + x[:, 2]) <= 0, 6] = 0.0
         return self._blocks.predict(x, P, self._q, copy_x=False) or self.kf.predict(x, P)
 
+    def predict_inplace(self, x: np.ndarray, P: np.ndarray) -> None:
+        if P.ndim == 3:
+            return super().predict_inplace(x, P)
+        self.predict_t(x.T, P.T)
+
+    def predict_t(self, X: np.ndarray, C: np.ndarray) -> None:
+        shrink = (X[6] + X[2]) <= 0  # SORT: stop the area shrinking through zero
+        if np.count_nonzero(shrink):
+            X[6, shrink] = 0.0
+        self._compact.predict_t(X, C, self._q_meas, self._q_vel)
+
     def update(self, x: np.ndarray, P: np.ndarray, boxes: np.ndarray):
         if x.shape[0] == 0:
             return x, P
+        if P.ndim == 2:
+            X, C = self.update_t(x.T, P.T, np.ascontiguousarray(np.asarray(boxes, dtype=np.float64).T))
+            return X.T, C.T
         z = xyxy_to_xysr(boxes)
         return self._blocks.update(x, P, z, self._r) or self.kf.update(x, P, z)
+
+    def update_t(self, X: np.ndarray, C: np.ndarray, boxes_t: np.ndarray):
+        return self._compact.update_t(X, C, xyxy_to_xysr_t(boxes_t), self._r_col)
 
     def boxes(self, x: np.ndarray) -> np.ndarray:
         return xysr_to_xyxy(x[:, :4])
 
+    def boxes_t(self, X: np.ndarray) -> np.ndarray:
+        return xysr_to_xyxy_t(X[:4])
+
     def warp(self, x: np.ndarray, P: np.ndarray, A: np.ndarray):
-        return _warp_centre_scale(x, P, A, area_index=2)
+        return _warp_centre_scale(x, self.dense(P), A, area_index=2)
 
 
 @dataclass(frozen=True)
@@ -291,12 +449,14 @@ class XYAHBoxModel(BoxMotionModel):
     """Constant velocity on ``[cx, cy, a, h]`` with noise proportional to the box height."""
 
     scale_velocity_index = 7
+    cov_width = 12
 
     def __init__(self, noise: XYAHNoise = XYAHNoise()) -> None:
         F, H = constant_velocity_matrices(n_pos=4)
         self.kf = BatchKalman(F, H)
         self.noise = noise
         self._blocks = _Blocks(8, 4)
+        self._compact = _Compact(8, 4)
 
     def _std(self, h: np.ndarray, pos: float, vel: float | None, aspect: float):
         cols = [pos * h, pos * h, np.full_like(h, aspect), pos * h]
@@ -311,35 +471,84 @@ class XYAHBoxModel(BoxMotionModel):
         out[:, np.arange(d), np.arange(d)] = std ** 2
         return out
 
+    @staticmethod
+    def _std_t(h: np.ndarray, pos: float, vel: float | None, aspect: float) -> np.ndarray:
+        """:meth:`_std` as rows ``(4 or 8, N)`` (the same products)."""
+        out = np.empty((4 if vel is None else 8, h.shape[0]))
+        np.multiply(pos, h, out=out[0])
+        out[1] = out[3] = out[0]
+        out[2] = aspect
+        if vel is not None:
+            np.multiply(vel, h, out=out[4])
+            out[5] = out[7] = out[4]
+            out[6] = aspect * 0.1
+        return out
+
     def initiate(self, boxes: np.ndarray):
         z = xyxy_to_xyah(boxes)
-        n = z.shape[0]
-        x = np.zeros((n, 8))
+        x = np.zeros((z.shape[0], 8))
         x[:, :4] = z
-        h = z[:, 3]
-        std = self._std(h, 2 * self.noise.std_position, 10 * self.noise.std_velocity, 1e-2)
+        std = self._std(z[:, 3], 2 * self.noise.std_position, 10 * self.noise.std_velocity, 1e-2)
         std[:, 6] = 1e-5
         return x, self._diag(std)
 
+    def initiate_compact(self, boxes: np.ndarray):
+        X, C = self.initiate_compact_t(np.ascontiguousarray(np.asarray(boxes, dtype=np.float64).T))
+        return X.T, C.T
+
+    def initiate_compact_t(self, boxes_t: np.ndarray):
+        z = xyxy_to_xyah_t(boxes_t)
+        X = np.zeros((8, z.shape[1]))
+        X[:4] = z
+        std = self._std_t(z[3], 2 * self.noise.std_position, 10 * self.noise.std_velocity, 1e-2)
+        std[6] = 1e-5
+        var = std ** 2
+        C = np.zeros((12, z.shape[1]))
+        C[:4], C[8:] = var[:4], var[4:]
+        return X, C
+
     def predict(self, x: np.ndarray, P: np.ndarray):
-        h = x[:, 3]
-        std = self._std(h, self.noise.std_position, self.noise.std_velocity, 1e-2)
+        if P.ndim == 2:
+            x, P = x.copy(), P.copy()
+            self.predict_t(x.T, P.T)
+            return x, P
+        std = self._std(x[:, 3], self.noise.std_position, self.noise.std_velocity, 1e-2)
         std[:, 6] = 1e-5
         return self._blocks.predict(x, P, std ** 2) or self.kf.predict(x, P, self._diag(std))
+
+    def predict_inplace(self, x: np.ndarray, P: np.ndarray) -> None:
+        if P.ndim == 3:
+            return super().predict_inplace(x, P)
+        self.predict_t(x.T, P.T)
+
+    def predict_t(self, X: np.ndarray, C: np.ndarray) -> None:
+        std = self._std_t(X[3], self.noise.std_position, self.noise.std_velocity, 1e-2)
+        std[6] = 1e-5
+        var = std ** 2  # from the state before the step, as the dense path
+        self._compact.predict_t(X, C, var[:4], var[4:])
 
     def update(self, x: np.ndarray, P: np.ndarray, boxes: np.ndarray):
         if x.shape[0] == 0:
             return x, P
-        h = x[:, 3]
-        std = self._std(h, self.noise.std_position, None, 1e-1)
+        if P.ndim == 2:
+            X, C = self.update_t(x.T, P.T, np.ascontiguousarray(np.asarray(boxes, dtype=np.float64).T))
+            return X.T, C.T
+        std = self._std(x[:, 3], self.noise.std_position, None, 1e-1)
         z = xyxy_to_xyah(boxes)
         return self._blocks.update(x, P, z, std ** 2) or self.kf.update(x, P, z, self._diag(std))
+
+    def update_t(self, X: np.ndarray, C: np.ndarray, boxes_t: np.ndarray):
+        std = self._std_t(X[3], self.noise.std_position, None, 1e-1)
+        return self._compact.update_t(X, C, xyxy_to_xyah_t(boxes_t), std ** 2)
 
     def boxes(self, x: np.ndarray) -> np.ndarray:
         return xyah_to_xyxy(x[:, :4])
 
+    def boxes_t(self, X: np.ndarray) -> np.ndarray:
+        return xyah_to_xyxy_t(X[:4])
+
     def warp(self, x: np.ndarray, P: np.ndarray, A: np.ndarray):
-        return _warp_centre_scale(x, P, A, area_index=None)
+        return _warp_centre_scale(x, self.dense(P), A, area_index=None)
 
 
 def _warp_centre_scale(x: np.ndarray, P: np.ndarray, A: np.ndarray, area_index: int | None):

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..geometry.boxes3d import wrap_angle
-from .kalman import BatchKalman, constant_velocity_matrices
+from .kalman import BatchKalman, FieldMajorDefaults, constant_velocity_matrices
 
 __all__ = ["BlockBox3DModel", "Box3DModel", "Box3DNoise", "boxes_to_state", "state_to_boxes"]
 
@@ -130,7 +130,7 @@ def _wrap(a: np.ndarray) -> np.ndarray:
     return (a + np.pi) % _TWO_PI - np.pi
 
 
-class BlockBox3DModel(Box3DModel):
+class BlockBox3DModel(Box3DModel, FieldMajorDefaults):
     """:class:`Box3DModel` with the covariance kept in its block-diagonal form ``(N, 13)``.
 
     ``F`` couples only each position with its velocity, ``H`` selects the first 7 states and
@@ -185,12 +185,16 @@ class BlockBox3DModel(Box3DModel):
         P[:, v - 7, v] = P[:, v, v - 7] = Pb[:, 7:10]
         return P
 
+    cov_width = 13
+
     def initiate(self, boxes: np.ndarray):
         n = boxes.shape[0]
         x = np.zeros((n, 10))
         x[:, :7] = boxes_to_state(boxes)
         x[:, 3] = wrap_angle(x[:, 3])
         return x, np.broadcast_to(self._p0, (n, 13)).copy()
+
+    initiate_compact = initiate  # the block form is this model's only form
 
     def predict(self, x: np.ndarray, P: np.ndarray):
         if x.shape[0] == 0:

@@ -28,7 +28,7 @@ from ..association.sparse import match_sparse
 from ..core import Detections, Tracks, TrackState
 from ..errors import InputError
 from ..geometry.boxes3d import Frame, candidate_pairs, giou3d_candidates, iou3d_pairs
-from ..lifecycle import LifecycleConfig, TrackBank
+from ..lifecycle import LifecycleConfig, TrackBank, _float_field
 from ..motion.kalman3d import BlockBox3DModel, Box3DModel, Box3DNoise
 from . import register_tracker
 
@@ -38,40 +38,38 @@ __all__ = ["AB3D", "AB3DConfig", "PerClassTracker3D", "Tracker3D", "affinity_pai
 class _Dets3D:
     """The view of :class:`Detections` the track bank sees: ``boxes`` are the 3D boxes."""
 
-    __slots__ = ("boxes", "classes", "embeddings", "index", "scores")
+    __slots__ = ("boxes", "boxes2d", "classes", "embeddings", "index", "scores")
 
     def __init__(self, dets: Detections) -> None:
         self.boxes = dets.boxes3d
+        self.boxes2d = dets.boxes
         self.scores = dets.scores
         self.classes = dets.classes
         self.index = dets.index
         self.embeddings = None
 
+    @property
+    def boxes_t(self) -> np.ndarray:
+        return np.ascontiguousarray(self.boxes.T)
+
 
 class TrackBank3D(TrackBank):
     """:class:`TrackBank` whose measurement is the 3D box; also keeps each track's last 2D box."""
 
-    _ROW_FIELDS = TrackBank._ROW_FIELDS + ("det_boxes2d",)
+    det_boxes2d = _float_field("det_boxes2d", "2D box of the last detection each track was updated from.")
 
     def __init__(self, first_id: int = 1) -> None:
-        super().__init__(Box3DModel.dim_x, embedding_dim=None, first_id=first_id)
+        super().__init__(Box3DModel.dim_x, embedding_dim=None, first_id=first_id,
+                         cov_width=BlockBox3DModel.cov_width, det_dim=7, extra_fields={"det_boxes2d": 4})
 
-    def _alloc(self, n: int) -> None:
-        super()._alloc(n)
-        self.P = np.zeros((n, 13))  # block-diagonal covariance (BlockBox3DModel)
-        self.det_boxes = np.zeros((n, 7))
-        self.det_boxes2d = np.zeros((n, 4))
+    def _extra(self, dets, det_rows):
+        return {"det_boxes2d": dets.boxes2d[det_rows]}
 
     def update(self, rows, dets, det_rows, model, embedding_momentum=None) -> None:  # type: ignore[override]
         super().update(rows, _Dets3D(dets), det_rows, model)
-        if rows.size:
-            self.det_boxes2d[rows] = dets.boxes[det_rows]
 
     def spawn(self, dets, det_rows, model):  # type: ignore[override]
-        ids = super().spawn(_Dets3D(dets), det_rows, model)
-        if ids.size:
-            self.det_boxes2d = np.concatenate([self.det_boxes2d, dets.boxes[det_rows]])
-        return ids
+        return super().spawn(_Dets3D(dets), det_rows, model)
 
 
 def affinity_pairs(metric: str, tracks3d: np.ndarray, dets3d: np.ndarray, threshold: float,
@@ -126,7 +124,7 @@ def match_pairs(rows: np.ndarray, cols: np.ndarray, cost: np.ndarray, n_rows: in
                 out.append((r, c))
         pairs = np.asarray(out, dtype=np.int64).reshape(-1, 2)
         pairs = pairs[np.argsort(pairs[:, 0], kind="stable")]
-        return pairs, np.flatnonzero(~row_used), np.flatnonzero(~col_used)
+        return pairs, (~row_used).nonzero()[0], (~col_used).nonzero()[0]
     if method not in ("jv", "hungarian"):
         raise InputError(f"unknown matching method {method!r}", field="matcher")
     if rows.size == 0:
@@ -215,7 +213,7 @@ class Tracker3D:
                                             self.config.frame)  # type: ignore[arg-type]
                 return i, det_rows[j], c, limit
             for k in np.intersect1d(tc, dc).tolist():  # one candidate search per shared class
-                ti, dj = np.flatnonzero(tc == k), np.flatnonzero(dc == k)
+                ti, dj = (tc == k).nonzero()[0], (dc == k).nonzero()[0]
                 i, j, c, _ = affinity_pairs(metric, predicted[ti], dets.boxes3d[det_rows[dj]], threshold,
                                             self.config.frame)  # type: ignore[arg-type]
                 parts.append((ti[i], det_rows[dj[j]], c))
@@ -256,7 +254,7 @@ class Tracker3D:
         bank = self.bank
         if max_lost is not None:
             mask = mask & (bank.time_since_update <= max_lost)
-        rows = np.nonzero(mask)[0]
+        rows = mask.nonzero()[0]
         x = bank.x[rows]
         scores = bank.scores[rows]
         if lost_penalty:

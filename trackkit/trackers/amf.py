@@ -87,6 +87,8 @@ class AMF(LMOT):
     ``last_warp`` the camera-motion warp applied (identity when none).
     """
 
+    compact_covariance = False  # camera-motion warps couple the position covariances
+
     def __init__(self, config: AMFConfig | None = None) -> None:
         cfg = config or AMFConfig()
         if cfg.cmc not in ("none", "ecc", "orb", "detections"):

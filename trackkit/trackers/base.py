@@ -78,9 +78,13 @@ def _literal(text: str) -> Any:
 class BoxTracker:
     """Base of the 2D trackers: owns the bank and the frame counter, delegates one frame to ``_step``."""
 
+    #: keep covariances compact in the track bank (False for trackers that warp the states)
+    compact_covariance: bool = True
+
     def __init__(self, model: BoxMotionModel, embedding_dim: int | None = None) -> None:
         self.model = model
-        self.bank = TrackBank(model.kf.dim_x, embedding_dim=embedding_dim)
+        self.bank = TrackBank(model.kf.dim_x, embedding_dim=embedding_dim,
+                              cov_width=model.cov_width if self.compact_covariance else None)
         self.frame_count = 0
 
     def reset(self) -> None:
@@ -102,8 +106,8 @@ class BoxTracker:
     def predict_tracks(self) -> np.ndarray:
         """Predict all tracks one frame; drop those whose prediction is not finite; return boxes."""
         self.bank.predict(self.model)
-        boxes = self.model.boxes(self.bank.x) if len(self.bank) else np.zeros((0, 4))
-        if not np.isfinite(boxes).all():
+        boxes = self.bank.boxes(self.model) if len(self.bank) else np.zeros((0, 4))
+        if not np.isfinite(boxes.sum()):  # one reduction; NaN or inf anywhere shows in the sum
             bad = ~np.isfinite(boxes).all(axis=1)
             self.bank.remove(bad)
             boxes = boxes[~bad]

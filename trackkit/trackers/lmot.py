@@ -123,12 +123,14 @@ class LMOT(BoxTracker):
     def _step(self, dets: Detections, frame: np.ndarray | None) -> Tracks:
         cfg, bank = self.config, self.bank
         if cfg.freeze_lost_scale:
-            bank.x[bank.state == _LOST, self.model.scale_velocity_index] = 0.0
+            lost = bank.state == _LOST
+            if np.count_nonzero(lost):
+                bank.x[lost, self.model.scale_velocity_index] = 0.0
         predicted = self.predict_tracks()
         dets, predicted = self.pre_association(dets, predicted, frame)
         high = dets.scores >= cfg.high_thresh
         low = ~high & (dets.scores >= cfg.low_thresh)
-        first, second = self.associate(predicted, dets, np.nonzero(high)[0], np.nonzero(low)[0])
+        first, second = self.associate(predicted, dets, high.nonzero()[0], low.nonzero()[0])
         pairs = np.concatenate([first.pairs, second.pairs])
         bank.update(pairs[:, 0], dets, pairs[:, 1], self.model, embedding_momentum=self.embedding_momentum)
         return self.finish_frame(dets, second.unmatched_dets)

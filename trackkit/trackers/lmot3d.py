@@ -103,7 +103,7 @@ class LMOT3D(Tracker3D):
         keep = dets.scores >= cfg.low_score
         high = keep & (dets.scores >= cfg.high_score)
         # the admissible pairs once, at the looser threshold; each stage applies its own limit
-        i, j, c, _ = self._pairs(cfg.metric, self._loose, dets, np.flatnonzero(keep), predicted)
+        i, j, c, _ = self._pairs(cfg.metric, self._loose, dets, keep.nonzero()[0], predicted)
         # stage 1: confident detections against all tracks
         s1 = high[j]
         p1, _, _ = match_pairs(i[s1], j[s1], c[s1], n_t, n_d, self._limit(cfg.threshold_high), cfg.matcher)
@@ -114,11 +114,11 @@ class LMOT3D(Tracker3D):
         d_free[p1[:, 1]] = False
         s2 = t_free[i] & d_free[j]
         if not s2.any():
-            return p1, np.flatnonzero(d_free & high)
+            return p1, (d_free & high).nonzero()[0]
         p2, _, _ = match_pairs(i[s2], j[s2], c[s2], n_t, n_d, self._limit(cfg.threshold_low), cfg.matcher)
         d_free[p2[:, 1]] = False
         pairs = np.concatenate([p1, p2])
-        return pairs, np.flatnonzero(d_free & high)
+        return pairs, (d_free & high).nonzero()[0]
 
     def _limit(self, threshold: float) -> float:
         return float(threshold) if self.config.metric == "dist3d" else 1.0 - float(threshold)

@@ -10,9 +10,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import lap
 import numpy as np
 
-from ..association.matching import match, one_to_one
 from ..association.sparse import match_sparse, sparse_iou_distance
 from ..core import Detections, Tracks
 from ..geometry.boxes2d import iou_matrix
@@ -35,21 +35,25 @@ def sort_assignment(iou: np.ndarray, threshold: float) -> tuple[np.ndarray, np.n
 
     Returns accepted ``(det, track)`` pairs and the unmatched detections in SORT's order (never
     assigned first, then those whose assignment fell below the threshold), which fixes the
-    order in which new ids are given out.
+    order in which new ids are given out. As the reference: when every detection and track has
+    at most one IoU above the threshold those pairs are taken directly, otherwise
+    ``lap.lapjv(-iou, extend_cost=True)`` on the whole matrix (its tie-breaking included).
     """
     n_dets = iou.shape[0]
     if iou.size == 0:
         return np.zeros((0, 2), dtype=np.int64), np.arange(n_dets)
-    above = iou > threshold
-    pairs = np.argwhere(above)
+    det, trk = (iou > threshold).nonzero()
+    k = det.shape[0]
     assigned = np.zeros(n_dets, dtype=bool)
-    if pairs.shape[0] and one_to_one(pairs, above):  # every pair is above the threshold
-        assigned[pairs[:, 0]] = True
-        return pairs, np.flatnonzero(~assigned)
-    pairs, _, _ = match(-iou, np.inf, "jv")
-    ok = iou[pairs[:, 0], pairs[:, 1]] >= threshold
-    assigned[pairs[:, 0]] = True
-    return pairs[ok], np.concatenate([np.flatnonzero(~assigned), pairs[~ok, 0]])
+    if k and len(set(det.tolist())) == k == len(set(trk.tolist())):  # (sets: cheaper than 4 reductions)
+        assigned[det] = True
+        return np.array((det, trk)).T, (~assigned).nonzero()[0]
+    _, x, _ = lap.lapjv(-iou, extend_cost=True)
+    det = (x >= 0).nonzero()[0]
+    trk = x[det]
+    ok = iou[det, trk] >= threshold
+    assigned[det] = True
+    return np.array((det[ok], trk[ok])).T, np.concatenate(((~assigned).nonzero()[0], det[~ok]))
 
 
 SPARSE_MIN_PAIRS = 4096
@@ -63,7 +67,7 @@ def sort_assignment_sparse(dets: np.ndarray, tracks: np.ndarray, threshold: floa
     ok = c_of(pairs, i, j, c, len(tracks)) <= 1.0 - threshold
     assigned = np.zeros(len(dets), dtype=bool)
     assigned[pairs[:, 0]] = True
-    return pairs[ok], np.concatenate([np.flatnonzero(~assigned), pairs[~ok, 0]])
+    return pairs[ok], np.concatenate([(~assigned).nonzero()[0], pairs[~ok, 0]])
 
 
 def c_of(pairs: np.ndarray, i: np.ndarray, j: np.ndarray, c: np.ndarray, n_cols: int) -> np.ndarray:
