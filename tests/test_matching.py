@@ -66,3 +66,28 @@ def test_greedy_takes_cheapest_first():
 def test_empty():
     pairs, ur, uc = match(np.zeros((0, 3)), 0.5)
     assert pairs.shape == (0, 2) and len(ur) == 0 and list(uc) == [0, 1, 2]
+
+
+def test_distinct_minima_shortcut_equals_the_solver():
+    """When every row's (or column's) cheapest admissible partner differs, match() skips the
+    solver; the pairs must be the ones lap.lapjv finds (random costs: no ties)."""
+    import lap
+
+    from trackkit.association import matching
+
+    rng = np.random.default_rng(5)
+    taken = 0
+    for _ in range(300):
+        r, c = rng.integers(2, 7, 2)
+        cost = np.where(rng.random((r, c)) < 0.45, rng.random((r, c)), np.inf)
+        limit = 0.8
+        admissible = np.isfinite(cost) & (cost <= limit)
+        if matching._distinct_minima(cost, admissible) is None:
+            continue
+        taken += 1
+        pairs, _, _ = match(cost, limit, "jv")
+        _, x, _ = lap.lapjv(np.where(admissible, cost, limit + 1.0), extend_cost=True,
+                            cost_limit=limit + 1e-12)
+        ref = [(i, j) for i, j in enumerate(x.tolist()) if j >= 0 and admissible[i, j]]
+        assert sorted(map(tuple, pairs.tolist())) == ref
+    assert taken > 50

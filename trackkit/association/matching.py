@@ -35,6 +35,32 @@ def _distinct(rows: np.ndarray, cols: np.ndarray, mask: np.ndarray) -> bool:
     return bool(mask.sum(axis=0).max() <= 1 and mask.sum(axis=1).max() <= 1)
 
 
+def _distinct_minima(cost: np.ndarray, admissible: np.ndarray):
+    """Matched ``(rows, cols)`` when the cheapest admissible column of every row is a different
+    column, or the same holds with rows and columns swapped; else None.
+
+    Then that choice is optimal, for any limit: each matched pair contributes ``cost - limit``
+    against leaving both ends unmatched, and no assignment can give a row a cheaper partner than
+    its own minimum. (With tied minima another optimum exists; a solver may return either.)
+    """
+    masked = np.where(admissible, cost, np.inf)
+    for axis in (1, 0):
+        best = masked.argmin(axis)
+        if axis == 1:
+            rows = admissible.any(1).nonzero()[0]
+            cols = best[rows]
+        else:
+            cols = admissible.any(0).nonzero()[0]
+            rows = best[cols]
+        other = cols if axis == 1 else rows
+        if len(set(other.tolist())) == other.shape[0]:
+            if axis == 0:
+                order = rows.argsort()
+                rows, cols = rows[order], cols[order]
+            return rows, cols
+    return None
+
+
 def match(cost: np.ndarray, limit: float = np.inf, method: Method = "jv"):
     """Minimum-cost assignment with pairs above ``limit`` forbidden.
 
@@ -63,6 +89,8 @@ def match(cost: np.ndarray, limit: float = np.inf, method: Method = "jv"):
         # every row and column has at most one admissible partner: the components are single
         # pairs, which any optimal assignment takes (exact; skips the solver on most frames)
         return _finish(rows, cols, n_rows, n_cols)
+    elif method in ("jv", "hungarian") and (best := _distinct_minima(cost, admissible)) is not None:
+        return _finish(*best, n_rows, n_cols)
     elif method == "jv":
         pairs = _lapjv(cost, admissible, limit)
     elif method == "hungarian":
