@@ -155,22 +155,29 @@ class BlockBox3DModel(Box3DModel, FieldMajorDefaults):
         d0 = np.diag(self.P0)
         self._p0 = np.concatenate([d0[:7], np.zeros(3), d0[7:]])
         self._dt = float(noise.dt)
+        self._q_col, self._qv_col, self._r_col = self._q[:, None], self._qv[:, None], self._r[:, None]
 
     @staticmethod
-    def _correct_orientation(x: np.ndarray, z: np.ndarray):
-        """:meth:`Box3DModel.correct_orientation` (same operations, same results) on the caller's
-        copies ``x`` and ``z`` (changed in place), skipping the steps that change nothing."""
-        xy = _wrap(x[:, 3])
-        zy = _wrap(z[:, 3])
-        z[:, 3] = zy
+    def _corrected_yaws(x_yaw: np.ndarray, z_yaw: np.ndarray):
+        """:meth:`Box3DModel.correct_orientation` (same operations, same results) on the yaw
+        entries; returns the new ``(state yaw, measured yaw)``, skipping steps that change nothing."""
+        xy = _wrap(x_yaw)
+        zy = _wrap(z_yaw)
         diff = np.abs(zy - xy)
         flip = (diff > _HALF_PI) & (diff < _THREE_HALF_PI)
-        if flip.any():
+        if np.count_nonzero(flip):
             xy = np.where(flip, _wrap(xy + np.pi), xy)
             far = np.abs(zy - xy) >= _THREE_HALF_PI
         else:  # xy unchanged: |zy - xy| is diff
             far = diff >= _THREE_HALF_PI
-        x[:, 3] = np.where(far, xy + np.where(zy > 0, 2 * np.pi, -2 * np.pi), xy) if far.any() else xy
+        if np.count_nonzero(far):
+            xy = np.where(far, xy + np.where(zy > 0, 2 * np.pi, -2 * np.pi), xy)
+        return xy, zy
+
+    @classmethod
+    def _correct_orientation(cls, x: np.ndarray, z: np.ndarray):
+        """The orientation correction on the caller's copies ``x`` and ``z`` (changed in place)."""
+        x[:, 3], z[:, 3] = cls._corrected_yaws(x[:, 3], z[:, 3])
         return x, z
 
     @staticmethod
@@ -195,6 +202,49 @@ class BlockBox3DModel(Box3DModel, FieldMajorDefaults):
         return x, np.broadcast_to(self._p0, (n, 13)).copy()
 
     initiate_compact = initiate  # the block form is this model's only form
+
+    # field-major kernels (the track bank's rows: X (10, N), P (13, N), boxes (7, K)); the same
+    # operations as predict / update above, so the results are bit-identical
+    def initiate_compact_t(self, boxes_t: np.ndarray):
+        n = boxes_t.shape[1]
+        X = np.zeros((10, n))
+        X[:7] = boxes_t[_BOX_TO_Z]
+        X[3] = wrap_angle(X[3])
+        P = np.empty((13, n))
+        P[...] = self._p0[:, None]
+        return X, P
+
+    def predict_t(self, X: np.ndarray, P: np.ndarray) -> None:
+        dt = self._dt
+        X[:3] += X[7:] * dt
+        X[3] = _wrap(X[3])
+        D, C, V = P[:3], P[7:10], P[10:]
+        cv = C + V * dt
+        D[...] = (D + C * dt) + cv * dt + self._q_col[:3]
+        P[3:7] += self._q_col[3:]
+        C[...] = cv
+        V += self._qv_col
+
+    def update_t(self, X: np.ndarray, P: np.ndarray, boxes_t: np.ndarray):
+        z = boxes_t[_BOX_TO_Z]
+        X = X.copy()
+        X[3], z[3] = self._corrected_yaws(X[3], z[3])
+        D, C, V = P[:7], P[7:10], P[10:]
+        inv_s = 1.0 / (D + self._r_col)  # S = H P H^T + R is diagonal
+        kd = D * inv_s  # K[i, i]
+        kv = C * inv_s[:3]  # K[7 + a, a]
+        y = z - X[:7]
+        X[:7] += kd * y
+        X[7:] += kv * y[:3]
+        X[3] = _wrap(X[3])
+        out = np.empty_like(P)
+        out[:7] = D - kd * D
+        out[7:10] = ((C - kd[:3] * C) + (C - kv * D[:3])) * 0.5  # (P + P^T) / 2
+        out[10:] = V - kv * C
+        return X, out
+
+    def boxes_t(self, X: np.ndarray) -> np.ndarray:
+        return X[:7][_Z_TO_BOX]
 
     def predict(self, x: np.ndarray, P: np.ndarray):
         if x.shape[0] == 0:
