@@ -13,10 +13,10 @@ only overlapping pairs:
 """
 from __future__ import annotations
 
-import lap
 import numpy as np
 
 from ..geometry.boxes2d import _safe_div
+from .matching import _distinct_minima, _finish, _lapjv
 
 _EMPTY = np.zeros(0, dtype=np.int64)
 
@@ -63,33 +63,40 @@ def match_sparse(rows: np.ndarray, cols: np.ndarray, cost: np.ndarray, n_rows: i
 
     Same optimum as ``match(dense, limit, "jv")`` where the dense matrix holds ``cost`` at the
     listed pairs and ``inf`` elsewhere. Returns ``(pairs, unmatched_rows, unmatched_cols)``.
+    Pairs whose row and column appear once are taken directly; the rest form a dense block over
+    the rows and columns they touch, solved by :func:`.matching.match`'s exact paths (distinct
+    minima, else ``lap.lapjv``).
     """
-    keep = np.isfinite(cost) & (cost <= limit)
+    keep = cost <= limit  # False for NaN
+    if not np.isfinite(limit):
+        keep &= np.isfinite(cost)
     rows, cols, cost = rows[keep], cols[keep], cost[keep]
-    row_used = np.zeros(n_rows, dtype=bool)
-    col_used = np.zeros(n_cols, dtype=bool)
-    out = []
-    if rows.size:
-        row_deg = np.bincount(rows, minlength=n_rows)
-        col_deg = np.bincount(cols, minlength=n_cols)
-        single = (row_deg[rows] == 1) & (col_deg[cols] == 1)
-        out.append(np.stack([rows[single], cols[single]], axis=1))
-        rest = ~single
-        if rest.any():
-            rr, cc, c = rows[rest], cols[rest], cost[rest]
-            ur, r_local = np.unique(rr, return_inverse=True)
-            uc, c_local = np.unique(cc, return_inverse=True)
-            block = np.full((ur.size, uc.size), limit + 1.0)
-            block[r_local, c_local] = c
-            _, x, _ = lap.lapjv(block, extend_cost=True, cost_limit=float(limit) + 1e-12)
-            sel = (x >= 0).nonzero()[0]
-            ok = block[sel, x[sel]] <= limit
-            out.append(np.stack([ur[sel[ok]], uc[x[sel[ok]]]], axis=1))
-    pairs = np.concatenate(out).astype(np.int64) if out else np.zeros((0, 2), dtype=np.int64)
-    pairs = pairs[np.argsort(pairs[:, 0], kind="stable")]
-    row_used[pairs[:, 0]] = True
-    col_used[pairs[:, 1]] = True
-    return pairs, (~row_used).nonzero()[0], (~col_used).nonzero()[0]
+    if rows.size == 0:
+        return np.zeros((0, 2), dtype=np.int64), np.arange(n_rows), np.arange(n_cols)
+    single = (np.bincount(rows, minlength=n_rows)[rows] == 1) & (np.bincount(cols, minlength=n_cols)[cols] == 1)
+    rest = ~single
+    if not np.count_nonzero(rest):
+        return _finish(rows, cols, n_rows, n_cols)
+    rr, cc = rows[rest], cols[rest]
+    ur, uc = _present(rr, n_rows), _present(cc, n_cols)
+    block = np.empty((ur.size, uc.size))
+    block.fill(np.inf)
+    block[ur.searchsorted(rr), uc.searchsorted(cc)] = cost[rest]
+    admissible = block <= limit
+    best = _distinct_minima(block, admissible)
+    if best is None:
+        best = _lapjv(block, admissible, limit).T
+    pr = np.concatenate((rows[single], ur[best[0]]))
+    pc = np.concatenate((cols[single], uc[best[1]]))
+    order = pr.argsort()
+    return _finish(pr[order], pc[order], n_rows, n_cols)
+
+
+def _present(idx: np.ndarray, n: int) -> np.ndarray:
+    """The distinct values of ``idx`` (ints in ``[0, n)``), sorted."""
+    seen = np.zeros(n, dtype=bool)
+    seen[idx] = True
+    return seen.nonzero()[0]
 
 
 def sparse_iou_distance(a: np.ndarray, b: np.ndarray):
