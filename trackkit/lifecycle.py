@@ -150,6 +150,16 @@ class TrackBank:
         """Every track's box from its state (``(N, 4)`` for 2D models)."""
         return model.boxes_t(self._f[self._layout["x"][0]]).T
 
+    def take(self, rows: np.ndarray) -> TrackBank:
+        """The tracks ``rows`` as a detached bank (copies, two gathers whatever the fields; for
+        reporting several fields of the same tracks)."""
+        sub = object.__new__(type(self))
+        sub.__dict__.update(self.__dict__)
+        sub._f, sub._i = self._f[:, rows], self._i[:, rows]
+        sub._P = None if self._P is None else self._P[rows]
+        sub.embeddings = None if self.embeddings is None else self.embeddings[rows]
+        return sub
+
     @property
     def confirmed(self) -> np.ndarray:
         return self.state != _TENTATIVE

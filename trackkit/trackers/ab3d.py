@@ -254,14 +254,13 @@ class Tracker3D:
         bank = self.bank
         if max_lost is not None:
             mask = mask & (bank.time_since_update <= max_lost)
-        rows = mask.nonzero()[0]
-        x = bank.x[rows]
-        scores = bank.scores[rows]
+        sel = bank.take(mask.nonzero()[0])
+        x = sel.x
+        scores = sel.scores
         if lost_penalty:
-            scores = scores - lost_penalty * bank.time_since_update[rows]
-        return Tracks(bank.ids[rows], bank.det_boxes2d[rows], scores, bank.classes[rows],
-                      bank.state[rows], bank.det_index[rows], boxes3d=self.model.boxes(x),
-                      velocities=self.model.velocities(x))
+            scores = scores - lost_penalty * sel.time_since_update
+        return Tracks(sel.ids, sel.det_boxes2d, scores, sel.classes, sel.state.astype(np.int8),
+                      sel.det_index, boxes3d=self.model.boxes(x), velocities=self.model.velocities(x))
 
     def update_array(self, dets: np.ndarray) -> np.ndarray:
         """``(N, 9)`` ``x, y, z, l, w, h, yaw, score, class`` in; ``(M, 10)`` ``x, y, z, l, w, h,
