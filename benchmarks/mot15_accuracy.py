@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import fields
 from pathlib import Path
 
 from trackkit.eval import combine, summary
@@ -40,11 +41,14 @@ def main(argv: list[str] | None = None) -> int:
             print(f"no det + gt for: {', '.join(missing)} under {root}", file=sys.stderr)
             return 2
         seqs = {k: seqs[k] for k in wanted}
+    overrides = dict(item.split("=", 1) for item in args.settings)
     records = []
     for name in [t.strip() for t in args.trackers.split(",") if t.strip()]:
+        known = {f.name for f in fields(make_tracker(name).config)}
+        mine = {k: v for k, v in overrides.items() if k in known}
         raws = []
         for seq, files in seqs.items():
-            res = track_mot_file(make_tracker(name), files.det, last_frame=files.length)
+            res = track_mot_file(make_tracker(name, **mine), files.det, last_frame=files.length)
             raw = evaluate_sequence(files.gt, res, raw=True, num_frames=files.length)
             raws.append(raw)
             records.append({"tracker": f"trackkit.{name}", "sequence": seq,
