@@ -2,8 +2,8 @@
 from __future__ import annotations
 
 import numpy as np
-import shapely
 import pytest
+import shapely
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
@@ -16,6 +16,7 @@ from trackkit.geometry.boxes3d import (
     camera_to_lidar,
     candidate_pairs,
     corners3d,
+    giou3d_candidates,
     giou3d_matrix,
     height_interval,
     iou3d_matrix,
@@ -184,3 +185,81 @@ def test_giou_candidates_never_miss_a_pair_above_threshold(a, b, t):
     kept = np.zeros_like(dense, dtype=bool)
     kept[i, j] = True
     assert not (dense >= t)[~kept].any()
+
+
+def _kitti_like_scene(rng, n, spread=60.0):
+    """Car-sized boxes on a road, and noisy copies of most of them (tracks vs detections); some copies keep
+    the exact yaw (parallel edges) or the exact box (shared corners): the tie-rule paths."""
+    a = np.column_stack([rng.uniform(-spread / 4, spread / 4, n), rng.uniform(1.0, 2.0, n),
+                         rng.uniform(5, spread, n), rng.uniform(3.2, 4.8, n), rng.uniform(1.5, 1.9, n),
+                         rng.uniform(1.3, 1.7, n), rng.uniform(-np.pi, np.pi, n)])
+    b = a + rng.normal(0, 1, a.shape) * [0.4, 0.05, 0.4, 0.1, 0.05, 0.05, 0.1]
+    b[::3, 6] = a[::3, 6]
+    b[::7] = a[::7]
+    return a, b[rng.permutation(n)][: max(1, n - 3)]
+
+
+@pytest.mark.parametrize("frame", FRAMES)
+def test_giou_blocking_does_not_change_results(frame, monkeypatch):
+    """The block sizes (gather vs broadcast operands, sub-blocks, chunks) change no bit of the results,
+    also when only a later sub-block needs the tie rules."""
+    import trackkit.geometry.boxes3d as b3
+
+    rng = np.random.default_rng(7)
+    a, b = _kitti_like_scene(rng, 40)
+    i, j = np.divmod(np.arange(len(a) * len(b)), len(b))
+    ref = b3.giou3d_pairs(a, b, i, j, frame)
+    ref_inter = b3.bev_intersection_pairs(a, b, i, j, frame)
+    # ties only in the last pair (an exact copy)
+    c, d = _kitti_like_scene(rng, 12)[0], _kitti_like_scene(rng, 9)[0]
+    a2, b2 = np.vstack([c, c[:1]]), np.vstack([d, c[:1]])
+    i2, j2 = np.divmod(np.arange(len(c) * len(d)), len(d))
+    i2, j2 = np.r_[i2, len(c)], np.r_[j2, len(d)]
+    ref2 = b3.giou3d_pairs(a2, b2, i2, j2, frame)
+    for gather_max, sub in [(0, 64), (8, 5), (0, 7)]:
+        monkeypatch.setattr(b3, "_GATHER_MAX", gather_max)
+        monkeypatch.setattr(b3, "_SUB", sub)
+        assert np.array_equal(b3.giou3d_pairs(a, b, i, j, frame), ref)
+        assert np.array_equal(b3.bev_intersection_pairs(a, b, i, j, frame), ref_inter)
+        assert np.array_equal(b3.giou3d_pairs(a2, b2, i2, j2, frame), ref2)
+    monkeypatch.setattr(b3, "_CHUNK", 46)  # the intersection has no all-or-none rule: any chunking
+    assert np.array_equal(b3.bev_intersection_pairs(a, b, i, j, frame), ref_inter)
+
+
+def test_giou_candidates_sweep_path_matches_dense_path():
+    """Above 4096 pairs the candidates come from the sweep; they equal the dense test's, row by row."""
+    rng = np.random.default_rng(11)
+    a, b = _kitti_like_scene(rng, 90, spread=150.0)
+    assert len(a) * len(b) > 4096
+    for t in (-0.5, -0.2, 0.0):
+        i, j, g = giou3d_candidates(a, b, t)
+        assert np.array_equal(g, giou3d_matrix(a, b)[i, j])
+        rows = np.arange(0, len(a), 2)  # a subset small enough for the dense test
+        assert len(rows) * len(b) <= 4096
+        si, sj, sg = giou3d_candidates(a[rows], b, t)
+        sel = np.isin(i, rows)
+        big = np.lexsort((j[sel], i[sel]))  # the sweep lists a row's pairs in its own order
+        assert np.array_equal(rows[si], i[sel][big]) and np.array_equal(sj, j[sel][big])
+        assert np.array_equal(sg, g[sel][big])
+
+
+@pytest.mark.parametrize("frame", FRAMES)
+def test_kitti_like_scenes_match_shapely(frame):
+    rng = np.random.default_rng(5)
+    for n in (1, 3, 12):
+        a, b = _kitti_like_scene(rng, n, spread=15.0)
+        bev_ref, iou_ref, giou_ref = _shapely_ref(a, b, frame)
+        np.testing.assert_allclose(bev_iou_matrix(a, b, frame), bev_ref, atol=1e-9)
+        np.testing.assert_allclose(iou3d_matrix(a, b, frame), iou_ref, atol=1e-9)
+        np.testing.assert_allclose(giou3d_matrix(a, b, frame), giou_ref, atol=1e-9)
+
+
+def test_giou_of_a_pair_does_not_depend_on_the_other_pairs():
+    """Regression (found by hypothesis): an identical pair in the same call used to switch the hull's tie
+    rules on for every pair, which dropped the 1e-7-wide hull bridges of a box turned by 2e-7 rad."""
+    a = np.array([[0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 0.0]] * 2)
+    b = a.copy()
+    b[1, 6] = 2.001152931920252e-07
+    g = giou3d_matrix(a, b)
+    assert g[0, 1] == giou3d_matrix(a[:1], b[1:])[0, 0]
+    np.testing.assert_allclose(g, _shapely_ref(a, b, "camera")[2], atol=1e-9)

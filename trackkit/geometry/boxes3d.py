@@ -16,24 +16,35 @@ How the matrices are computed (all pairs at once, no Python loop over boxes):
 
 1. An axis-aligned prefilter: each box's BEV footprint is bounded by its AABB; only pairs whose
    AABBs (and, in 3D, height intervals) overlap are clipped (found by sort-and-sweep, so a
-   10,000 x 10,000 call does not build a dense candidate mask).
-2. The intersection area of two convex quads by edge clipping and Green's theorem: every edge of
+   10,000 x 10,000 call does not build a dense candidate mask; small inputs use one dense test).
+2. Layout: per-box quantities (BEV corners, their AABB and mean, height interval, area, volume)
+   are computed once into a coordinate-major table, one contiguous row per quantity, and the
+   candidate pairs are gathered from it in one call as columns ``[A quads | B quads]``. At
+   tracking sizes (~10 pairs a frame) the cost is NumPy's per-call overhead, not arithmetic, so
+   the kernels below work on a few whole-row operand blocks (built by one gather with a cached
+   index, or by broadcasting for large blocks) rather than on strided ``(K, 4, 4)`` slices.
+3. The intersection area of two convex quads by edge clipping and Green's theorem: every edge of
    A is clipped to the part inside B (Cyrus–Beck, i.e. Sutherland–Hodgman's half-plane tests
    applied to one segment), every edge of B to the part inside A, and the area is
    ``1/2 sum cross(p0, p1)`` over the clipped pieces — the boundary of A∩B is exactly those
-   pieces. Arrays are ``(K, 4, 4)`` for K candidate pairs. Shared (collinear) edges are counted
+   pieces. Coordinates are relative to the mean corner of A. Shared (collinear) edges are counted
    once: an edge of A lying on an edge of B counts when both run the same way, never from B.
-3. 3D IoU = BEV intersection area x height overlap / union volume (AB3DMOT's and the KITTI
+4. 3D IoU = BEV intersection area x height overlap / union volume (AB3DMOT's and the KITTI
    devkit's definition). 3D GIoU (Rezatofighi et al. 2019, in 3D as AB3DMOT uses it) divides by
    the enclosing volume: convex-hull area of the 8 BEV corners x the enclosing height span. The
    hull area is the sum of ``cross(p_i, p_j) / 2`` over directed hull edges ``i -> j`` (those
    with every other corner on the left), again vectorized over pairs.
+
+Each pair's value comes from the same floating-point operations in the same order whatever the
+layout or block size (edge sums run sequentially), so results are bit-for-bit independent of the
+blocking or of the other pairs in the call (``tests/test_boxes3d.py`` checks this).
 
 Shapely is the reference for these functions in ``tests/test_boxes3d.py`` (hypothesis), not the
 hot path.
 """
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import Literal
 
 import numpy as np
@@ -62,8 +73,6 @@ __all__ = [
 
 Frame = Literal["camera", "lidar"]
 _FRAMES = ("camera", "lidar")
-# local BEV corners, counter-clockwise, in units of (l/2, w/2)
-_LOCAL = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
 _CHUNK = 1 << 15  # pairs per vectorized block (bounds memory for huge inputs)
 
 
@@ -103,14 +112,8 @@ def bev_params(boxes, frame: Frame = "camera"):
 def bev_corners(boxes, frame: Frame = "camera") -> np.ndarray:
     """``(N, 4, 2)`` BEV footprint corners, counter-clockwise in the BEV plane coordinates."""
     b = _as_boxes(boxes)
-    centre, theta = bev_params(b, frame)
-    c, s = np.cos(theta), np.sin(theta)
-    dx = _LOCAL[None, :, 0] * (b[:, 3:4] / 2.0)
-    dy = _LOCAL[None, :, 1] * (b[:, 4:5] / 2.0)
-    out = np.empty((b.shape[0], 4, 2))
-    out[:, :, 0] = centre[:, 0:1] + c[:, None] * dx - s[:, None] * dy
-    out[:, :, 1] = centre[:, 1:2] + s[:, None] * dx + c[:, None] * dy
-    return out
+    _check_frame(frame)
+    return _features(b, frame)[_XY].reshape(4, 2, -1).transpose(2, 0, 1).copy()
 
 
 def height_interval(boxes, frame: Frame = "camera"):
@@ -229,66 +232,157 @@ def candidate_pairs(box_a: np.ndarray, box_b: np.ndarray, margin: float | np.nda
     return i[ok], j[ok]
 
 
-def _mean4(c: np.ndarray, keepdims: bool = False) -> np.ndarray:
-    """Mean over axis 1 of ``(K, 4, 2)`` corners: exactly ``c.mean(axis=1)`` (sum / 4) without its overhead."""
-    return np.add.reduce(c, axis=1, keepdims=keepdims) / 4.0
+# Rows of the per-box table built by _features (coordinate-major: one contiguous row per quantity,
+# so every kernel below works on whole rows and gathers pairs with one call per block).
+_XY = slice(0, 8)      # BEV corners u0, v0, u1, v1, u2, v2, u3, v3 (a (4, 2, N) view)
+_BOX = slice(8, 12)    # AABB of the corners: umin, vmin, umax, vmax
+_CEN = slice(12, 14)   # corner mean: the per-pair origin of the clipping and hull kernels
+_LO, _HI, _AREA, _VOL, _RIN = 14, 15, 16, 17, 18
+_NF = 19
+_PERM = {"camera": [0, 2, 1, 3, 3, 4, 4, 5, 6], "lidar": [0, 1, 2, 3, 3, 4, 4, 5, 6]}  # u, v, vertical, l, l, w, w, h, yaw
 
 
-def _cross(ax, ay, bx, by):
-    return ax * by - ay * bx
+def _features(boxes: np.ndarray, frame: str) -> np.ndarray:
+    """``(19, N)`` per-box table (rows above): corners, their AABB and mean, height interval, area,
+    volume and inscribed radius ``min(l, w) / 2``.
 
-
-_NEXT = np.array([1, 2, 3, 0])
-
-
-def _clip_edges_area(P: np.ndarray, Q: np.ndarray, n_from_p: int) -> np.ndarray:
-    """Green's-theorem contribution of the edges of ``P (K, 4, 2)`` that lie inside ``Q (K, 4, 2)``.
-
-    Coordinates must already be relative to a per-pair origin. The first ``n_from_p`` rows come
-    from A, the others from B, which selects the tie rule for edges lying on an edge of ``Q``:
-    counted when running the same way (rows from A), never (rows from B), so a shared boundary
-    is counted exactly once. (``np.maximum(x, 0)`` below is what ``np.clip(x, 0, None)`` calls.)
+    The corners, counter-clockwise, are ``centre + c dx - s dy, centre + s dx + c dy`` for the
+    local corners ``(dx, dy) = (l/2, w/2), (-l/2, w/2), (-l/2, -w/2), (l/2, -w/2)``, written as
+    sums of signed rows with the same rounding as that formula (multiplying by -1 is exact).
     """
-    d = P[:, _NEXT] - P  # edge vectors of P (K, 4, 2)
-    e = Q[:, _NEXT] - Q  # edge vectors of Q (K, 4, 2)
-    ex, ey = e[:, None, :, 0], e[:, None, :, 1]
-    dx, dy = d[:, :, None, 0], d[:, :, None, 1]
-    # constraint c(t) = cross(e_j, p_i(t) - q_j) at t = 0, and its slope: (K, 4 edges P, 4 edges Q)
-    c0 = ex * (P[:, :, None, 1] - Q[:, None, :, 1]) - ey * (P[:, :, None, 0] - Q[:, None, :, 0])
-    slope = ex * dy - ey * dx
-    elen = np.abs(ex) + np.abs(ey)
-    tol = 1e-10 * elen * (elen + np.abs(dx) + np.abs(dy))
-    parallel = np.abs(slope) <= tol
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = -c0 / slope
-    if parallel.any():  # parallel or collinear edge pairs: the tie rules
-        collinear = parallel & (np.abs(c0) <= tol)
-        from_p = np.arange(P.shape[0]) < n_from_p
-        coll_out = collinear & ~(from_p[:, None, None] & ((ex * dx + ey * dy) > 0))
-        outside = (coll_out | (parallel & (c0 < 0) & ~collinear)).any(axis=2)
-        lo = np.where((slope > 0) & ~parallel, t, 0.0).max(axis=2)
-        hi = np.where((slope < 0) & ~parallel, t, 1.0).min(axis=2)
-        length = np.where(outside, 0.0, np.maximum(np.minimum(hi, 1.0) - np.maximum(lo, 0.0), 0.0))
+    n = boxes.shape[0]
+    bt = boxes.T[_PERM[frame]]  # (9, N), rows contiguous
+    F = np.empty((_NF, n))
+    X = F[_XY].reshape(4, 2, n)
+    cs = np.empty((4, n))  # c, s, -s, c
+    np.cos(-bt[8] if frame == "camera" else bt[8], out=cs[0])
+    np.sin(-bt[8] if frame == "camera" else bt[8], out=cs[1])
+    np.negative(cs[1], out=cs[2])
+    cs[3] = cs[0]
+    cs *= bt[3:7] / 2.0  # c l/2, s l/2, -s w/2, c w/2
+    front, back = bt[0:2] + cs[0:2], bt[0:2] - cs[0:2]
+    np.add(front, cs[2:4], out=X[0])
+    np.add(back, cs[2:4], out=X[1])
+    np.subtract(back, cs[2:4], out=X[2])
+    np.subtract(front, cs[2:4], out=X[3])
+    X.min(axis=0, out=F[8:10])
+    X.max(axis=0, out=F[10:12])
+    cen = F[_CEN]
+    np.add(X[0], X[1], out=cen)
+    cen += X[2]
+    cen += X[3]
+    cen /= 4.0
+    if frame == "camera":
+        np.subtract(bt[2], bt[7], out=F[_LO])
+        F[_HI] = bt[2]
     else:
-        lo = np.where(slope > 0, t, 0.0).max(axis=2)
-        hi = np.where(slope < 0, t, 1.0).min(axis=2)
+        h2 = bt[7] / 2.0
+        np.subtract(bt[2], h2, out=F[_LO])
+        np.add(bt[2], h2, out=F[_HI])
+    np.multiply(bt[3], bt[5], out=F[_AREA])
+    np.multiply(F[_AREA], bt[7], out=F[_VOL])
+    np.minimum(bt[3], bt[5], out=F[_RIN])
+    F[_RIN] /= 2.0
+    return F
+
+
+def _gather(F: np.ndarray, n: int, i: np.ndarray, j: np.ndarray, rows: slice = slice(None)) -> np.ndarray:
+    """Columns ``[a[i] | b[j]]`` of a table over ``concat(a, b)`` (``a`` has ``n`` boxes): ``(rows, 2K)``."""
+    return F[rows].take(np.concatenate([i, j + n]), axis=1)
+
+
+def _rel_corners(G: np.ndarray, k: int) -> np.ndarray:
+    """``S (9, 2, 2k)``: corners of gathered pairs relative to each pair's origin (the mean corner of
+    its A quad), rows 0-3 (row 4 repeats row 0), and the edge vectors ``S[5:9] = S[1:5] - S[0:4]``.
+    Axis 1 is u/v; the last axis is ``[A quads | B quads]``."""
+    X = G[_XY].reshape(4, 2, 2 * k)
+    o = G[_CEN, :k]
+    S = np.empty((9, 2, 2 * k))
+    np.subtract(X[..., :k], o, out=S[:4, :, :k])
+    np.subtract(X[..., k:], o, out=S[:4, :, k:])
+    S[4] = S[0]
+    np.subtract(S[1:5], S[0:4], out=S[5:9])
+    return S
+
+
+def _columns(S: np.ndarray, s: int, e: int, k: int) -> np.ndarray:
+    """Pairs ``s:e`` of a :func:`_rel_corners` array over ``k`` pairs (both halves)."""
+    e = min(e, k)
+    return np.concatenate([S[..., s:e], S[..., k + s:k + e]], axis=-1)
+
+
+_GATHER_MAX = 64  # up to this many pairs, operand blocks are built by one gather with a cached index
+_SUB = 2048  # pairs per kernel call (bounds the memory of the (16 | 160, pairs) operand blocks)
+
+
+@lru_cache(maxsize=32)
+def _clip_index(k: int) -> np.ndarray:
+    """Flat indices into ``S`` (:func:`_rel_corners`) of the :func:`_clip_operands` rows for ``k`` pairs."""
+    n2 = 2 * k
+    p = np.arange(n2)
+    q = (p + k) % n2  # the other quad of the pair
+    i = np.arange(4)[None, :, None]
+    j = np.arange(4)[:, None, None]
+    rows = [(i, 0, p), (i, 1, p), (5 + i, 1, p), (5 + i, 0, p),
+            (5 + j, 1, q), (5 + j, 0, q), (5 + j, 0, q), (5 + j, 1, q), (j, 0, q), (j, 1, q)]
+    return np.stack([np.broadcast_to((r * 2 + c) * n2 + cols, (4, 4, n2)) for r, c, cols in rows]).reshape(10, -1)
+
+
+def _clip_operands(S: np.ndarray, k: int) -> np.ndarray:
+    """``(10, 4 * 4 * 2k)`` rows over (edge j of Q, edge i of P, column): ``Pu_i, Pv_i, dv_i, du_i,
+    ey_j, ex_j, ex_j, ey_j, Qu_j, Qv_j`` (``d`` edges of P, ``e`` of Q; Q is the pair's other quad)."""
+    if k <= _GATHER_MAX:
+        return S.reshape(-1).take(_clip_index(k))
+    out = np.empty((10, 4, 4, 2 * k))
+    Q = np.concatenate([S[..., k:], S[..., :k]], axis=-1)[:, :, None]  # (9, 2, 1, 2k): edge j on axis 0
+    for r, (src, c) in enumerate(((S[0:4], 0), (S[0:4], 1), (S[5:9], 1), (S[5:9], 0))):
+        out[r] = src[:, c]
+    for r, (src, c) in enumerate(((Q[5:9], 1), (Q[5:9], 0), (Q[5:9], 0), (Q[5:9], 1), (Q[0:4], 0), (Q[0:4], 1))):
+        out[4 + r] = src[:, c]
+    return out.reshape(10, -1)
+
+
+def _clip_area(S: np.ndarray, k: int) -> np.ndarray:
+    """Intersection area of the ``k`` quad pairs of ``S`` (:func:`_rel_corners`).
+
+    Every edge of quad ``P`` (one column) is clipped to the pair's other quad ``Q`` and the
+    pieces' Green's-theorem terms are summed over both halves. Tie rule for an edge lying on an
+    edge of ``Q``: counted when running the same way and from A (first half), never from B, so a
+    shared boundary counts once. (``np.maximum(x, 0)`` is what ``np.clip(x, 0, None)`` calls.)
+    """
+    if k > _SUB:
+        return np.concatenate([_clip_area(_columns(S, s, s + _SUB, k), min(_SUB, k - s))
+                               for s in range(0, k, _SUB)])
+    g = _clip_operands(S, k)
+    n4 = 8 * k  # one (edge i, column) block
+    cross = g[0, :n4] * g[2, :n4] - g[1, :n4] * g[3, :n4]  # cross(p_i, d_i)
+    np.subtract(g[0:2], g[8:10], out=g[0:2])
+    m = g[0:4] * g[4:8]
+    # c(t) = cross(e_j, p_i(t) - q_j) at t = 0 (negated) and its slope
+    negc0 = m[0] - m[1]
+    slope = m[2] - m[3]
+    a = np.abs(g[2:6])  # |dv|, |du|, |ey|, |ex|
+    elen = a[3] + a[2]
+    tol = (1e-10 * elen) * ((elen + a[1]) + a[0])
+    parallel = np.abs(slope) <= tol
+    if np.count_nonzero(parallel):  # parallel or collinear edge pairs: the tie rules
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = negc0 / slope
+        collinear = parallel & (np.abs(negc0) <= tol)
+        same_way = (g[5] * g[3] + g[4] * g[2]) > 0  # dot(e_j, d_i) > 0
+        same_way.reshape(4, 4, 2 * k)[..., k:] = False  # edges from B never count a shared edge
+        outside = ((collinear & ~same_way) | (parallel & (negc0 > 0) & ~collinear)).reshape(4, n4).any(axis=0)
+        lo = np.where((slope > 0) & ~parallel, t, 0.0).reshape(4, n4).max(axis=0)
+        hi = np.where((slope < 0) & ~parallel, t, 1.0).reshape(4, n4).min(axis=0)
+        length = np.where(outside, 0.0, np.maximum(np.minimum(hi, 1.0) - np.maximum(lo, 0.0), 0.0))
+    else:  # no zero slope: the division is defined everywhere
+        t = negc0 / slope
+        lo = np.where(slope > 0, t, 0.0).reshape(4, n4).max(axis=0)
+        hi = np.where(slope < 0, t, 1.0).reshape(4, n4).min(axis=0)
         length = np.maximum(np.minimum(hi, 1.0) - np.maximum(lo, 0.0), 0.0)
-    return 0.5 * (length * (P[..., 0] * d[..., 1] - P[..., 1] * d[..., 0])).sum(axis=1)
-
-
-def _intersection_area(ca: np.ndarray, cb: np.ndarray) -> np.ndarray:
-    """Area of the intersection of paired CCW quads ``ca, cb (K, 4, 2)``."""
-    k = ca.shape[0]
-    out = np.empty(k)
-    for s in range(0, k, _CHUNK):
-        A, B = ca[s:s + _CHUNK], cb[s:s + _CHUNK]
-        n = A.shape[0]
-        origin = _mean4(A, keepdims=True)
-        P = np.concatenate([A, B]) - np.concatenate([origin, origin])
-        Q = np.concatenate([P[n:], P[:n]])
-        both = _clip_edges_area(P, Q, n)
-        out[s:s + n] = np.maximum(both[:n] + both[n:], 0.0)
-    return out
+    length *= cross
+    both = 0.5 * np.add.reduce(length.reshape(4, 2 * k), axis=0)  # sequential over the 4 edges
+    return np.maximum(both[:k] + both[k:], 0.0)
 
 
 def _hull_tables():
@@ -297,7 +391,7 @@ def _hull_tables():
     A hull edge is an edge of A with all of B on its left, an edge of B with all of A on its
     left, or a bridge between a vertex of A and one of B with both polygons on its left. For a
     convex polygon touching a line at one vertex, its two neighbours decide which side it is on,
-    so a bridge needs only four tests.
+    so a bridge needs only four tests. The bridge ``a -> 4 + b`` is edge ``8 + 2 (4 a + b)``.
     """
     nxt = lambda k: (k + 1) % 4
     prv = lambda k: (k + 3) % 4
@@ -318,45 +412,78 @@ def _hull_tables():
 
 
 _HULL_ENDS, _HULL_TESTS = _hull_tables()
+_NE = len(_HULL_ENDS)
+# (row, point, coordinate) of the _hull_operands rows; points (4, 40) over (test, edge)
+_HULL_ROWS = ((_HULL_ENDS[None, :, 1], 0), (_HULL_ENDS[None, :, 1], 1), (_HULL_TESTS.T, 1), (_HULL_TESTS.T, 0),
+              (_HULL_ENDS[None, :, 0], 0), (_HULL_ENDS[None, :, 0], 1), (_HULL_ENDS[None, :, 0], 1),
+              (_HULL_ENDS[None, :, 0], 0))
 
 
-def _hull_area(ca: np.ndarray, cb: np.ndarray) -> np.ndarray:
-    """Convex-hull area of the union of paired CCW quads ``ca, cb (K, 4, 2)``.
+@lru_cache(maxsize=32)
+def _hull_index(k: int) -> np.ndarray:
+    """Flat indices into ``S`` (:func:`_rel_corners`) of the :func:`_hull_operands` rows for ``k`` pairs."""
+    p = np.arange(k)
+    out = [np.broadcast_to((((pt % 4) * 2 + c) * 2 * k + (pt >= 4) * k)[..., None] + p, (4, _NE, k))
+           for pt, c in _HULL_ROWS]
+    return np.stack(out).reshape(8, -1)
+
+
+def _hull_operands(S: np.ndarray, k: int) -> np.ndarray:
+    """``(8, 4 * 40 * k)`` rows over (test point, hull edge ``i -> j``, pair): ``x_j, y_j, y_t, x_t,
+    x_i, y_i, y_i, x_i`` for the points of :func:`_hull_tables`."""
+    if k <= _GATHER_MAX:
+        return S.reshape(-1).take(_hull_index(k))
+    pts = np.concatenate([S[0:4, :, :k], S[0:4, :, k:]])  # (8, 2, k): A's corners, then B's
+    out = np.empty((8, 4, _NE, k))
+    for r, (pt, c) in enumerate(_HULL_ROWS):
+        out[r] = pts[pt, c]
+    return out.reshape(8, -1)
+
+
+def _hull_part(S: np.ndarray, k: int) -> np.ndarray:
+    """Hull areas of ``k <= _SUB`` pairs (see :func:`_hull_area`)."""
+    g = _hull_operands(S, k)
+    n1 = _NE * k  # one (edge, pair) block
+    contrib = g[4, :n1] * g[1, :n1] - g[5, :n1] * g[0, :n1]  # cross(p_i, p_j)
+    # the starts of edges 0-7 are the 8 corners: scale = max |coordinate|
+    scale = np.abs(g[4:6, :8 * k]).reshape(16, k).max(axis=0) + 1e-300
+    np.subtract(g[0:4], g[4:8], out=g[0:4])  # p_j - p_i, p_t - p_i
+    m = g[0:2] * g[2:4]
+    cr = (m[0] - m[1]).reshape(4, _NE, k)  # cross(p_j - p_i, p_t - p_i)
+    tol = 1e-12 * scale ** 2
+    dvec = g[0:2, :n1].reshape(2, _NE, k)
+    bridge = np.abs(dvec[:, 8::2])  # |p_b - p_a| for A corner a, B corner b: (2, 4 a + b, k)
+    dup_ab = np.maximum(bridge[0], bridge[1]) <= 1e-9 * scale
+    near = np.abs(cr) <= tol
+    pos = (cr > 0.0).reshape(4, n1)  # where no |cr| <= tol, cr > tol is cr > 0
+    edge = (pos[0] & pos[1] & pos[2] & pos[3]).reshape(_NE, k)  # every test point strictly left
+    if np.count_nonzero(near) or np.count_nonzero(dup_ab):  # collinear points or shared corners: tie rules
+        ties = near.reshape(4 * _NE, k).any(axis=0) | dup_ab.any(axis=0)  # the pairs that need them
+        dd = np.square(dvec)
+        dd = dd[0] + dd[1]
+        dup = np.zeros((8, k), dtype=bool)
+        dup[4:] = dup_ab.reshape(4, 4, k).any(axis=0)
+        dot = (g[0] * g[3] + g[1] * g[2]).reshape(4, _NE, k)  # dot(p_j - p_i, p_t - p_i)
+        within = (dot >= -tol) & (dot <= dd + tol)
+        ok = (cr > tol) | (near & within) | dup[_HULL_TESTS.T]
+        tie_edge = ok.all(axis=0) & (dd > tol) & ~dup[_HULL_ENDS[:, 0]] & ~dup[_HULL_ENDS[:, 1]]
+        edge = np.where(ties, tie_edge, edge)
+    contrib = np.where(edge, contrib.reshape(_NE, k), 0.0)
+    return 0.5 * np.add.reduce(contrib, axis=0)  # sequential over the edges
+
+
+def _hull_area(S: np.ndarray, k: int) -> np.ndarray:
+    """Convex-hull area of the union of the ``k`` quad pairs of ``S`` (:func:`_rel_corners`).
 
     Sum of ``cross(p_i, p_j) / 2`` over the directed hull edges (see :func:`_hull_tables`).
     Degenerate configurations are resolved so each piece of the boundary counts once: a point
     on an edge's line must lie within the edge (so only maximal collinear edges count), and
     corners of B that coincide with corners of A are dropped (identical or touching boxes).
+    These tie rules apply only to the pairs with such points.
     """
-    K = ca.shape[0]
-    out = np.empty(K)
-    ii, jj = _HULL_ENDS[:, 0], _HULL_ENDS[:, 1]
-    step = _CHUNK // 2
-    for s in range(0, K, step):
-        p = np.concatenate([ca[s:s + step], cb[s:s + step]], axis=1)
-        p = p - _mean4(p[:, :4], keepdims=True)
-        scale = np.abs(p).max(axis=(1, 2)) + 1e-300
-        tol = (1e-12 * scale ** 2)[:, None, None]
-        dup_b = (np.abs(p[:, 4:, None, :] - p[:, None, :4, :]).max(-1)
-                 <= 1e-9 * scale[:, None, None]).any(axis=2)
-        pi, pj = p[:, ii], p[:, jj]  # (k, E, 2)
-        dvec = pj - pi
-        rel = p[:, _HULL_TESTS] - pi[:, :, None, :]  # (k, E, 4, 2)
-        cr = dvec[:, :, None, 0] * rel[..., 1] - dvec[:, :, None, 1] * rel[..., 0]
-        near = np.abs(cr) <= tol
-        if near.any() or dup_b.any():  # collinear points or shared corners: the tie rules
-            dd = (dvec ** 2).sum(-1)
-            dup = np.zeros(p.shape[:2], dtype=bool)
-            dup[:, 4:] = dup_b
-            dot = dvec[:, :, None, 0] * rel[..., 0] + dvec[:, :, None, 1] * rel[..., 1]
-            within = (dot >= -tol) & (dot <= dd[..., None] + tol)
-            ok = (cr > tol) | (near & within) | dup[:, _HULL_TESTS]
-            edge = ok.all(axis=2) & (dd > tol[:, :, 0]) & ~dup[:, ii] & ~dup[:, jj]
-        else:
-            edge = (cr > tol).all(axis=2)
-        contrib = pi[..., 0] * pj[..., 1] - pi[..., 1] * pj[..., 0]
-        out[s:s + step] = 0.5 * np.where(edge, contrib, 0.0).sum(axis=1)
-    return out
+    if k <= _SUB:
+        return _hull_part(S, k)
+    return np.concatenate([_hull_part(_columns(S, s, s + _SUB, k), min(_SUB, k - s)) for s in range(0, k, _SUB)])
 
 
 def _prep(a, b, frame):
@@ -365,18 +492,24 @@ def _prep(a, b, frame):
     return a, b
 
 
+def _intersection_table(F: np.ndarray, n: int, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """BEV intersection area of the pairs ``(i, j)`` of a :func:`_features` table over ``concat(a, b)``."""
+    out = np.empty(len(i))
+    step = _CHUNK // 2
+    for s in range(0, len(i), step):
+        G = _gather(F, n, i[s:s + step], j[s:s + step], slice(0, 14))
+        k = G.shape[1] // 2
+        out[s:s + k] = _clip_area(_rel_corners(G, k), k)
+    return out
+
+
 def bev_intersection_pairs(a, b, i, j, frame: Frame = "camera") -> np.ndarray:
     """BEV intersection area of the pairs ``(a[i], b[j])``."""
     a, b = _prep(a, b, frame)
     if len(i) == 0:
         return np.zeros(0)
-    return _intersection_area(bev_corners(a[i], frame), bev_corners(b[j], frame))
-
-
-def _height_overlap(a, b, i, j, frame):
-    alo, ahi = height_interval(a, frame)
-    blo, bhi = height_interval(b, frame)
-    return np.clip(np.minimum(ahi[i], bhi[j]) - np.maximum(alo[i], blo[j]), 0.0, None)
+    return _intersection_table(_features(np.concatenate([a, b]), frame), a.shape[0],
+                               np.asarray(i, dtype=np.int64), np.asarray(j, dtype=np.int64))
 
 
 def _bev_candidates(a, b, frame):
@@ -403,17 +536,25 @@ def iou3d_pairs(a, b, frame: Frame = "camera", i=None, j=None):
     a, b = _prep(a, b, frame)
     if i is None:
         i, j = _bev_candidates(a, b, frame)
-        hov = _height_overlap(a, b, i, j, frame)
-        keep = hov > 0
-        i, j, hov = i[keep], j[keep], hov[keep]
+        given = False
     else:
         i = np.asarray(i, dtype=np.int64)
         j = np.asarray(j, dtype=np.int64)
-        hov = _height_overlap(a, b, i, j, frame)
+        given = True
     if len(i) == 0:
         return i, j, np.zeros(0)
-    inter = bev_intersection_pairs(a, b, i, j, frame) * hov
-    union = box_volume(a)[i] + box_volume(b)[j] - inter
+    n = a.shape[0]
+    F = _features(np.concatenate([a, b]), frame)
+    lo, hi = F[_LO], F[_HI]
+    hov = np.clip(np.minimum(hi[i], hi[n + j]) - np.maximum(lo[i], lo[n + j]), 0.0, None)
+    if not given:
+        keep = hov > 0
+        if np.count_nonzero(keep) < len(i):
+            i, j, hov = i[keep], j[keep], hov[keep]
+        if len(i) == 0:
+            return i, j, np.zeros(0)
+    inter = _intersection_table(F, n, i, j) * hov
+    union = F[_VOL, i] + F[_VOL, n + j] - inter
     iou = np.where(union > 0, inter / np.where(union > 0, union, 1.0), 0.0)
     return i, j, iou
 
@@ -427,57 +568,48 @@ def iou3d_matrix(a, b, frame: Frame = "camera") -> np.ndarray:
     return out
 
 
-class _Geom:
-    """Per-box quantities computed once and shared by the pair functions."""
-
-    __slots__ = ("aabb", "area", "centre", "corners", "hi", "lo", "rin", "vol")
-
-    def __init__(self, boxes: np.ndarray, frame: str) -> None:
-        self.corners = bev_corners(boxes, frame)  # type: ignore[arg-type]
-        self.aabb = np.concatenate([self.corners.min(axis=1), self.corners.max(axis=1)], axis=1)
-        self.lo, self.hi = height_interval(boxes, frame)  # type: ignore[arg-type]
-        self.area = boxes[:, 3] * boxes[:, 4]
-        self.vol = self.area * boxes[:, 5]
-        self.centre = _mean4(self.corners)
-        self.rin = np.minimum(boxes[:, 3], boxes[:, 4]) / 2.0
-
-    @classmethod
-    def pair(cls, a: np.ndarray, b: np.ndarray, frame: str) -> tuple[_Geom, _Geom]:
-        """``(_Geom(a), _Geom(b))`` computed in one pass over both sets (every quantity is per
-        box, so the values are the ones of two separate passes; half the NumPy calls)."""
-        both = cls(np.concatenate([a, b]), frame)
-        n = a.shape[0]
-        ga, gb = cls.__new__(cls), cls.__new__(cls)
-        for name in cls.__slots__:
-            v = getattr(both, name)
-            setattr(ga, name, v[:n])
-            setattr(gb, name, v[n:])
-        return ga, gb
-
-
-def _giou_geom(ga: _Geom, gb: _Geom, i: np.ndarray, j: np.ndarray) -> np.ndarray:
-    if len(i) == 0:
-        return np.zeros(0)
-    ca, cb = ga.corners[i], gb.corners[j]
-    ahi, bhi, alo, blo = ga.hi[i], gb.hi[j], ga.lo[i], gb.lo[j]
-    hov = np.minimum(ahi, bhi) - np.maximum(alo, blo)
-    span = np.maximum(ahi, bhi) - np.minimum(alo, blo)
-    aa, ba = ga.aabb[i], gb.aabb[j]
-    ov = ((aa[:, 0] <= ba[:, 2]) & (ba[:, 0] <= aa[:, 2]) & (aa[:, 1] <= ba[:, 3])
-          & (ba[:, 1] <= aa[:, 3]) & (hov > 0))
-    if ov.all():
-        inter = _intersection_area(ca, cb) * hov
+def _giou_block(G: np.ndarray, k: int, ov: np.ndarray | None = None) -> np.ndarray:
+    """3D GIoU of ``k`` gathered pairs ``G = [a[i] | b[j]]`` (:func:`_gather`); ``ov``: whether their
+    AABBs overlap, if known."""
+    h = G[_LO:_HI + 1]
+    lo_hi, hi_lo = np.minimum(h[:, :k], h[:, k:]), np.maximum(h[:, :k], h[:, k:])
+    hov = lo_hi[1] - hi_lo[0]
+    span = hi_lo[1] - lo_hi[0]
+    if ov is None:
+        box = G[_BOX]
+        ov = (box[0:2, :k] <= box[2:4, k:]) & (box[0:2, k:] <= box[2:4, :k])
+        ov = ov[0] & ov[1]
+    ov = ov & (hov > 0)
+    S = _rel_corners(G, k)
+    n_ov = np.count_nonzero(ov)
+    if n_ov == k:
+        inter = _clip_area(S, k) * hov
+    elif n_ov == 0:
+        inter = np.zeros(k)
+    elif k <= 256:  # clipping every pair costs less than selecting
+        inter = np.where(ov, _clip_area(S, k) * hov, 0.0)
     else:
-        inter = np.zeros(len(i))
-        if ov.any():
-            inter[ov] = _intersection_area(ca[ov], cb[ov]) * hov[ov]
-    union = ga.vol[i] + gb.vol[j] - inter
-    hull = _hull_area(ca, cb) * span
-    if union.min() > 0 and hull.min() > 0:  # the usual case: both divisions defined
+        inter = np.zeros(k)
+        inter[ov] = _clip_area(S[..., np.concatenate([ov, ov])], n_ov) * hov[ov]
+    union = G[_VOL, :k] + G[_VOL, k:] - inter
+    hull = _hull_area(S, k) * span
+    if np.count_nonzero(union > 0) == k and np.count_nonzero(hull > 0) == k:  # the usual case: both divisions defined
         return inter / union - (hull - union) / hull
     with np.errstate(divide="ignore", invalid="ignore"):
         iou = np.where(union > 0, inter / union, 0.0)
         return iou - np.where(hull > 0, (hull - union) / hull, 0.0)
+
+
+def _giou_table(F: np.ndarray, n: int, i: np.ndarray, j: np.ndarray, ov: np.ndarray | None = None) -> np.ndarray:
+    """3D GIoU of the pairs ``(i, j)`` of a :func:`_features` table over ``concat(a, b)``."""
+    step = _CHUNK // 2
+    if len(i) <= step:
+        return _giou_block(_gather(F, n, i, j), len(i), ov) if len(i) else np.zeros(0)
+    out = np.empty(len(i))
+    for s in range(0, len(i), step):
+        G = _gather(F, n, i[s:s + step], j[s:s + step])
+        out[s:s + G.shape[1] // 2] = _giou_block(G, G.shape[1] // 2, None if ov is None else ov[s:s + step])
+    return out
 
 
 def giou3d_pairs(a, b, i, j, frame: Frame = "camera") -> np.ndarray:
@@ -487,7 +619,7 @@ def giou3d_pairs(a, b, i, j, frame: Frame = "camera") -> np.ndarray:
     j = np.asarray(j, dtype=np.int64)
     if len(i) == 0:
         return np.zeros(0)
-    return _giou_geom(_Geom(a, frame), _Geom(b, frame), i, j)
+    return _giou_table(_features(np.concatenate([a, b]), frame), a.shape[0], i, j)
 
 
 def giou3d_matrix(a, b, frame: Frame = "camera") -> np.ndarray:
@@ -500,6 +632,13 @@ def giou3d_matrix(a, b, frame: Frame = "camera") -> np.ndarray:
     return giou3d_pairs(a, b, i, j, frame).reshape(n, m)
 
 
+@lru_cache(maxsize=64)
+def _all_pairs(n: int, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Row-major ``(i, j)`` of all ``n x m`` pairs and their :func:`_gather` columns."""
+    i, j = np.divmod(np.arange(n * m, dtype=np.int64), m)
+    return i, j, np.concatenate([i, j + n])
+
+
 def giou3d_candidates(a, b, threshold: float, frame: Frame = "camera"):
     """Sparse 3D GIoU: ``(i, j, giou)`` for every pair that can reach ``giou >= threshold``.
 
@@ -510,8 +649,8 @@ def giou3d_candidates(a, b, threshold: float, frame: Frame = "camera"):
     through the centres perpendicular to the centre line, and the far half of each box beyond
     its chord. So a pair is evaluated only if its AABBs overlap or
     ``d (r_a + r_b) <= (A_a + A_b) (1 / (1 + threshold) - 1 / 2)``; a sweep on AABBs grown by a
-    per-box bound of that distance finds them without an N x M array. Returned pairs may include
-    some below ``threshold``.
+    per-box bound of that distance finds them without an N x M array (small inputs: one dense
+    test). Returned pairs may include some below ``threshold``.
     """
     a, b = _prep(a, b, frame)
     n, m = a.shape[0], b.shape[0]
@@ -521,19 +660,35 @@ def giou3d_candidates(a, b, threshold: float, frame: Frame = "camera"):
         i, j = np.divmod(np.arange(n * m, dtype=np.int64), m)
         return i, j, giou3d_pairs(a, b, i, j, frame)
     k = max(1.0 / (1.0 + threshold) - 0.5, 0.0)
-    ga, gb = _Geom.pair(a, b, frame)
-    num, den = k * (ga.area + gb.area.max()), ga.rin + gb.rin.min()
-    if den.min() > 0 and np.isfinite(num).all():  # the usual case: no 0/0, no inf to map
+    F = _features(np.concatenate([a, b]), frame)
+    fa, fb = F[:, :n], F[:, n:]
+    num, den = k * (fa[_AREA] + fb[_AREA].max()), fa[_RIN] + fb[_RIN].min()
+    if np.count_nonzero(den > 0) == n and np.count_nonzero(np.isfinite(num)) == n:  # usual: no 0/0, no inf
         dmax = num / den
     else:
         with np.errstate(divide="ignore", invalid="ignore"):
             dmax = np.nan_to_num(num / den, nan=np.inf, posinf=np.inf)
-    box_a, box_b = ga.aabb, gb.aabb
-    i, j = candidate_pairs(box_a, box_b, margin=np.minimum(dmax, 1e12))
-    if len(i):
-        aa, bb = box_a[i], box_b[j]
-        ov = ((aa[:, 0] <= bb[:, 2]) & (bb[:, 0] <= aa[:, 2]) & (aa[:, 1] <= bb[:, 3]) & (bb[:, 1] <= aa[:, 3]))
-        d = np.sqrt(np.add.reduce((ga.centre[i] - gb.centre[j]) ** 2, axis=1))
-        keep = ov | (d * (ga.rin[i] + gb.rin[j]) <= k * (ga.area[i] + gb.area[j]) * (1 + 1e-9) + 1e-12)
+    margin = np.minimum(dmax, 1e12)
+    if n * m <= 4096:  # small: the same tests on all pairs, gathered in one call
+        i, j, cols = _all_pairs(n, m)
+        nm = n * m
+        g = F[8:19].take(cols, axis=1)  # rows _BOX .. _RIN
+        ga, gb = g[:, :nm], g[:, nm:]
+        mg = margin[i]
+        grown = (ga[0:2] - mg <= gb[2:4]) & (gb[0:2] <= ga[2:4] + mg)
+        ov = (ga[0:2] <= gb[2:4]) & (gb[0:2] <= ga[2:4])
+        ov = ov[0] & ov[1]
+        dc = np.square(ga[4:6] - gb[4:6])
+        close = np.sqrt(dc[0] + dc[1]) * (ga[10] + gb[10]) <= k * (ga[8] + gb[8]) * (1 + 1e-9) + 1e-12
+        keep = np.flatnonzero(grown[0] & grown[1] & (ov | close))
         i, j = i[keep], j[keep]
-    return i, j, _giou_geom(ga, gb, i, j)
+        return i, j, _giou_table(F, n, i, j, ov[keep])
+    i, j = candidate_pairs(np.ascontiguousarray(fa[_BOX].T), np.ascontiguousarray(fb[_BOX].T), margin=margin)
+    if len(i):
+        ga, gb = fa[8:19].take(i, axis=1), fb[8:19].take(j, axis=1)  # rows _BOX .. _RIN
+        ov = ((ga[0] <= gb[2]) & (gb[0] <= ga[2]) & (ga[1] <= gb[3]) & (gb[1] <= ga[3]))
+        dc = np.square(ga[4:6] - gb[4:6])
+        d = np.sqrt(dc[0] + dc[1])
+        keep = ov | (d * (ga[_RIN - 8] + gb[_RIN - 8]) <= k * (ga[_AREA - 8] + gb[_AREA - 8]) * (1 + 1e-9) + 1e-12)
+        i, j = i[keep], j[keep]
+    return i, j, _giou_table(F, n, i, j)
