@@ -24,7 +24,7 @@ from pure_ab_3d_mot.tracker import Ab3DMot
 # AB3DMOT's KITTI configuration: matcher, metric, threshold on the affinity, min_hits, max_age
 CONFIG = {"Car": (MatchingAlgorithm.HUNGARIAN, MetricKind.GIOU_3D, -0.2, 3, 2),
           "Pedestrian": (MatchingAlgorithm.GREEDY, MetricKind.GIOU_3D, -0.4, 1, 4),
-          "Cyclist": (MatchingAlgorithm.HUNGARIAN, MetricKind.DIST_3D, -6, 3, 4)}  # affinity = -distance
+          "Cyclist": (MatchingAlgorithm.HUNGARIAN, MetricKind.DIST_3D, -2, 3, 4)}  # affinity = -distance
 
 
 def frames_of(root: Path, cls: str, seq: str) -> list[dict]:

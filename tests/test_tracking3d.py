@@ -93,14 +93,16 @@ def test_registry_and_update_array():
     assert isinstance(make_tracker("ab3d"), AB3D)
 
 
-@pytest.mark.parametrize("cls", ["Car", "Pedestrian"])
-def test_ab3d_reproduces_ab3dmot_output(kitti_root, cls):
-    """Row-for-row parity with AB3DMOT's published output on the same PointRCNN file."""
+@pytest.mark.parametrize("seq", ["0000", "0004", "0020"])
+@pytest.mark.parametrize("cls", ["Car", "Pedestrian", "Cyclist"])
+def test_ab3d_reproduces_ab3dmot_output(kitti_root, cls, seq):
+    """Row-for-row parity with AB3DMOT's published output on the same PointRCNN file (0004 and
+    0020 need AB3DMOT's full-matrix assignment for Car; Cyclist its 2 m distance gate)."""
     root = kitti_root / "train"
-    n = read_kitti_labels(label_path(root, "0000")).n_frames
-    res = track_kitti_file(make_tracker_3d("ab3d", cls), pointrcnn_path(root, cls, "0000"), n_frames=n)
+    n = read_kitti_labels(label_path(root, seq)).n_frames
+    res = track_kitti_file(make_tracker_3d("ab3d", cls), pointrcnn_path(root, cls, seq), n_frames=n)
     ours = results_to_table(res)
-    ref = read_kitti_results(kitti_root / "reference" / "ab3dmot_train" / "0000.txt").of_type(cls)
+    ref = read_kitti_results(kitti_root / "reference" / "ab3dmot_train" / f"{seq}.txt").of_type(cls)
     assert len(ours) == len(ref)
     ob, rb = ours.by_frame(), ref.by_frame()
     assert sorted(ob) == sorted(rb)

@@ -6,8 +6,10 @@ block-diagonal form :class:`~trackkit.motion.kalman3d.BlockBox3DModel`), an affi
 between predicted tracks and detections, one assignment, and :class:`~trackkit.lifecycle.TrackBank`
 for birth / confirmation / deletion. Its published KITTI settings per class
 (:meth:`AB3DConfig.kitti`): Car GIoU >= -0.2 with Hungarian, min_hits 3, max_age 2;
-Pedestrian GIoU >= -0.4 greedy, min_hits 1, max_age 4; Cyclist centre distance <= 6 m
-Hungarian, min_hits 3, max_age 4. As in AB3DMOT, tracks are reported while
+Pedestrian GIoU >= -0.4 greedy, min_hits 1, max_age 4; Cyclist centre distance <= 2 m
+Hungarian, min_hits 3, max_age 4, each assignment solved on the full affinity matrix and
+thresholded afterwards (``assignment="full"``). With these, ``ab3d`` reproduces AB3DMOT's own
+output on the KITTI files here row for row (``tests/test_tracking3d.py``). As in AB3DMOT, tracks are reported while
 ``time_since_update < max_age`` (lost tracks with their predicted box) once they have
 ``min_hits`` detections (counting the birth one), or during the first ``min_hits`` frames.
 
@@ -23,11 +25,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.optimize import linear_sum_assignment
 
 from ..association.sparse import match_sparse
 from ..core import Detections, Tracks, TrackState
 from ..errors import InputError
-from ..geometry.boxes3d import Frame, candidate_pairs, giou3d_candidates, iou3d_pairs
+from ..geometry.boxes3d import (Frame, candidate_pairs, giou3d_candidates, giou3d_matrix, iou3d_matrix,
+                               iou3d_pairs)
 from ..lifecycle import LifecycleConfig, TrackBank, _float_field
 from ..motion.kalman3d import BlockBox3DModel, Box3DModel, Box3DNoise
 from . import register_tracker
@@ -145,6 +149,11 @@ class AB3DConfig:
         score_thresh: detections below are ignored (AB3DMOT: none, i.e. -inf).
         frame: "camera" (KITTI) or "lidar" box frame for the geometry.
         report_lost: report tracks not matched this frame with their predicted box (AB3DMOT: yes).
+        assignment: "admissible" solves the assignment over the admissible pairs only (exact for
+            the thresholded problem, sparse: scales to 10,000 boxes a frame); "full" is AB3DMOT's
+            rule: scipy's ``linear_sum_assignment`` on the dense affinity of all pairs, then the
+            pairs under the threshold are dropped (a pair the threshold rejects can still change
+            which other pairs the solver picks). The KITTI presets use "full" to reproduce AB3DMOT.
     """
 
     metric: str = "giou3d"
@@ -155,6 +164,7 @@ class AB3DConfig:
     score_thresh: float = -np.inf
     frame: str = "camera"
     report_lost: bool = True
+    assignment: str = "admissible"
 
     @classmethod
     def kitti(cls, class_name: str) -> AB3DConfig:
@@ -162,11 +172,11 @@ class AB3DConfig:
         table = {
             "Car": {"metric": "giou3d", "threshold": -0.2, "matcher": "jv", "min_hits": 3, "max_age": 2},
             "Pedestrian": {"metric": "giou3d", "threshold": -0.4, "matcher": "greedy", "min_hits": 1, "max_age": 4},
-            "Cyclist": {"metric": "dist3d", "threshold": 6.0, "matcher": "jv", "min_hits": 3, "max_age": 4},
+            "Cyclist": {"metric": "dist3d", "threshold": 2.0, "matcher": "jv", "min_hits": 3, "max_age": 4},
         }
         if class_name not in table:
             raise InputError(f"no KITTI setting for class {class_name!r}", field="class")
-        return cls(**table[class_name])
+        return cls(**table[class_name], assignment="full")
 
 
 _TENTATIVE = int(TrackState.TENTATIVE)  # a plain int: IntEnum attribute access costs a call per frame
@@ -284,12 +294,53 @@ class AB3D(Tracker3D):
     def _associate(self, dets, predicted):
         cfg = self.config
         if np.isfinite(cfg.score_thresh):
-            ok = np.nonzero(dets.scores >= cfg.score_thresh)[0]
+            ok = (dets.scores >= cfg.score_thresh).nonzero()[0]
         else:
             ok = np.arange(len(dets))
+        if cfg.assignment not in ("full", "admissible"):
+            raise InputError(f"assignment must be full or admissible, not {cfg.assignment!r}", field="assignment")
+        if cfg.assignment == "full" and cfg.matcher != "greedy":  # (greedy: the same either way)
+            pairs = self._full_assignment(dets, ok, predicted)
+            unmatched = np.ones(len(dets), dtype=bool)
+            unmatched[pairs[:, 1]] = False
+            born = unmatched.nonzero()[0]
+            return pairs, born[np.isin(born, ok)] if len(ok) < len(dets) else born
         i, j, c, limit = self._pairs(cfg.metric, cfg.threshold, dets, ok, predicted)
         pairs, _, unmatched = match_pairs(i, j, c, len(self.bank), len(dets), limit, cfg.matcher)
         return pairs, unmatched[np.isin(unmatched, ok)] if len(ok) < len(dets) else unmatched
+
+
+    def _full_assignment(self, dets, det_rows: np.ndarray, predicted: np.ndarray) -> np.ndarray:
+        """AB3DMOT's association: per class, ``linear_sum_assignment`` on the negated dense
+        affinity (detections x tracks, its orientation, so ties break as in AB3DMOT), then pairs
+        with affinity under the threshold dropped. Returns ``(K, 2)`` track row / det row."""
+        cfg, tc = self.config, self.bank.classes
+        dc = dets.classes[det_rows]
+        floor = -cfg.threshold if cfg.metric == "dist3d" else cfg.threshold  # affinity = -distance
+        out = []
+        for k in np.intersect1d(tc, dc).tolist():
+            ti, dj = (tc == k).nonzero()[0], det_rows[(dc == k).nonzero()[0]]
+            aff = affinity_matrix(cfg.metric, dets.boxes3d[dj], predicted[ti], cfg.frame)  # type: ignore[arg-type]
+            r, c = linear_sum_assignment(-aff)
+            keep = aff[r, c] >= floor
+            out.append(np.array((ti[c[keep]], dj[r[keep]])).T)
+        return np.concatenate(out).astype(np.int64).reshape(-1, 2) if out else np.zeros((0, 2), dtype=np.int64)
+
+
+def affinity_matrix(metric: str, a: np.ndarray, b: np.ndarray, frame: Frame = "camera") -> np.ndarray:
+    """Dense AB3DMOT affinity ``(len(a), len(b))``: GIoU / IoU, or minus the distance of the boxes'
+    geometric centres for ``dist3d`` (camera boxes store the bottom centre)."""
+    if metric == "giou3d":
+        return giou3d_matrix(a, b, frame)
+    if metric == "iou3d":
+        return iou3d_matrix(a, b, frame)
+    if metric == "dist3d":
+        pa, pb = a[:, :3].copy(), b[:, :3].copy()
+        if frame == "camera":
+            pa[:, 1] -= a[:, 5] / 2.0
+            pb[:, 1] -= b[:, 5] / 2.0
+        return -np.sqrt(((pa[:, None, :] - pb[None, :, :]) ** 2).sum(axis=2))
+    raise InputError(f"unknown 3D metric {metric!r}; choose giou3d, iou3d or dist3d", field="metric")
 
 
 class PerClassTracker3D:

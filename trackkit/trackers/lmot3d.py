@@ -75,7 +75,7 @@ class LMOT3DConfig:
                         "min_hits": 1, "max_age": 8, "report_lost": 1},
             "Pedestrian": {"metric": "giou3d", "high_score": 0.0, "threshold_high": -0.4, "threshold_low": -0.4,
                                "matcher": "greedy", "min_hits": 1, "max_age": 4, "report_lost": 0},
-            "Cyclist": {"metric": "dist3d", "high_score": 0.0, "threshold_high": 6.0, "threshold_low": 6.0,
+            "Cyclist": {"metric": "dist3d", "high_score": 0.0, "threshold_high": 2.0, "threshold_low": 2.0,
                             "min_hits": 3, "max_age": 4, "report_lost": 1},
         }
         if class_name not in table:
