@@ -27,10 +27,10 @@ import lap
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from speed_2d import load_mot_sequences  # noqa: E402
+from speed_2d import load_mot_sequences
 
-from trackkit.paths import data_root  # noqa: E402
-from trackkit.trackers import SORT  # noqa: E402
+from trackkit.paths import data_root
+from trackkit.trackers import SORT
 
 # float rows: 0-6 state (u v s r u' v' s'), 7-10 measured variances, 11-13 pos/vel covariances,
 # 14-16 velocity variances, 17 score; int rows: id, hits, streak, time since update, age, det row

@@ -18,8 +18,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry.boxes2d import (xyah_to_xyxy, xyah_to_xyxy_t, xysr_to_xyxy, xysr_to_xyxy_t, xyxy_to_xyah,
-                               xyxy_to_xyah_t, xyxy_to_xysr, xyxy_to_xysr_t)
+from ..geometry.boxes2d import (
+    xyah_to_xyxy,
+    xyah_to_xyxy_t,
+    xysr_to_xyxy,
+    xysr_to_xyxy_t,
+    xyxy_to_xyah,
+    xyxy_to_xyah_t,
+    xyxy_to_xysr,
+    xyxy_to_xysr_t,
+)
 
 
 def constant_velocity_matrices(n_pos: int, n_static: int = 0, dt: float = 1.0):
@@ -216,7 +224,7 @@ class _Compact:
 
     def from_dense(self, P: np.ndarray) -> np.ndarray:
         """``(N, d, d)`` -> ``(N, width)``; raises when ``P`` has entries outside the blocks."""
-        d, m, k = self.d, self.m, self.k
+        m, k = self.m, self.k
         out = np.empty((P.shape[0], self.width))
         out[:, :m] = P[:, np.arange(m), np.arange(m)]
         out[:, m:m + k] = P[:, np.arange(k), m + np.arange(k)]

@@ -30,8 +30,14 @@ from scipy.optimize import linear_sum_assignment
 from ..association.sparse import match_sparse
 from ..core import Detections, Tracks, TrackState
 from ..errors import InputError
-from ..geometry.boxes3d import (Frame, candidate_pairs, giou3d_candidates, giou3d_matrix, iou3d_matrix,
-                               iou3d_pairs)
+from ..geometry.boxes3d import (
+    Frame,
+    candidate_pairs,
+    giou3d_candidates,
+    giou3d_matrix,
+    iou3d_matrix,
+    iou3d_pairs,
+)
 from ..lifecycle import LifecycleConfig, TrackBank, _float_field
 from ..motion.kalman3d import BlockBox3DModel, Box3DModel, Box3DNoise
 from . import register_tracker
