@@ -120,8 +120,9 @@ class _Blocks:
     (state ``[q_0..q_{m-1}, v_0..v_{k-1}]``, ``H = [I 0]``) with diagonal ``Q``, ``R`` and ``P0``
     (SORT's model, the XYAH model) never couples two quantities: ``P`` holds only the
     ``(q_i, v_i)`` 2x2 blocks and the unmoving quantities' variances, so the filter's products
-    reduce to elementwise operations on strided views of the dense ``(N, d, d)`` array (which
-    stays the storage, as every user of ``P`` expects). Each entry is computed with the same
+    reduce to elementwise operations on strided views of the dense ``(N, d, d)`` array (for
+    callers that keep dense covariances: the public API, AMF; track banks keep the compact form of
+    :class:`_Compact`, which needs no structure check). Each entry is computed with the same
     floating-point operations in the same order as :class:`BatchKalman`'s dense path (zero
     products drop out exactly), so both give bit-identical results; a ``P`` with any other
     non-zero (e.g. after a rotating camera warp) or non-finite entry takes the dense path.
