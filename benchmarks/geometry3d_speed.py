@@ -22,6 +22,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _report import print_markdown_table
 
 import trackkit.geometry.boxes3d as current
 from trackkit._atomic import write_json
@@ -143,10 +144,7 @@ def main(argv=None) -> int:
     cols = ["function", "workload", "calls", "boxes_per_call", "us_per_call"]
     if base is not None:
         cols += ["us_per_call_old", "speedup", "identical"]
-    print("| " + " | ".join(cols) + " |")
-    print("|" + "---|" * len(cols))
-    for r in records:
-        print("| " + " | ".join(str(r[c]) for c in cols) + " |")
+    print_markdown_table(records, cols)
     if args.json:
         write_json(args.json, records)
     return 0

@@ -29,6 +29,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from speed_2d import load_mot_sequences
 
+from trackkit.geometry.boxes2d import xyxy_to_xysr_t
 from trackkit.paths import data_root
 from trackkit.trackers import SORT
 
@@ -105,7 +106,7 @@ class FusedSORT:
                     ri, ci = r[ok], c[ok]
                 if ri.shape[0]:
                     DK, FK = D[:, ri], F[:, ci]
-                    z = _xysr(DK)
+                    z = xyxy_to_xysr_t(DK[:4])
                     pmm, pv = FK[7:11], FK[11:14]
                     inv = pmm + _R
                     np.divide(1.0, inv, out=inv)
@@ -130,7 +131,7 @@ class FusedSORT:
                 DU = D[:, unmatched]
                 Fn = np.empty((18, u))
                 Fn[:] = _F0
-                Fn[0:4] = _xysr(DU)
+                Fn[0:4] = xyxy_to_xysr_t(DU[:4])
                 Fn[4:7] = 0.0
                 Fn[17] = DU[4]
                 In = np.zeros((6, u), dtype=np.int64)
@@ -162,16 +163,6 @@ def _boxes(F: np.ndarray) -> np.ndarray:
     out = np.empty((4, F.shape[1]))
     np.subtract(F[0:2], half, out=out[0:2])
     np.add(F[0:2], half, out=out[2:4])
-    return out
-
-
-def _xysr(D: np.ndarray) -> np.ndarray:
-    out = np.empty((4, D.shape[1]))
-    wh = D[2:4] - D[0:2]
-    np.multiply(wh[0], wh[1], out=out[2])
-    np.divide(wh[0], wh[1], out=out[3])
-    wh /= 2.0
-    np.add(D[0:2], wh, out=out[0:2])
     return out
 
 

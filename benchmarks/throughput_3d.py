@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _report import print_markdown_table
 
 from trackkit._atomic import write_json
 from trackkit.core import Detections
@@ -73,10 +74,7 @@ def main(argv=None) -> int:
                             "tracks_per_frame": round(tracks / frames, 1), "frames": int(frames)})
             print(records[-1], flush=True)
     cols = ("tracker", "boxes_per_frame", "us_per_frame", "us_per_box", "tracks_per_frame", "frames")
-    print("| " + " | ".join(cols) + " |")
-    print("|" + "---|" * len(cols))
-    for r in records:
-        print("| " + " | ".join(str(r[c]) for c in cols) + " |")
+    print_markdown_table(records, cols)
     if args.json:
         write_json(args.json, records)
     return 0
