@@ -27,6 +27,14 @@ def _finish(rows: np.ndarray, cols: np.ndarray, n_rows: int, n_cols: int):
     return pairs, (~row_used).nonzero()[0], (~col_used).nonzero()[0]
 
 
+def admissible_mask(cost: np.ndarray, limit: float) -> np.ndarray:
+    """Entries a matching may use: finite and at most ``limit`` (NaN never)."""
+    mask = cost <= limit  # False for NaN
+    if not np.isfinite(limit):
+        mask &= np.isfinite(cost)
+    return mask
+
+
 def _distinct(rows: np.ndarray, cols: np.ndarray, mask: np.ndarray) -> bool:
     """No row and no column repeats among the True entries ``(rows, cols)`` of ``mask``."""
     k = rows.shape[0]
@@ -77,9 +85,7 @@ def match(cost: np.ndarray, limit: float = np.inf, method: Method = "jv"):
     n_rows, n_cols = cost.shape
     if n_rows == 0 or n_cols == 0:
         return _EMPTY_PAIRS.copy(), np.arange(n_rows), np.arange(n_cols)
-    admissible = cost <= limit  # False for NaN
-    if not np.isfinite(limit):
-        admissible &= np.isfinite(cost)
+    admissible = admissible_mask(cost, limit)
     rows, cols = admissible.nonzero()
     if rows.shape[0] == 0:
         return _EMPTY_PAIRS.copy(), np.arange(n_rows), np.arange(n_cols)

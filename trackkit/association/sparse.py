@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..geometry.boxes2d import _safe_div
-from .matching import _distinct_minima, _finish, _lapjv
+from .matching import _distinct_minima, _finish, _lapjv, admissible_mask
 
 _EMPTY = np.zeros(0, dtype=np.int64)
 
@@ -67,9 +67,7 @@ def match_sparse(rows: np.ndarray, cols: np.ndarray, cost: np.ndarray, n_rows: i
     the rows and columns they touch, solved by :func:`.matching.match`'s exact paths (distinct
     minima, else ``lap.lapjv``).
     """
-    keep = cost <= limit  # False for NaN
-    if not np.isfinite(limit):
-        keep &= np.isfinite(cost)
+    keep = admissible_mask(cost, limit)
     rows, cols, cost = rows[keep], cols[keep], cost[keep]
     if rows.size == 0:
         return np.zeros((0, 2), dtype=np.int64), np.arange(n_rows), np.arange(n_cols)

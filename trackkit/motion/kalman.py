@@ -346,6 +346,47 @@ class BoxMotionModel(FieldMajorDefaults):
         return P if P.ndim == 3 else self._compact.to_dense(P)
 
 
+class _CompactBoxModel(BoxMotionModel):
+    """A box model with both covariance forms: the dispatch on ``P``'s form lives here once.
+
+    Subclasses give the dense steps (``_predict_dense``, ``_update_dense``, the filterpy-parity
+    path) and the field-major compact kernels (``initiate_compact_t``, ``predict_t``, ``update_t``);
+    the row-major compact methods transpose to the kernels, so both layouts run the same code.
+    """
+
+    _compact: _Compact
+
+    def _predict_dense(self, x: np.ndarray, P: np.ndarray):  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def _update_dense(self, x: np.ndarray, P: np.ndarray, boxes: np.ndarray):  # pragma: no cover
+        raise NotImplementedError
+
+    def initiate_compact(self, boxes: np.ndarray):
+        X, C = self.initiate_compact_t(np.ascontiguousarray(np.asarray(boxes, dtype=np.float64).T))
+        return X.T, C.T
+
+    def predict(self, x: np.ndarray, P: np.ndarray):
+        if P.ndim == 3:
+            return self._predict_dense(x, P)
+        x, P = x.copy(), P.copy()
+        self.predict_t(x.T, P.T)
+        return x, P
+
+    def predict_inplace(self, x: np.ndarray, P: np.ndarray) -> None:
+        if P.ndim == 3:
+            return super().predict_inplace(x, P)
+        self.predict_t(x.T, P.T)
+
+    def update(self, x: np.ndarray, P: np.ndarray, boxes: np.ndarray):
+        if x.shape[0] == 0:
+            return x, P
+        if P.ndim == 3:
+            return self._update_dense(x, P, boxes)
+        X, C = self.update_t(x.T, P.T, np.ascontiguousarray(np.asarray(boxes, dtype=np.float64).T))
+        return X.T, C.T
+
+
 @dataclass(frozen=True)
 class SortNoise:
     """SORT's published settings (Bewley et al. 2016, reference implementation defaults)."""
@@ -357,7 +398,7 @@ class SortNoise:
     process_area_velocity: float = 0.01  # Q[-1, -1] *= 0.01 (on top of the above)
 
 
-class SortBoxModel(BoxMotionModel):
+class SortBoxModel(_CompactBoxModel):
     """SORT's constant-velocity model on ``[u, v, s, r]`` (centre, area, aspect ratio)."""
 
     scale_velocity_index = 6
@@ -391,10 +432,6 @@ class SortBoxModel(BoxMotionModel):
         x[:, :4] = xyxy_to_xysr(boxes)
         return x, np.broadcast_to(self.P0, (n, 7, 7)).copy()
 
-    def initiate_compact(self, boxes: np.ndarray):
-        X, C = self.initiate_compact_t(np.ascontiguousarray(np.asarray(boxes, dtype=np.float64).T))
-        return X.T, C.T
-
     def initiate_compact_t(self, boxes_t: np.ndarray):
         n = boxes_t.shape[1]
         X = np.zeros((7, n))
@@ -403,20 +440,11 @@ class SortBoxModel(BoxMotionModel):
         C[...] = self._c0[:, None]
         return X, C
 
-    def predict(self, x: np.ndarray, P: np.ndarray):
-        if P.ndim == 2:
-            x, P = x.copy(), P.copy()
-            self.predict_t(x.T, P.T)
-            return x, P
+    def _predict_dense(self, x: np.ndarray, P: np.ndarray):
         # SORT: stop the area shrinking through zero before predicting
         x = x.copy()
         x[(x[:, 6] + x[:, 2]) <= 0, 6] = 0.0
         return self._blocks.predict(x, P, self._q, copy_x=False) or self.kf.predict(x, P)
-
-    def predict_inplace(self, x: np.ndarray, P: np.ndarray) -> None:
-        if P.ndim == 3:
-            return super().predict_inplace(x, P)
-        self.predict_t(x.T, P.T)
 
     def predict_t(self, X: np.ndarray, C: np.ndarray) -> None:
         shrink = (X[6] + X[2]) <= 0  # SORT: stop the area shrinking through zero
@@ -424,12 +452,7 @@ class SortBoxModel(BoxMotionModel):
             X[6, shrink] = 0.0
         self._compact.predict_t(X, C, self._q_meas, self._q_vel)
 
-    def update(self, x: np.ndarray, P: np.ndarray, boxes: np.ndarray):
-        if x.shape[0] == 0:
-            return x, P
-        if P.ndim == 2:
-            X, C = self.update_t(x.T, P.T, np.ascontiguousarray(np.asarray(boxes, dtype=np.float64).T))
-            return X.T, C.T
+    def _update_dense(self, x: np.ndarray, P: np.ndarray, boxes: np.ndarray):
         z = xyxy_to_xysr(boxes)
         return self._blocks.update(x, P, z, self._r) or self.kf.update(x, P, z)
 
@@ -454,7 +477,7 @@ class XYAHNoise:
     std_velocity: float = 1.0 / 160
 
 
-class XYAHBoxModel(BoxMotionModel):
+class XYAHBoxModel(_CompactBoxModel):
     """Constant velocity on ``[cx, cy, a, h]`` with noise proportional to the box height."""
 
     scale_velocity_index = 7
@@ -501,10 +524,6 @@ class XYAHBoxModel(BoxMotionModel):
         std[:, 6] = 1e-5
         return x, self._diag(std)
 
-    def initiate_compact(self, boxes: np.ndarray):
-        X, C = self.initiate_compact_t(np.ascontiguousarray(np.asarray(boxes, dtype=np.float64).T))
-        return X.T, C.T
-
     def initiate_compact_t(self, boxes_t: np.ndarray):
         z = xyxy_to_xyah_t(boxes_t)
         X = np.zeros((8, z.shape[1]))
@@ -516,19 +535,10 @@ class XYAHBoxModel(BoxMotionModel):
         C[:4], C[8:] = var[:4], var[4:]
         return X, C
 
-    def predict(self, x: np.ndarray, P: np.ndarray):
-        if P.ndim == 2:
-            x, P = x.copy(), P.copy()
-            self.predict_t(x.T, P.T)
-            return x, P
+    def _predict_dense(self, x: np.ndarray, P: np.ndarray):
         std = self._std(x[:, 3], self.noise.std_position, self.noise.std_velocity, 1e-2)
         std[:, 6] = 1e-5
         return self._blocks.predict(x, P, std ** 2) or self.kf.predict(x, P, self._diag(std))
-
-    def predict_inplace(self, x: np.ndarray, P: np.ndarray) -> None:
-        if P.ndim == 3:
-            return super().predict_inplace(x, P)
-        self.predict_t(x.T, P.T)
 
     def predict_t(self, X: np.ndarray, C: np.ndarray) -> None:
         std = self._std_t(X[3], self.noise.std_position, self.noise.std_velocity, 1e-2)
@@ -536,12 +546,7 @@ class XYAHBoxModel(BoxMotionModel):
         var = std ** 2  # from the state before the step, as the dense path
         self._compact.predict_t(X, C, var[:4], var[4:])
 
-    def update(self, x: np.ndarray, P: np.ndarray, boxes: np.ndarray):
-        if x.shape[0] == 0:
-            return x, P
-        if P.ndim == 2:
-            X, C = self.update_t(x.T, P.T, np.ascontiguousarray(np.asarray(boxes, dtype=np.float64).T))
-            return X.T, C.T
+    def _update_dense(self, x: np.ndarray, P: np.ndarray, boxes: np.ndarray):
         std = self._std(x[:, 3], self.noise.std_position, None, 1e-1)
         z = xyxy_to_xyah(boxes)
         return self._blocks.update(x, P, z, std ** 2) or self.kf.update(x, P, z, self._diag(std))

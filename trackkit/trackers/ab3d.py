@@ -82,6 +82,14 @@ class TrackBank3D(TrackBank):
         return super().spawn(_Dets3D(dets), det_rows, model)
 
 
+def _geometric_centres(boxes: np.ndarray, frame: Frame) -> np.ndarray:
+    """Box centres ``(N, 3)``; camera boxes store the bottom centre, so lift it by half the height."""
+    c = boxes[:, :3].copy()
+    if frame == "camera":
+        c[:, 1] -= boxes[:, 5] / 2.0
+    return c
+
+
 def affinity_pairs(metric: str, tracks3d: np.ndarray, dets3d: np.ndarray, threshold: float,
                    frame: Frame = "camera"):
     """Admissible track/detection pairs as ``(rows, cols, cost, limit)`` (sparse: never N x M).
@@ -101,10 +109,7 @@ def affinity_pairs(metric: str, tracks3d: np.ndarray, dets3d: np.ndarray, thresh
         ok = (g >= threshold) & (g > 0)
         return i[ok], j[ok], 1.0 - g[ok], limit
     if metric == "dist3d":  # between geometric centres (camera boxes store the bottom centre)
-        pt, pd = tracks3d[:, :3].copy(), dets3d[:, :3].copy()
-        if frame == "camera":
-            pt[:, 1] -= tracks3d[:, 5] / 2.0
-            pd[:, 1] -= dets3d[:, 5] / 2.0
+        pt, pd = _geometric_centres(tracks3d, frame), _geometric_centres(dets3d, frame)
         i, j = candidate_pairs(pt[:, [0, 2, 0, 2]], pd[:, [0, 2, 0, 2]], margin=threshold)
         d = np.sqrt(((pt[i] - pd[j]) ** 2).sum(axis=1))
         ok = d <= threshold
@@ -341,10 +346,7 @@ def affinity_matrix(metric: str, a: np.ndarray, b: np.ndarray, frame: Frame = "c
     if metric == "iou3d":
         return iou3d_matrix(a, b, frame)
     if metric == "dist3d":
-        pa, pb = a[:, :3].copy(), b[:, :3].copy()
-        if frame == "camera":
-            pa[:, 1] -= a[:, 5] / 2.0
-            pb[:, 1] -= b[:, 5] / 2.0
+        pa, pb = _geometric_centres(a, frame), _geometric_centres(b, frame)
         return -np.sqrt(((pa[:, None, :] - pb[None, :, :]) ** 2).sum(axis=2))
     raise InputError(f"unknown 3D metric {metric!r}; choose giou3d, iou3d or dist3d", field="metric")
 

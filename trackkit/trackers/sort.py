@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import lap
 import numpy as np
 
+from ..association.matching import _distinct
 from ..association.sparse import match_sparse, sparse_iou_distance
 from ..core import Detections, Tracks
 from ..geometry.boxes2d import iou_matrix
@@ -42,10 +43,10 @@ def sort_assignment(iou: np.ndarray, threshold: float) -> tuple[np.ndarray, np.n
     n_dets = iou.shape[0]
     if iou.size == 0:
         return np.zeros((0, 2), dtype=np.int64), np.arange(n_dets)
-    det, trk = (iou > threshold).nonzero()
-    k = det.shape[0]
+    above = iou > threshold
+    det, trk = above.nonzero()
     assigned = np.zeros(n_dets, dtype=bool)
-    if k and len(set(det.tolist())) == k == len(set(trk.tolist())):  # (sets: cheaper than 4 reductions)
+    if det.shape[0] and _distinct(det, trk, above):
         assigned[det] = True
         return np.array((det, trk)).T, (~assigned).nonzero()[0]
     _, x, _ = lap.lapjv(-iou, extend_cost=True)
