@@ -41,10 +41,10 @@ def record_calls(root: Path, seqs: list[str]) -> dict[str, list[tuple]]:
     cls_now = [""]
     real = current.giou3d_candidates
 
-    def spy(a, b, threshold, frame="camera"):
+    def spy(a, b, threshold, frame="camera", groups=None):
         calls.setdefault(cls_now[0], []).append((np.array(a, dtype=np.float64), np.array(b, dtype=np.float64),
                                                  float(threshold), frame))
-        return real(a, b, threshold, frame)
+        return real(a, b, threshold, frame, groups)
 
     for tracker, _, _ in RUNS:  # import the tracker modules, so that their references can be patched
         make_tracker_3d(tracker)

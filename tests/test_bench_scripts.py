@@ -30,3 +30,17 @@ def test_geometry3d_speed_records(kitti_root, tmp_path):
     recs = json.loads(out.read_text())
     assert recs and all({"function", "workload", "calls", "us_per_call"} <= set(x) for x in recs)
     assert any(x["function"] == "giou3d_candidates" and x["calls"] > 0 for x in recs)
+
+
+def test_kitti3d_records_online_and_batched_fps(kitti_root, tmp_path):
+    """The issue's record fields, plus ``fps_batch`` (the side-by-side run, checked equal to the online one)."""
+    out = tmp_path / "k3d.json"
+    r = _run(str(BENCH / "kitti3d.py"), "--data", str(kitti_root / "train"), "--seqs", "0000,0003",
+             "--classes", "Car,Cyclist", "--trackers", "lmot3d", "--evals", "3d@0.25", "--json", str(out))
+    assert r.returncode == 0, r.stderr
+    recs = json.loads(out.read_text())
+    fields = {"tracker", "class", "iou", "sAMOTA", "AMOTA", "MOTA", "MOTP", "IDS", "FRAG", "FP", "FN", "fps",
+              "fps_batch"}
+    assert len(recs) == 2 and all(set(x) == fields for x in recs)
+    assert all(x["tracker"] == "lmot3d" and x["fps"] > 0 and x["fps_batch"] > 0 for x in recs)
+    assert "fps_batch" in r.stdout

@@ -10,6 +10,7 @@ from hypothesis.extra.numpy import arrays
 from shapely.geometry import Polygon
 
 from trackkit.geometry.boxes3d import (
+    bev_aabb,
     bev_corners,
     bev_iou_matrix,
     box_volume,
@@ -263,3 +264,63 @@ def test_giou_of_a_pair_does_not_depend_on_the_other_pairs():
     g = giou3d_matrix(a, b)
     assert g[0, 1] == giou3d_matrix(a[:1], b[1:])[0, 0]
     np.testing.assert_allclose(g, _shapely_ref(a, b, "camera")[2], atol=1e-9)
+
+
+@settings(max_examples=30, deadline=None)
+@given(n=st.integers(1, 80), m=st.integers(1, 80), k=st.integers(1, 5), seed=st.integers(0, 2**31 - 1))
+def test_grouped_candidates_are_the_same_group_subset(n, m, k, seed):
+    """``groups``: exactly the ungrouped candidates whose labels agree, on the dense and the sweep path
+    (above 4096 pairs) alike, for AABB pairs, 3D GIoU candidates and 3D IoU pairs."""
+    _check_grouped(n, m, k, seed)
+
+
+@pytest.mark.parametrize("n, m, k", [(90, 95, 10), (100, 70, 1), (5, 5, 3)])
+def test_grouped_candidates_on_both_paths(n, m, k):
+    _check_grouped(n, m, k, n * m + k)  # 90 x 95 and 100 x 70 take the sweep, 5 x 5 the all-pairs path
+
+
+def _check_grouped(n, m, k, seed):
+    from trackkit.geometry.boxes3d import iou3d_pairs
+
+    rng = np.random.default_rng(seed)
+    a, b = _kitti_like_scene(rng, n, spread=40.0)[0], _kitti_like_scene(rng, m, spread=40.0)[0]
+    ga, gb = rng.integers(0, k, n), rng.integers(0, k, m)
+
+    def same_group(i, j):
+        return (ga[i] == gb[j]).nonzero()[0]
+
+    ab, bb = bev_aabb(a), bev_aabb(b)
+    for margin in (0.0, 2.5):
+        i, j = candidate_pairs(ab, bb, margin=margin)
+        gi, gj = candidate_pairs(ab, bb, margin=margin, groups=(ga, gb))
+        s = same_group(i, j)
+        assert set(zip(gi.tolist(), gj.tolist())) == set(zip(i[s].tolist(), j[s].tolist()))
+    for t in (-0.5, -0.2):
+        i, j, g = giou3d_candidates(a, b, t)
+        gi, gj, gg = giou3d_candidates(a, b, t, groups=(ga, gb))
+        assert (ga[gi] == gb[gj]).all()
+        full = dict(zip(zip(i.tolist(), j.tolist()), g.tolist()))
+        for p, v in zip(zip(gi.tolist(), gj.tolist()), gg.tolist()):
+            if p in full:  # the same value bit for bit (a pair's GIoU is independent of the call)
+                assert full[p] == v
+        # no same-group pair above the threshold is missed
+        above = {p for p, v in full.items() if v >= t and ga[p[0]] == gb[p[1]]}
+        assert above <= set(zip(gi.tolist(), gj.tolist()))
+    i, j, v = iou3d_pairs(a, b)
+    gi, gj, gv = iou3d_pairs(a, b, groups=(ga, gb))
+    s = same_group(i, j)
+    assert sorted(zip(gi.tolist(), gj.tolist(), gv.tolist())) == sorted(zip(i[s].tolist(), j[s].tolist(), v[s].tolist()))
+
+
+@pytest.mark.parametrize("frame", FRAMES)
+def test_a_pair_alone_gets_the_same_giou_bits(frame):
+    """Regression: with one pair the hull's edge sum ran over a contiguous column, where NumPy sums
+    pairwise, and differed from the same pair's value in a larger call in the last bit."""
+    import trackkit.geometry.boxes3d as b3
+
+    rng = np.random.default_rng(3)
+    a, b = _kitti_like_scene(rng, 30, spread=10.0)
+    i, j = np.divmod(np.arange(len(a) * len(b)), len(b))
+    together = b3.giou3d_pairs(a, b, i, j, frame)
+    alone = np.array([b3.giou3d_pairs(a, b, i[k:k + 1], j[k:k + 1], frame)[0] for k in range(len(i))])
+    assert np.array_equal(alone, together)

@@ -170,3 +170,57 @@ def test_cli_track_kitti_file_and_root(kitti_root, tmp_path):
     r = subprocess.run([sys.executable, "-m", "trackkit", "track", "--format", "kitti", str(bad), "-o",
                         str(tmp_path / "x.txt")], capture_output=True, text=True, check=False)
     assert r.returncode == 1 and f"{bad}:1:" in r.stderr
+
+
+_TRACK_FIELDS = ("ids", "boxes", "scores", "classes", "states", "det_index", "boxes3d", "velocities")
+
+
+def _same_tracks(a, b) -> bool:
+    return len(a) == len(b) and all(np.array_equal(getattr(x, f), getattr(y, f))
+                                    for x, y in zip(a, b) for f in _TRACK_FIELDS)
+
+
+def test_batched_tracking_equals_one_run_per_sequence():
+    """Sequences of different lengths, with empty frames, two classes each and ids starting at 1:
+    tracked side by side, every sequence gets exactly its own online output."""
+    from trackkit.trackers.run3d import track_batched
+
+    rng = np.random.default_rng(4)
+    seqs = []
+    for s, length in enumerate((12, 30, 1, 20)):
+        frames = []
+        for t in range(length):
+            boxes = _cars(t, 4) + rng.normal(0, 0.05, (4, 7)) + [0, 0, 30 * (s % 2), 0, 0, 0, 0]
+            keep = rng.random(4) > 0.25 if t % 7 else np.zeros(4, dtype=bool)  # misses, empty frames
+            d = _dets(boxes[keep], rng.normal(1.0, 1.5, int(keep.sum())))
+            frames.append(Detections(d.boxes, d.scores, np.where(np.arange(len(d)) % 2, 1, 2), boxes3d=d.boxes3d))
+        seqs.append(frames)
+    for make in (lambda: LMOT3D(LMOT3DConfig(max_age=1, report_lost=1)), lambda: AB3D(AB3DConfig(min_hits=1)),
+                 lambda: AB3D(AB3DConfig.kitti("Car"))):
+        online = []
+        for frames in seqs:
+            tr = make()
+            online.append([tr.update(d) for d in frames])
+        timer: list[float] = []
+        batched = track_batched(make(), seqs, timer)
+        assert len(timer) == 1 and timer[0] > 0
+        assert [len(b) for b in batched] == [len(f) for f in seqs]
+        for b, o in zip(batched, online):
+            assert _same_tracks(b, o)
+        for b in batched:  # ids renumbered per sequence: each starts at 1
+            assert min((int(t.ids.min()) for t in b if len(t)), default=1) == 1
+        assert sum(len(t) for t in batched[1]) > 20  # not a trivial case
+
+
+@pytest.mark.parametrize("name", ["ab3d", "lmot3d"])
+def test_batched_kitti_run_equals_the_online_run(kitti_root, name):
+    from trackkit.trackers.run3d import track_kitti_batched
+
+    root, seqs = kitti_root / "train", ["0000", "0004"]
+    classes = ["Car", "Pedestrian", "Cyclist"]
+    run = track_kitti_root(lambda c: make_tracker_3d(name, c), root, seqs, classes)
+    for c in classes:
+        results, seconds, frames = track_kitti_batched(lambda c: make_tracker_3d(name, c), root, seqs, c)
+        assert frames == run.frames[c] and seconds > 0
+        for seq in seqs:
+            assert _same_tracks(results[seq], run.per_class[(seq, c)]), (c, seq)

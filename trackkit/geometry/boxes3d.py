@@ -196,11 +196,15 @@ def centre_distance_matrix(a, b, frame: Frame = "camera", bev: bool = False) -> 
     return np.sqrt((d ** 2).sum(-1))
 
 
-def candidate_pairs(box_a: np.ndarray, box_b: np.ndarray, margin: float | np.ndarray = 0.0):
+def candidate_pairs(box_a: np.ndarray, box_b: np.ndarray, margin: float | np.ndarray = 0.0,
+                    groups: tuple[np.ndarray, np.ndarray] | None = None):
     """Index pairs ``(i, j)`` whose ``(umin, vmin, umax, vmax)`` boxes overlap (grown by ``margin``).
 
     Sort-and-sweep on ``umin``: cost ``O((N + M) log M + candidates)``, never an ``N x M`` array.
-    ``margin`` may be a scalar or per-row ``(N,)`` growth of ``box_a``.
+    ``margin`` may be a scalar or per-row ``(N,)`` growth of ``box_a``. With ``groups = (ga, gb)``
+    (int labels, e.g. classes or sequences) only pairs of the same group are returned, from one
+    sweep: each group is moved along ``u`` to its own stretch, far enough that no grown box
+    reaches the next, and the exact test then runs on the original coordinates.
     """
     n, m = box_a.shape[0], box_b.shape[0]
     if n == 0 or m == 0:
@@ -213,11 +217,28 @@ def candidate_pairs(box_a: np.ndarray, box_b: np.ndarray, margin: float | np.nda
         ok = ((a_lo[:, None] <= box_b[None, :, 2]) & (box_b[None, :, 0] <= a_hi[:, None])
               & ((box_a[:, 1] - margin)[:, None] <= box_b[None, :, 3])
               & (box_b[None, :, 1] <= (box_a[:, 3] + margin)[:, None]))
+        if groups is not None:
+            ok &= groups[0][:, None] == groups[1][None, :]
         i, j = np.nonzero(ok)
         return i.astype(np.int64), j.astype(np.int64)
-    order = np.argsort(box_b[:, 0], kind="stable")
-    bmin_sorted = box_b[order, 0]
-    max_extent = float((box_b[:, 2] - box_b[:, 0]).max())
+    b_lo = box_b[:, 0]
+    if groups is not None:
+        lo = min(float(a_lo.min()), float(b_lo.min()))
+        hi = max(float(a_hi.max()), float(box_b[:, 2].max()))
+        if not (np.isfinite(lo) and np.isfinite(hi)):
+            raise ValueError("candidate_pairs with groups needs finite boxes and margins")
+        keys, inv = np.unique(np.concatenate([groups[0], groups[1]]), return_inverse=True)
+        stride = 2.0 * (hi - lo) + 1.0  # one stretch per group, separated by more than any reach
+        shift = (inv * stride).astype(np.float64)
+        slack = 1e-9 * (abs(lo) + abs(hi) + stride * len(keys))  # rounding of the shifted values
+        a_lo, a_hi = a_lo + shift[:n] - slack, a_hi + shift[:n] + slack
+        b_lo = b_lo + shift[n:]
+        b_hi = box_b[:, 2] + shift[n:]
+    else:
+        b_hi = box_b[:, 2]
+    order = np.argsort(b_lo, kind="stable")
+    bmin_sorted = b_lo[order]
+    max_extent = float((b_hi - b_lo).max())
     # b overlaps a in u  =>  b.umin in [a_lo - extent_b, a_hi]
     start = np.searchsorted(bmin_sorted, a_lo - max_extent, side="left")
     stop = np.searchsorted(bmin_sorted, a_hi, side="right")
@@ -229,6 +250,8 @@ def candidate_pairs(box_a: np.ndarray, box_b: np.ndarray, margin: float | np.nda
     mg = margin[i]
     ok = ((box_b[j, 2] >= box_a[i, 0] - mg) & (box_b[j, 0] <= box_a[i, 2] + mg)
           & (box_b[j, 3] >= box_a[i, 1] - mg) & (box_b[j, 1] <= box_a[i, 3] + mg))
+    if groups is not None:
+        ok &= groups[0][i] == groups[1][j]
     return i[ok], j[ok]
 
 
@@ -311,6 +334,7 @@ def _columns(S: np.ndarray, s: int, e: int, k: int) -> np.ndarray:
     return np.concatenate([S[..., s:e], S[..., k + s:k + e]], axis=-1)
 
 
+_DIRECT_PAIRS = 25  # up to this many pairs, giou3d_candidates evaluates all of them (no bound tests)
 _GATHER_MAX = 64  # up to this many pairs, operand blocks are built by one gather with a cached index
 _SUB = 2048  # pairs per kernel call (bounds the memory of the (16 | 160, pairs) operand blocks)
 
@@ -469,6 +493,8 @@ def _hull_part(S: np.ndarray, k: int) -> np.ndarray:
         tie_edge = ok.all(axis=0) & (dd > tol) & ~dup[_HULL_ENDS[:, 0]] & ~dup[_HULL_ENDS[:, 1]]
         edge = np.where(ties, tie_edge, edge)
     contrib = np.where(edge, contrib.reshape(_NE, k), 0.0)
+    if k == 1:  # a (40, 1) column is contiguous, where NumPy's sum is pairwise: keep it sequential
+        return 0.5 * np.cumsum(contrib[:, 0])[-1:]
     return 0.5 * np.add.reduce(contrib, axis=0)  # sequential over the edges
 
 
@@ -512,8 +538,8 @@ def bev_intersection_pairs(a, b, i, j, frame: Frame = "camera") -> np.ndarray:
                                np.asarray(i, dtype=np.int64), np.asarray(j, dtype=np.int64))
 
 
-def _bev_candidates(a, b, frame):
-    return candidate_pairs(bev_aabb(a, frame), bev_aabb(b, frame))
+def _bev_candidates(a, b, frame, groups=None):
+    return candidate_pairs(bev_aabb(a, frame), bev_aabb(b, frame), groups=groups)
 
 
 def bev_iou_matrix(a, b, frame: Frame = "camera") -> np.ndarray:
@@ -528,14 +554,15 @@ def bev_iou_matrix(a, b, frame: Frame = "camera") -> np.ndarray:
     return out
 
 
-def iou3d_pairs(a, b, frame: Frame = "camera", i=None, j=None):
+def iou3d_pairs(a, b, frame: Frame = "camera", i=None, j=None, groups: tuple[np.ndarray, np.ndarray] | None = None):
     """3D IoU of candidate pairs: returns ``(i, j, iou)`` for pairs that overlap (sparse form).
 
-    With ``i, j`` given, exactly those pairs are evaluated (zeros where they do not overlap).
+    With ``i, j`` given, exactly those pairs are evaluated (zeros where they do not overlap);
+    otherwise, with ``groups = (ga, gb)``, only pairs of the same group are searched.
     """
     a, b = _prep(a, b, frame)
     if i is None:
-        i, j = _bev_candidates(a, b, frame)
+        i, j = _bev_candidates(a, b, frame, groups)
         given = False
     else:
         i = np.asarray(i, dtype=np.int64)
@@ -639,8 +666,10 @@ def _all_pairs(n: int, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return i, j, np.concatenate([i, j + n])
 
 
-def giou3d_candidates(a, b, threshold: float, frame: Frame = "camera"):
-    """Sparse 3D GIoU: ``(i, j, giou)`` for every pair that can reach ``giou >= threshold``.
+def giou3d_candidates(a, b, threshold: float, frame: Frame = "camera",
+                      groups: tuple[np.ndarray, np.ndarray] | None = None):
+    """Sparse 3D GIoU: ``(i, j, giou)`` for every pair that can reach ``giou >= threshold``
+    (with ``groups = (ga, gb)``: only pairs of the same group, e.g. class).
 
     Pairs left out provably have a lower GIoU. For BEV-disjoint boxes the GIoU is at most
     ``(A_a + A_b) / H - 1`` (volumes over the hull prism, both bounded with the taller height),
@@ -656,8 +685,13 @@ def giou3d_candidates(a, b, threshold: float, frame: Frame = "camera"):
     n, m = a.shape[0], b.shape[0]
     if n == 0 or m == 0:
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0)
-    if threshold <= -1.0:
-        i, j = np.divmod(np.arange(n * m, dtype=np.int64), m)
+    if threshold <= -1.0 or n * m <= _DIRECT_PAIRS:  # every pair (tiny inputs: cheaper than the bound's tests)
+        i, j, cols = _all_pairs(n, m)
+        if groups is not None:
+            same = (groups[0][i] == groups[1][j]).nonzero()[0]
+            i, j, cols = i[same], j[same], np.concatenate([i[same], j[same] + n])
+        if n * m <= _DIRECT_PAIRS:
+            return i, j, _giou_block(_features(np.concatenate([a, b]), frame).take(cols, axis=1), len(i))
         return i, j, giou3d_pairs(a, b, i, j, frame)
     k = max(1.0 / (1.0 + threshold) - 0.5, 0.0)
     F = _features(np.concatenate([a, b]), frame)
@@ -680,10 +714,14 @@ def giou3d_candidates(a, b, threshold: float, frame: Frame = "camera"):
         ov = ov[0] & ov[1]
         dc = np.square(ga[4:6] - gb[4:6])
         close = np.sqrt(dc[0] + dc[1]) * (ga[10] + gb[10]) <= k * (ga[8] + gb[8]) * (1 + 1e-9) + 1e-12
-        keep = np.flatnonzero(grown[0] & grown[1] & (ov | close))
+        ok = grown[0] & grown[1] & (ov | close)
+        if groups is not None:
+            ok &= groups[0][i] == groups[1][j]
+        keep = np.flatnonzero(ok)
         i, j = i[keep], j[keep]
         return i, j, _giou_table(F, n, i, j, ov[keep])
-    i, j = candidate_pairs(np.ascontiguousarray(fa[_BOX].T), np.ascontiguousarray(fb[_BOX].T), margin=margin)
+    i, j = candidate_pairs(np.ascontiguousarray(fa[_BOX].T), np.ascontiguousarray(fb[_BOX].T), margin=margin,
+                           groups=groups)
     if len(i):
         ga, gb = fa[8:19].take(i, axis=1), fb[8:19].take(j, axis=1)  # rows _BOX .. _RIN
         ov = ((ga[0] <= gb[2]) & (gb[0] <= ga[2]) & (ga[1] <= gb[3]) & (gb[1] <= ga[3]))

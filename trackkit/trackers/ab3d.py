@@ -91,26 +91,28 @@ def _geometric_centres(boxes: np.ndarray, frame: Frame) -> np.ndarray:
 
 
 def affinity_pairs(metric: str, tracks3d: np.ndarray, dets3d: np.ndarray, threshold: float,
-                   frame: Frame = "camera"):
+                   frame: Frame = "camera", groups: tuple[np.ndarray, np.ndarray] | None = None):
     """Admissible track/detection pairs as ``(rows, cols, cost, limit)`` (sparse: never N x M).
 
     ``giou3d`` / ``iou3d``: cost ``1 - affinity``, admissible when the affinity is ``>= threshold``
     (limit ``1 - threshold``); ``dist3d``: distance of the boxes' geometric centres (as AB3DMOT),
     admissible when ``<= threshold`` metres. Only candidate pairs are evaluated (AABB sweep with a provable GIoU bound, see
-    :func:`~trackkit.geometry.boxes3d.giou3d_candidates`).
+    :func:`~trackkit.geometry.boxes3d.giou3d_candidates`). With ``groups = (track labels,
+    detection labels)`` only pairs with equal labels (classes, or sequences tracked side by side)
+    are considered, all groups in one search.
     """
     limit = float(threshold) if metric == "dist3d" else 1.0 - float(threshold)
     if metric == "giou3d":
-        i, j, g = giou3d_candidates(tracks3d, dets3d, threshold, frame)
+        i, j, g = giou3d_candidates(tracks3d, dets3d, threshold, frame, groups)
         ok = g >= threshold
         return i[ok], j[ok], 1.0 - g[ok], limit
     if metric == "iou3d":
-        i, j, g = iou3d_pairs(tracks3d, dets3d, frame)
+        i, j, g = iou3d_pairs(tracks3d, dets3d, frame, groups=groups)
         ok = (g >= threshold) & (g > 0)
         return i[ok], j[ok], 1.0 - g[ok], limit
     if metric == "dist3d":  # between geometric centres (camera boxes store the bottom centre)
         pt, pd = _geometric_centres(tracks3d, frame), _geometric_centres(dets3d, frame)
-        i, j = candidate_pairs(pt[:, [0, 2, 0, 2]], pd[:, [0, 2, 0, 2]], margin=threshold)
+        i, j = candidate_pairs(pt[:, [0, 2, 0, 2]], pd[:, [0, 2, 0, 2]], margin=threshold, groups=groups)
         d = np.sqrt(((pt[i] - pd[j]) ** 2).sum(axis=1))
         ok = d <= threshold
         return i[ok], j[ok], d[ok], limit
@@ -198,9 +200,15 @@ _EMPTY_TRACKS = Tracks(np.zeros(0, dtype=np.int64), np.zeros((0, 4)), np.zeros(0
 
 
 class Tracker3D:
-    """Shared frame loop of the 3D trackers: predict, associate (subclass), update, birth, report."""
+    """Shared frame loop of the 3D trackers: predict, associate (subclass), update, birth, report.
+
+    After each :meth:`update`, ``born_ids`` / ``born_rows`` are the ids of the tracks started
+    that frame and the detection rows they started from.
+    """
 
     config: AB3DConfig
+    born_ids: np.ndarray = np.zeros(0, dtype=np.int64)
+    born_rows: np.ndarray = np.zeros(0, dtype=np.int64)
 
     def __init__(self, noise: Box3DNoise | None = None) -> None:
         self.model = BlockBox3DModel(noise or Box3DNoise())
@@ -226,24 +234,15 @@ class Tracker3D:
         """Admissible ``(track rows, det rows, cost, limit)`` of the same class."""
         tc, dc = self.bank.classes, dets.classes[det_rows]
         limit = float(threshold) if metric == "dist3d" else 1.0 - float(threshold)
-        parts = []
         if len(tc) and len(dc):
             lo = tc.min()
-            if lo == tc.max() == dc.min() == dc.max():  # one class (the per-class KITTI case)
-                i, j, c, _ = affinity_pairs(metric, predicted, dets.boxes3d[det_rows], threshold,
-                                            self.config.frame)  # type: ignore[arg-type]
-                return i, det_rows[j], c, limit
-            for k in np.intersect1d(tc, dc).tolist():  # one candidate search per shared class
-                ti, dj = (tc == k).nonzero()[0], (dc == k).nonzero()[0]
-                i, j, c, _ = affinity_pairs(metric, predicted[ti], dets.boxes3d[det_rows[dj]], threshold,
-                                            self.config.frame)  # type: ignore[arg-type]
-                parts.append((ti[i], det_rows[dj[j]], c))
-        if not parts:
-            e = np.zeros(0, dtype=np.int64)
-            return e, e, np.zeros(0), limit
-        if len(parts) == 1:
-            return (*parts[0], limit)
-        return (*(np.concatenate([p[q] for p in parts]) for q in range(3)), limit)
+            one = lo == tc.max() == dc.min() == dc.max()  # one class (the per-class KITTI case)
+            i, j, c, _ = affinity_pairs(metric, predicted, dets.boxes3d[det_rows], threshold,
+                                        self.config.frame,  # type: ignore[arg-type]
+                                        None if one else (tc, dc))  # several: one class-aware search
+            return i, det_rows[j], c, limit
+        e = np.zeros(0, dtype=np.int64)
+        return e, e, np.zeros(0), limit
 
     def update(self, dets: Detections | None = None) -> Tracks:
         """Advance one frame with this frame's detections (``boxes3d`` required; may be empty)."""
@@ -254,12 +253,14 @@ class Tracker3D:
         self.frame_count += 1
         bank = self.bank
         if not len(bank) and not len(dets):  # nothing to track: nothing changes (most frames of rare classes)
+            self.born_ids = self.born_rows = _EMPTY_TRACKS.ids
             return _EMPTY_TRACKS
         bank.predict(self.model)
         predicted = self.model.boxes(bank.x) if len(bank) else np.zeros((0, 7))
         pairs, born = self._associate(dets, predicted)
         bank.update(pairs[:, 0], dets, pairs[:, 1], self.model)
-        bank.spawn(dets, np.sort(born), self.model)
+        self.born_rows = np.sort(born)
+        self.born_ids = bank.spawn(dets, self.born_rows, self.model)
         bank.step_states(self.lifecycle)
         report = bank.state != _TENTATIVE
         if self.frame_count <= self.config.min_hits:  # as AB3DMOT: no warm-up at the sequence start

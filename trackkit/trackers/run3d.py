@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from ..core import Tracks
+from ..core import Detections, Tracks
 from ..errors import InputError
 from ..io.kitti import (
     KITTI_CLASSES,
@@ -28,6 +28,8 @@ __all__ = [
     "KittiRun",
     "make_tracker_3d",
     "results_to_table",
+    "track_batched",
+    "track_kitti_batched",
     "track_kitti_file",
     "track_kitti_root",
 ]
@@ -78,6 +80,71 @@ def track_kitti_file(tracker, det_path: str | Path | KittiTable, n_frames: int |
     return out
 
 
+def track_batched(tracker, sequences: Sequence[Sequence[Detections]],
+                  timer: list[float] | None = None) -> list[list[Tracks]]:
+    """Track several independent sequences side by side with one tracker; per sequence, the
+    same ``[Tracks]`` as tracking it alone from a fresh tracker.
+
+    Offline throughput: at a few boxes per frame a 3D frame costs NumPy's fixed per-call
+    overhead, so step ``t`` of every sequence goes through the tracker as one frame, each
+    detection's class replaced by ``sequence * stride + class``. Association never pairs
+    different classes (:meth:`Tracker3D._pairs`, one class-aware search), motion and life cycle
+    are per track, so the sequences do not interact; ids are renumbered per sequence in birth
+    order, as a fresh tracker numbers them (``tests/test_tracking3d.py`` checks the outputs
+    against one run per sequence). ``tracker`` must start empty (as after ``reset()``) and be a
+    :class:`~trackkit.trackers.ab3d.Tracker3D`; ``sequences[s][t]`` are the detections of frame
+    ``t`` of sequence ``s``. ``timer`` receives the seconds spent tracking and splitting the
+    outputs (building the merged inputs is excluded, like file parsing in :func:`track_kitti_file`).
+    """
+    from .ab3d import Tracker3D
+
+    if not isinstance(tracker, Tracker3D):
+        raise InputError("batched tracking needs a 3D tracker (ab3d or lmot3d)", field="tracker")
+    n_seq = len(sequences)
+    if n_seq == 0:
+        return []
+    stride = 1 + max((int(d.classes.max()) for seq in sequences for d in seq if len(d)), default=0)
+    if (stride - 1) < 0:
+        raise InputError("class ids must be >= 0 for batched tracking", field="classes")
+    steps = max(len(seq) for seq in sequences)
+    merged = []
+    for t in range(steps):
+        parts = [(s, seq[t]) for s, seq in enumerate(sequences) if t < len(seq) and len(seq[t])]
+        if not parts:
+            merged.append(Detections.empty(with_3d=True))
+            continue
+        cat = [np.concatenate([getattr(d, f) for _, d in parts]) for f in ("boxes", "scores", "boxes3d", "index")]
+        keys = np.concatenate([d.classes + s * stride for s, d in parts])
+        merged.append(Detections(cat[0], cat[1], keys, boxes3d=cat[2], index=cat[3],
+                                 has_2d=all(d.has_2d for _, d in parts)))
+    out: list[list[Tracks]] = [[] for _ in range(n_seq)]
+    lengths = np.array([len(seq) for seq in sequences])
+    local_of = np.zeros(1024, dtype=np.int64)  # global id -> id within its sequence
+    born = np.zeros(n_seq, dtype=np.int64)
+    t0 = time.perf_counter()
+    for t, dets in enumerate(merged):
+        res = tracker.update(dets)
+        ids = tracker.born_ids
+        if len(ids):
+            seq_of = dets.classes[tracker.born_rows] // stride  # non-decreasing: inputs are grouped
+            rank = np.arange(len(ids)) - np.searchsorted(seq_of, seq_of)
+            if ids[-1] >= len(local_of):
+                local_of = np.concatenate([local_of, np.zeros(max(len(local_of), int(ids[-1]) + 1), dtype=np.int64)])
+            local_of[ids] = born[seq_of] + rank + 1
+            born += np.bincount(seq_of, minlength=n_seq)
+        seq_of = res.classes // stride
+        order = np.argsort(seq_of, kind="stable")  # bank order kept within each sequence
+        bounds = np.searchsorted(seq_of[order], np.arange(n_seq + 1))
+        fields = (local_of[res.ids[order]], res.boxes[order], res.scores[order], res.classes[order] % stride,
+                  res.states[order], res.det_index[order], res.boxes3d[order], res.velocities[order])
+        for s in (t < lengths).nonzero()[0].tolist():
+            a, b = bounds[s], bounds[s + 1]
+            out[s].append(Tracks(*(f[a:b] for f in fields)))
+    if timer is not None:
+        timer.append(time.perf_counter() - t0)
+    return out
+
+
 @dataclass
 class KittiRun:
     """Results of :func:`track_kitti_root`: per sequence the tracks of all classes, and timing."""
@@ -85,6 +152,30 @@ class KittiRun:
     results: dict[str, list[tuple[int, Tracks]]] = field(default_factory=dict)
     seconds: dict[str, float] = field(default_factory=dict)  # per class, tracker-only
     frames: dict[str, int] = field(default_factory=dict)  # per class
+    per_class: dict[tuple[str, str], list[Tracks]] = field(default_factory=dict)  # (seq, class): ids from 1
+
+
+def _sequence_length(root: Path, seq: str, table: KittiTable) -> int:
+    """Frames of a sequence: the label file's when present, else the detection file's."""
+    lp = label_path(root, seq)
+    return max(read_kitti_labels(lp).n_frames if lp.is_file() else 0, table.n_frames)
+
+
+def track_kitti_batched(tracker_factory: Callable[[str], Any], root: str | Path, seqs: Sequence[str],
+                        class_name: str) -> tuple[dict[str, list[Tracks]], float, int]:
+    """One class of several KITTI sequences tracked side by side (:func:`track_batched`).
+
+    Returns ``({seq: [Tracks per frame]}, tracker-only seconds, frames)``; the frames are the ones
+    :func:`track_kitti_root` tracks, and the outputs equal its per-class ones.
+    """
+    root = Path(root)
+    frames = []
+    for seq in seqs:
+        table = read_pointrcnn(pointrcnn_path(root, class_name, seq))
+        frames.append([d for _, d in iter_kitti_detections(table, n_frames=_sequence_length(root, seq, table))])
+    timer: list[float] = []
+    out = track_batched(tracker_factory(class_name), frames, timer)
+    return dict(zip(seqs, out)), timer[0], sum(len(f) for f in frames)
 
 
 def track_kitti_root(tracker_factory: Callable[[str], Any], root: str | Path, seqs: Sequence[str] | None = None,
@@ -107,16 +198,15 @@ def track_kitti_root(tracker_factory: Callable[[str], Any], root: str | Path, se
         if c not in KITTI_CLASSES:
             raise InputError(f"unknown KITTI class {c!r}", field="classes")
     for seq in seqs:
-        lp = label_path(root, seq)
-        n_lab = read_kitti_labels(lp).n_frames if lp.is_file() else 0
         merged: dict[int, list[Tracks]] = {}
         id_offset = 0  # ids unique across the classes of one sequence file
         for c in classes:
             table = read_pointrcnn(pointrcnn_path(root, c, seq))
             timer: list[float] = []
-            res = track_kitti_file(tracker_factory(c), table, max(n_lab, table.n_frames), timer=timer)
+            res = track_kitti_file(tracker_factory(c), table, _sequence_length(root, seq, table), timer=timer)
             run.seconds[c] = run.seconds.get(c, 0.0) + timer[0]
             run.frames[c] = run.frames.get(c, 0) + len(res)
+            run.per_class[(seq, c)] = [t for _, t in res]
             top = 0
             for f, t in res:
                 if len(t):
