@@ -224,3 +224,20 @@ def test_batched_kitti_run_equals_the_online_run(kitti_root, name):
         assert frames == run.frames[c] and seconds > 0
         for seq in seqs:
             assert _same_tracks(results[seq], run.per_class[(seq, c)]), (c, seq)
+
+
+@pytest.mark.parametrize("metric", ["giou3d", "iou3d", "dist3d"])
+def test_affinity_blocks_equal_the_per_label_matrices(metric):
+    from trackkit.trackers.ab3d import affinity_blocks, affinity_matrix
+
+    rng = np.random.default_rng(8)
+    a = _cars(0, 12) + rng.normal(0, 0.5, (12, 7))
+    b = a[rng.permutation(12)][:9] + rng.normal(0, 0.3, (9, 7))
+    ga, gb = rng.integers(0, 4, 12), rng.integers(1, 6, 9)
+    blocks = affinity_blocks(metric, a, b, ga, gb)
+    shared = np.intersect1d(ga, gb)
+    assert len(blocks) == len(shared)
+    for k, (rows, cols, aff) in zip(shared.tolist(), blocks):
+        assert np.array_equal(rows, (ga == k).nonzero()[0]) and np.array_equal(cols, (gb == k).nonzero()[0])
+        assert np.array_equal(aff, affinity_matrix(metric, a[rows], b[cols]))  # bit for bit
+    assert affinity_blocks(metric, a, b, np.zeros(12, int), np.ones(9, int)) == []

@@ -35,6 +35,7 @@ from ..geometry.boxes3d import (
     candidate_pairs,
     giou3d_candidates,
     giou3d_matrix,
+    giou3d_pairs,
     iou3d_matrix,
     iou3d_pairs,
 )
@@ -330,9 +331,9 @@ class AB3D(Tracker3D):
         dc = dets.classes[det_rows]
         floor = -cfg.threshold if cfg.metric == "dist3d" else cfg.threshold  # affinity = -distance
         out = []
-        for k in np.intersect1d(tc, dc).tolist():
-            ti, dj = (tc == k).nonzero()[0], det_rows[(dc == k).nonzero()[0]]
-            aff = affinity_matrix(cfg.metric, dets.boxes3d[dj], predicted[ti], cfg.frame)  # type: ignore[arg-type]
+        for dj, ti, aff in affinity_blocks(cfg.metric, dets.boxes3d[det_rows], predicted, dc, tc,
+                                           cfg.frame):  # type: ignore[arg-type]
+            dj = det_rows[dj]
             r, c = linear_sum_assignment(-aff)
             keep = aff[r, c] >= floor
             out.append(np.array((ti[c[keep]], dj[r[keep]])).T)
@@ -350,6 +351,39 @@ def affinity_matrix(metric: str, a: np.ndarray, b: np.ndarray, frame: Frame = "c
         pa, pb = _geometric_centres(a, frame), _geometric_centres(b, frame)
         return -np.sqrt(((pa[:, None, :] - pb[None, :, :]) ** 2).sum(axis=2))
     raise InputError(f"unknown 3D metric {metric!r}; choose giou3d, iou3d or dist3d", field="metric")
+
+
+def affinity_blocks(metric: str, a: np.ndarray, b: np.ndarray, ga: np.ndarray, gb: np.ndarray,
+                    frame: Frame = "camera") -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Per label shared by ``ga`` and ``gb`` (ascending): ``(rows of a, rows of b, dense affinity)``,
+    each block the :func:`affinity_matrix` of those rows, with the values of all blocks computed in
+    one call (a pair's value does not depend on the other pairs of the call)."""
+    if len(a) == 0 or len(b) == 0:
+        return []
+    if ga.min() == ga.max() == gb.min() == gb.max():  # one label: one block
+        return [(np.arange(len(a)), np.arange(len(b)), affinity_matrix(metric, a, b, frame))]
+    i, j = (ga[:, None] == gb[None, :]).nonzero()  # row-major: each label's block in matrix order
+    if len(i) == 0:
+        return []
+    if metric == "giou3d":
+        values = giou3d_pairs(a, b, i, j, frame)
+    elif metric == "iou3d":
+        values = iou3d_pairs(a, b, frame, i, j)[2]
+    elif metric == "dist3d":
+        pa, pb = _geometric_centres(a, frame), _geometric_centres(b, frame)
+        values = -np.sqrt(((pa[i] - pb[j]) ** 2).sum(axis=1))
+    else:
+        raise InputError(f"unknown 3D metric {metric!r}; choose giou3d, iou3d or dist3d", field="metric")
+    label = ga[i]
+    order = np.argsort(label, kind="stable")
+    starts = np.flatnonzero(np.r_[True, label[order][1:] != label[order][:-1]])
+    bounds = np.r_[starts, len(order)].tolist()
+    out = []
+    for s, e in zip(bounds[:-1], bounds[1:]):
+        sel = order[s:e]
+        rows, cols = np.unique(i[sel]), np.unique(j[sel])
+        out.append((rows, cols, values[sel].reshape(len(rows), len(cols))))
+    return out
 
 
 class PerClassTracker3D:
