@@ -23,6 +23,7 @@ tracker per class (:class:`PerClassTracker3D`).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import pairwise
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -379,7 +380,7 @@ def affinity_blocks(metric: str, a: np.ndarray, b: np.ndarray, ga: np.ndarray, g
     starts = np.flatnonzero(np.r_[True, label[order][1:] != label[order][:-1]])
     bounds = np.r_[starts, len(order)].tolist()
     out = []
-    for s, e in zip(bounds[:-1], bounds[1:]):
+    for s, e in pairwise(bounds):
         sel = order[s:e]
         rows, cols = np.unique(i[sel]), np.unique(j[sel])
         out.append((rows, cols, values[sel].reshape(len(rows), len(cols))))
