@@ -216,11 +216,16 @@ class BlockBox3DModel(Box3DModel, FieldMajorDefaults):
 
     def predict_t(self, X: np.ndarray, P: np.ndarray) -> None:
         dt = self._dt
-        X[:3] += X[7:] * dt
-        X[3] = _wrap(X[3])
         D, C, V = P[:3], P[7:10], P[10:]
-        cv = C + V * dt
-        D[...] = (D + C * dt) + cv * dt + self._q_col[:3]
+        if dt == 1.0:  # the same values without the (exact) products by 1
+            X[:3] += X[7:]
+            cv = C + V
+            D[...] = (D + C) + cv + self._q_col[:3]
+        else:
+            X[:3] += X[7:] * dt
+            cv = C + V * dt
+            D[...] = (D + C * dt) + cv * dt + self._q_col[:3]
+        X[3] = _wrap(X[3])
         P[3:7] += self._q_col[3:]
         C[...] = cv
         V += self._qv_col

@@ -50,7 +50,7 @@ __all__ = ["AB3D", "AB3DConfig", "PerClassTracker3D", "Tracker3D", "affinity_pai
 class _Dets3D:
     """The view of :class:`Detections` the track bank sees: ``boxes`` are the 3D boxes."""
 
-    __slots__ = ("boxes", "boxes2d", "classes", "embeddings", "index", "scores")
+    __slots__ = ("_boxes_t", "boxes", "boxes2d", "classes", "embeddings", "index", "scores")
 
     def __init__(self, dets: Detections) -> None:
         self.boxes = dets.boxes3d
@@ -59,10 +59,13 @@ class _Dets3D:
         self.classes = dets.classes
         self.index = dets.index
         self.embeddings = None
+        self._boxes_t = None
 
     @property
     def boxes_t(self) -> np.ndarray:
-        return np.ascontiguousarray(self.boxes.T)
+        if self._boxes_t is None:  # once per frame: update and spawn both gather from it
+            self._boxes_t = np.ascontiguousarray(self.boxes.T)
+        return self._boxes_t
 
 
 class TrackBank3D(TrackBank):
@@ -78,10 +81,10 @@ class TrackBank3D(TrackBank):
         return {"det_boxes2d": dets.boxes2d[det_rows]}
 
     def update(self, rows, dets, det_rows, model, embedding_momentum=None) -> None:  # type: ignore[override]
-        super().update(rows, _Dets3D(dets), det_rows, model)
+        super().update(rows, dets if isinstance(dets, _Dets3D) else _Dets3D(dets), det_rows, model)
 
     def spawn(self, dets, det_rows, model):  # type: ignore[override]
-        return super().spawn(_Dets3D(dets), det_rows, model)
+        return super().spawn(dets if isinstance(dets, _Dets3D) else _Dets3D(dets), det_rows, model)
 
 
 def _geometric_centres(boxes: np.ndarray, frame: Frame) -> np.ndarray:
@@ -260,9 +263,10 @@ class Tracker3D:
         bank.predict(self.model)
         predicted = self.model.boxes(bank.x) if len(bank) else np.zeros((0, 7))
         pairs, born = self._associate(dets, predicted)
-        bank.update(pairs[:, 0], dets, pairs[:, 1], self.model)
+        d3 = _Dets3D(dets)
+        bank.update(pairs[:, 0], d3, pairs[:, 1], self.model)
         self.born_rows = np.sort(born)
-        self.born_ids = bank.spawn(dets, self.born_rows, self.model)
+        self.born_ids = bank.spawn(d3, self.born_rows, self.model)
         bank.step_states(self.lifecycle)
         report = bank.state != _TENTATIVE
         if self.frame_count <= self.config.min_hits:  # as AB3DMOT: no warm-up at the sequence start
