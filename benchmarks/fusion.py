@@ -25,6 +25,11 @@ own boundary): the FP-SVM drops a box below the 2% quantile of the training TPs'
 supply a box one member drops. Both were chosen on the training sequences' leave-one-sequence-out results
 (KITTI Car and MOT15), so only held-out runs test them independently.
 
+Options beyond the defaults (measured in ``benchmarks/RESULTS.md``, issue 6): ``--features relative+score+track``
+(track length and mean track score from the result file), ``--union-rule mean|both`` (SVM-Union keeps a group
+when its members' mean FP-SVM margin is positive; ``both`` adds ``svm-union-mean`` rows), and the members
+``lmot-hi`` / ``lmot-xyah-hi`` (LMOT starting tracks at 0.5, SORT's score floor) via ``--members``.
+
 Usage::
 
     python benchmarks/fusion.py --data ../shared/data/kitti/train --json kitti.json
@@ -61,13 +66,17 @@ from trackkit.trackers import make_tracker
 # scores or the sigmoid of PointRCNN's logits; LMOT applies its own two thresholds (0.3 / 0.1).
 MEMBERS = {
     "kitti": {"sort": ("sort", {}, 0.5), "sort-age3": ("sort", {"max_age": 3, "min_hits": 1}, 0.5),
-              "lmot": ("lmot", {}, 0.0), "lmot-xyah": ("lmot", {"motion": "xyah"}, 0.0)},
+              "lmot": ("lmot", {}, 0.0), "lmot-xyah": ("lmot", {"motion": "xyah"}, 0.0),
+              # not default: LMOT starting / first-stage matching tracks at 0.5, the floor SORT gets
+              "lmot-hi": ("lmot", {"high_thresh": 0.5, "new_track_thresh": 0.5}, 0.0),
+              "lmot-xyah-hi": ("lmot", {"motion": "xyah", "high_thresh": 0.5, "new_track_thresh": 0.5}, 0.0)},
     "mot15": {"sort": ("sort", {}, -np.inf), "sort-age3": ("sort", {"max_age": 3, "min_hits": 1}, -np.inf),
               "lmot": ("lmot", {}, -np.inf), "lmot-xyah": ("lmot", {"motion": "xyah"}, -np.inf)},
 }
 FEATURE_SETS = {"seed": FeatureConfig(), "relative": FeatureConfig(height="relative"),
                 "score": FeatureConfig(det_score=True),
-                "relative+score": FeatureConfig(height="relative", det_score=True)}
+                "relative+score": FeatureConfig(height="relative", det_score=True),
+                "relative+score+track": FeatureConfig(height="relative", det_score=True, track=True)}
 
 
 @dataclass
@@ -155,7 +164,8 @@ def evaluate(seq: Seq, res) -> tuple[dict, np.ndarray]:
 
 
 def features(seq: Seq, res, cfg: FeatureConfig) -> np.ndarray:
-    return context_features(res.frames, res.boxes, seq.det_frames, seq.det_boxes, cfg, seq.det_scores)
+    return context_features(res.frames, res.boxes, seq.det_frames, seq.det_boxes, cfg, seq.det_scores,
+                            res.ids, res.scores)
 
 
 def record(seq: Seq, method: str, tracker: str, raw: dict, **extra) -> dict:
@@ -170,10 +180,13 @@ def record(seq: Seq, method: str, tracker: str, raw: dict, **extra) -> dict:
 
 
 def experiment(test: list[Seq], train: list[Seq] | None, members: dict, fcfg: FeatureConfig,
-               svm: FPConfig, union_tp_loss: float | None = None, log=print) -> list[dict]:
+               svm: FPConfig, union_tp_loss: float | None = None, log=print, union_rule: str = "any"
+               ) -> list[dict]:
     """Run members, FP-SVMs and the three combinations; ``train=None`` means leave-one-sequence-out.
 
     ``union_tp_loss``: operating point of the FP-SVMs inside SVM-Union (default: the same as fp-svm).
+    ``union_rule``: ``"any"`` (seed), ``"mean"`` (group-mean margin, ``combine(margins=...)``) or
+    ``"both"`` (``svm-union`` with the seed's rule plus ``svm-union-mean`` records).
     """
     recs = []
     all_seqs = test + ([] if train is None else train)
@@ -204,7 +217,8 @@ def experiment(test: list[Seq], train: list[Seq] | None, members: dict, fcfg: Fe
                     fitted = train_fp_classifier(X, y, svm, feature_names(fcfg, True), groups=groups)
                 keep[id(seq), tname] = fitted.keep(cache[id(seq), tname][2])
                 union_model = fitted if union_tp_loss is None else fitted.at_tp_loss(union_tp_loss)
-                keep_union[id(seq), tname] = union_model.keep(cache[id(seq), tname][2])
+                keep_union[id(seq), tname] = (union_model.decision_function(cache[id(seq), tname][2])
+                                              - union_model.threshold)
     log(f"  FP-SVMs trained in {time.perf_counter() - t0:.1f} s")
     names = list(members)
     fused_name = "+".join(names)
@@ -220,9 +234,16 @@ def experiment(test: list[Seq], train: list[Seq] | None, members: dict, fcfg: Fe
                                FP_removed_pct=100.0 * float((~k[lab == 0]).sum()) / n_fp if n_fp else None,
                                TP_lost_pct=100.0 * float((~k[lab == 1]).sum()) / n_tp if n_tp else None))
         runs = [seq.runs[t] for t in names]
-        for method in ("union", "intersection", "svm-union"):
-            masks = [keep_union[id(seq), t] for t in names] if method == "svm-union" else None
-            fused = combine(runs, method, keep=masks)
+        methods = {"any": ("union", "intersection", "svm-union"), "mean": ("union", "intersection", "svm-union"),
+                   "both": ("union", "intersection", "svm-union", "svm-union-mean")}[union_rule]
+        for method in methods:
+            margins = [keep_union[id(seq), t] for t in names]
+            if method == "svm-union-mean" or (method == "svm-union" and union_rule == "mean"):
+                fused = combine(runs, "svm-union", margins=margins)
+            elif method == "svm-union":
+                fused = combine(runs, method, keep=[m > 0 for m in margins])
+            else:
+                fused = combine(runs, method)
             raw, _ = evaluate(seq, fused)
             recs.append(record(seq, method, fused_name, raw))
     return recs
@@ -248,7 +269,7 @@ def aggregate(recs: list[dict]) -> list[dict]:
             d = np.array([r["MOTA"] - member_mota[ds, cls, r["seq"], tracker] for r in rows])
             mean["MOTA_better"], mean["MOTA_worse"] = int((d > 0.05).sum()), int((d < -0.05).sum())
             mean["MOTA_equal"] = len(rows) - mean["MOTA_better"] - mean["MOTA_worse"]
-        if method in ("union", "intersection", "svm-union"):
+        if method in ("union", "intersection", "svm-union", "svm-union-mean"):
             best = np.array([max(member_mota[ds, cls, r["seq"], t] for t in tracker.split("+")) for r in rows])
             d = np.array([r["MOTA"] for r in rows]) - best
             mean["MOTA_vs_best_member_better"] = int((d > 0.05).sum())
@@ -282,7 +303,7 @@ def print_tables(agg: list[dict], file=sys.stdout) -> None:
         print(f"\n### {ds} {cls} ({n} sequences; mean over sequences, pooled MOTA in brackets)\n", file=file)
         print("| method | tracker | MOTA | IDF1 | FP | FN | IDs | -% FP | -% TP | MOTA +/-/= |", file=file)
         print("|---|---|---|---|---|---|---|---|---|---|", file=file)
-        order = {"member": 0, "fp-svm": 1, "union": 2, "intersection": 3, "svm-union": 4}
+        order = {"member": 0, "fp-svm": 1, "union": 2, "intersection": 3, "svm-union": 4, "svm-union-mean": 5}
         rows.sort(key=lambda r: (order[r["method"]] > 1, r["tracker"] if order[r["method"]] <= 1 else "",
                                  order[r["method"]]))
         for r in rows:
@@ -319,7 +340,12 @@ def main(argv=None) -> int:
     ap.add_argument("--tp-loss-weight", choices=("box", "sequence"), default="box",
                     help="count the training TPs of the operating-point quantile per box (default) or give every "
                          "training sequence equal weight, so the loss is the mean over sequences (FPConfig)")
-    ap.add_argument("--members", default=None, help="comma list of member names (default: all)")
+    ap.add_argument("--union-rule", choices=("any", "mean", "both"), default="any",
+                    help="svm-union keeps a group if any member's FP-SVM keeps its box (seed, default), or if "
+                         "the members' mean decision margin is positive (mean); both: report the mean rule as "
+                         "extra svm-union-mean rows")
+    ap.add_argument("--members", default=None,
+                    help="comma list of member names (default: sort, sort-age3, lmot, lmot-xyah)")
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
 
@@ -329,9 +355,9 @@ def main(argv=None) -> int:
     default_train = shared / "kitti" / "train" if kind == "kitti" else shared / "mot15"
     train_root = args.train_data or default_train
     classes = [c.strip() for c in args.classes.split(",") if c.strip()] if kind == "kitti" else ["Pedestrian"]
-    members = MEMBERS[kind]
+    members = {k: v for k, v in MEMBERS[kind].items() if not k.endswith("-hi")}
     if args.members:
-        members = {k: members[k] for k in args.members.split(",")}
+        members = {k: MEMBERS[kind][k] for k in args.members.split(",")}
     loso = train_root.resolve() == root.resolve()
     fcfg = FEATURE_SETS[args.features]
     if args.svm_boundary:
@@ -343,7 +369,7 @@ def main(argv=None) -> int:
           f"{'leave-one-sequence-out' if loso else f'on {train_root}'}")
     test = load_sequences(root, kind, args.seqs, classes)
     train = None if loso else load_sequences(train_root, kind, None, classes)
-    recs = experiment(test, train, members, fcfg, svm, args.union_tp_loss)
+    recs = experiment(test, train, members, fcfg, svm, args.union_tp_loss, union_rule=args.union_rule)
     agg = aggregate(recs)
     print_tables(agg)
     if args.json:
@@ -351,7 +377,7 @@ def main(argv=None) -> int:
         for r in flat:
             r.update(train_root=str(train_root), loso=loso, features=args.features, C=args.C,
                      max_tp_loss=args.max_tp_loss, union_tp_loss=args.union_tp_loss,
-                     tp_loss_weight=args.tp_loss_weight)
+                     tp_loss_weight=args.tp_loss_weight, union_rule=args.union_rule)
         from trackkit._atomic import write_json
 
         write_json(args.json, flat)

@@ -42,3 +42,20 @@ def test_fusion_benchmark_records(mot15_root, tmp_path, capsys):
     mean = next(r for r in recs if r["seq"] == "mean" and r["method"] == "member" and r["tracker"] == "sort")
     assert mean["MOTA"] == np.mean([member[s, "sort"]["MOTA"] for s in ("TUD-Stadtmitte", "KITTI-13")])
     assert "| svm-union |" in capsys.readouterr().out
+
+
+def test_fusion_benchmark_track_features_and_mean_rule(mot15_root, tmp_path):
+    bench = _load()
+    out = tmp_path / "g.json"
+    assert bench.main(["--data", str(mot15_root), "--seqs", "TUD-Stadtmitte", "KITTI-13", "--members", "sort,lmot",
+                       "--max-train", "1500", "--features", "relative+score+track", "--C", "0.1",
+                       "--union-rule", "both", "--json", str(out)]) == 0
+    recs = [r for r in json.loads(out.read_text()) if r["seq"] not in ("mean", "all")]
+    assert {r["method"] for r in recs} == {"member", "fp-svm", "union", "intersection", "svm-union",
+                                           "svm-union-mean"}
+    assert all(r["features"] == "relative+score+track" and r["union_rule"] == "both" for r in recs)
+    assert len(recs) == 2 * (2 * 2 + 4)
+    # with the track features the FP-SVM still only removes boxes
+    member = {(r["seq"], r["tracker"]): r for r in recs if r["method"] == "member"}
+    for r in (r for r in recs if r["method"] == "fp-svm"):
+        assert r["FP"] <= member[r["seq"], r["tracker"]]["FP"] and r["FN"] >= member[r["seq"], r["tracker"]]["FN"]

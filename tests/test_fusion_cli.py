@@ -85,3 +85,20 @@ def test_cli_errors(results, tmp_path, capsys):
     assert "bad.txt:1" in capsys.readouterr().err
     assert not (tmp_path / "y.txt").exists()
     assert main(["fp-train", "--pred", a, "--gt", a, b, "-o", str(tmp_path / "m.npz")]) == 1
+
+
+def test_track_feature_model_through_cli(results, mot15_root):
+    out, paths = results
+    model = out / "sort_track.npz"
+    assert main(["fp-train", "--pred", *[str(paths["sort", s]) for s in SEQS],
+                 "--gt", *[str(mot15_root / s / "gt.txt") for s in SEQS],
+                 "--track-features", "--max-train", "1500", "-o", str(model)]) == 0
+    m = FPModel.load(model)
+    assert m.feature_names == ("height", "overlap", "crowdedness", "track_length", "track_score")
+    seq = "TUD-Stadtmitte"
+    fused_path = out / "svm_union_track.txt"
+    assert main(["fuse", str(paths["sort", seq]), str(paths["lmot", seq]), "-o", str(fused_path),
+                 "--method", "svm-union", "--model", str(model)]) == 0
+    preds = [read_mot(paths[n, seq], "result") for n in ("sort", "lmot")]
+    keep = [m.keep(m.features(p.frames, p.boxes, ids=p.ids, scores=p.scores)) for p in preds]
+    assert len(read_mot(fused_path, "result")) == len(combine(preds, "svm-union", keep=keep))

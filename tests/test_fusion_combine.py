@@ -104,3 +104,40 @@ def test_svm_union_with_model_drops_small_boxes():
     np.testing.assert_allclose(fused.boxes, [[0, 0, 10, 40]])
     with pytest.raises(InputError, match="models"):
         svm_union([a, b], [model, model, model])
+
+
+def test_svm_union_mean_margin_rule():
+    # frame 1: one object seen by both trackers; a keeps it narrowly (+0.2), b rejects it (-1.0):
+    # any-rule keeps a's box, the mean rule (-0.4) drops the group. A lone box of a with +0.1 stays.
+    a = _table([(1, 1, 0, 0, 10, 10), (1, 2, 100, 0, 110, 10)])
+    b = _table([(1, 3, 0, 0, 10, 10)])
+    m_a, m_b = np.array([0.2, 0.1]), np.array([-1.0])
+    seed_rule = combine([a, b], "svm-union", keep=[m_a > 0, m_b > 0])
+    assert len(seed_rule) == 2
+    mean_rule = combine([a, b], "svm-union", margins=[m_a, m_b])
+    np.testing.assert_allclose(mean_rule.boxes, [[100, 0, 110, 10]])
+    # when the mean is positive the group keeps both members' boxes (averaged position)
+    both = combine([a, b], "svm-union", margins=[np.array([1.0, 0.1]), np.array([-0.5])])
+    assert len(both) == 2 and both.support.tolist() == [2, 1]
+    with pytest.raises(InputError, match="not both"):
+        combine([a, b], "svm-union", keep=[m_a > 0, m_b > 0], margins=[m_a, m_b])
+    with pytest.raises(InputError, match="margins"):
+        combine([a, b], "svm-union", margins=[m_a, m_b[:0]])
+    with pytest.raises(InputError, match="only used by svm-union"):
+        combine([a, b], "union", margins=[m_a, m_b])
+
+
+def test_svm_union_model_with_track_features_needs_ids():
+    # one support vector on (height, overlap, crowdedness, track_length, track_score): long tracks positive
+    from trackkit.fusion.features import FeatureConfig
+
+    model = FPModel(mean=np.zeros(5), scale=np.ones(5), support_vectors=np.array([[10.0, 0, 0, np.log(3), 0]]),
+                    dual_coef=np.array([1.0]), intercept=-0.5, gamma=0.5,
+                    feature_names=("height", "overlap", "crowdedness", "track_length", "track_score"),
+                    feature_config=FeatureConfig(track=True))
+    a = _table([(1, 1, 0, 0, 10, 10), (2, 1, 0, 0, 10, 10), (3, 1, 0, 0, 10, 10), (2, 5, 100, 0, 110, 10)])
+    fused = svm_union([a], model)           # track 5 (one row) is dropped, track 1 (three rows) kept
+    assert len(fused) == 3 and np.all(fused.boxes[:, 0] == 0)
+    assert len(svm_union([a], model, rule="mean")) == 3
+    with pytest.raises(InputError, match="track"):
+        model.features(a.frames, a.boxes)

@@ -7,7 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from trackkit.errors import InputError
-from trackkit.fusion.features import FeatureConfig, context_features, frame_pairs
+from trackkit.fusion.features import FeatureConfig, context_features, feature_names, frame_pairs
 
 
 def _reference(frames, boxes, det_frames=None, det_boxes=None, sigma_scale=2.0):
@@ -114,3 +114,23 @@ def test_bad_input_is_reported():
         context_features([1, 2], np.zeros((1, 4)))
     with pytest.raises(InputError, match="dets"):
         context_features([1], np.zeros((1, 4)), det_frames=[1])
+
+
+def test_track_features_by_hand():
+    # track 7 has three rows (scores 0.9, 0.6, 0.3), track 2 one row: log length and mean score per row
+    boxes = np.array([[0, 0, 10, 20], [1, 0, 11, 20], [2, 0, 12, 20], [50, 0, 60, 30.0]])
+    frames = np.array([1, 2, 3, 2])
+    ids = np.array([7, 7, 7, 2])
+    scores = np.array([0.9, 0.6, 0.3, 0.8])
+    cfg = FeatureConfig(track=True)
+    f = context_features(frames, boxes, config=cfg, ids=ids, scores=scores)
+    assert feature_names(cfg, with_dets=False) == ("height", "overlap", "crowdedness", "track_length",
+                                                   "track_score")
+    np.testing.assert_allclose(f[:, 3], np.log([3, 3, 3, 1]))
+    np.testing.assert_allclose(f[:, 4], [0.6, 0.6, 0.6, 0.8])
+    # the first three columns are those of the configuration without track features
+    np.testing.assert_array_equal(f[:, :3], context_features(frames, boxes))
+    with pytest.raises(InputError, match="track ids"):
+        context_features(frames, boxes, config=cfg)
+    with pytest.raises(InputError, match="track ids for"):
+        context_features(frames, boxes, config=cfg, ids=ids[:3], scores=scores[:3])

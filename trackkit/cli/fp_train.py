@@ -34,6 +34,8 @@ def register(sub) -> None:
                    help="height feature relative to the sequence's median box height (transfers across cameras)")
     p.add_argument("--det-score", action="store_true",
                    help="add the best supporting detection's score as a feature (needs --dets)")
+    p.add_argument("--track-features", action="store_true",
+                   help="add the track context of the result file (log track length, mean track score)")
     p.add_argument("--max-tp-loss", type=float, default=None,
                    help="operating point: drop a box only below the decision value that loses this fraction of "
                         "training TPs, measured out-of-fold over the sequences (e.g. 0.03; default: SVM boundary)")
@@ -52,7 +54,8 @@ def run(args: argparse.Namespace) -> int:
     if args.det_score and args.dets is None:
         raise InputError("--det-score needs --dets", field="--det-score")
     gamma = args.gamma if args.gamma == "scale" else float(args.gamma)
-    fcfg = FeatureConfig(height="relative" if args.relative_height else "pixels", det_score=args.det_score)
+    fcfg = FeatureConfig(height="relative" if args.relative_height else "pixels", det_score=args.det_score,
+                         track=args.track_features)
     if args.max_tp_loss is not None and not 0.0 <= args.max_tp_loss < 1.0:
         raise InputError(f"--max-tp-loss must be in [0, 1), got {args.max_tp_loss}", field="--max-tp-loss")
     cfg = FPConfig(C=args.C, gamma=gamma, max_train=args.max_train, features=fcfg, max_tp_loss=args.max_tp_loss)
@@ -65,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
         key = f"{k}:{args.pred[k]}"
         feats[key] = context_features(res.frames, res.boxes, None if det is None else det.frames,
                                       None if det is None else det.boxes, fcfg,
-                                      None if det is None else det.scores)
+                                      None if det is None else det.scores, res.ids, res.scores)
         labels[key] = label_mot(gt, res)
         print(f"{args.pred[k]}: {int((labels[key] == 1).sum())} TP, {int((labels[key] == 0).sum())} FP, "
               f"{int((labels[key] == -1).sum())} ignored")

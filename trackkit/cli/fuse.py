@@ -79,7 +79,8 @@ def run(args: argparse.Namespace) -> int:
                 det = det_cache.get(dpath) or read_mot(dpath, "det")
                 det_cache[dpath] = det
             feats = model.features(res.frames, res.boxes, None if det is None else det.frames,
-                                   None if det is None else det.boxes, None if det is None else det.scores)
+                                   None if det is None else det.boxes, None if det is None else det.scores,
+                                   res.ids, res.scores)
             keep.append(model.keep(feats))
             print(f"{args.preds[k]}: FP-SVM keeps {int(keep[-1].sum())} of {len(res)} boxes")
     elif args.model:

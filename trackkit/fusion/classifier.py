@@ -138,15 +138,25 @@ class FPModel:
         """Whether the model needs the detection-support feature (i.e. input detections)."""
         return "support" in self.feature_names
 
-    def features(self, frames, boxes, det_frames=None, det_boxes=None, det_scores=None) -> np.ndarray:
-        """Context features of output boxes, computed with the configuration the model was trained on."""
+    @property
+    def uses_track(self) -> bool:
+        """Whether the model needs the track context (track ids and output scores of the boxes)."""
+        return bool(self.feature_config.track)
+
+    def features(self, frames, boxes, det_frames=None, det_boxes=None, det_scores=None,
+                 ids=None, scores=None) -> np.ndarray:
+        """Context features of output boxes, computed with the configuration the model was trained on
+        (``ids`` / ``scores``: the boxes' track ids and output scores, for models with track features)."""
         if self.uses_support and (det_frames is None or det_boxes is None):
             raise InputError("this FP model was trained with the detection-support feature: "
                              "pass the tracker's input detections", field="dets")
+        if self.uses_track and (ids is None or scores is None):
+            raise InputError("this FP model was trained with the track features: pass the track ids "
+                             "and output scores of the boxes", field="ids")
         if not self.uses_support:
             det_frames = det_boxes = None
         return context_features(frames, boxes, det_frames, det_boxes, self.feature_config,
-                                det_scores if self.uses_support else None)
+                                det_scores if self.uses_support else None, ids, scores)
 
     def decision_function(self, X) -> np.ndarray:
         """RBF-SVM decision value per row (positive side = TP), evaluated in chunks of rows."""

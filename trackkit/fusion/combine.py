@@ -8,7 +8,8 @@ a group and pulls in, from every other tracker, that tracker's remaining box of 
 average of its members (line 15; averaging ``x1, y1, x2, y2`` equals averaging centre, width and
 height). Union keeps every group, Intersection only groups with a box from every tracker (§4.1),
 and SVM-Union first drops each tracker's boxes its FP-SVM classifies as FP, then takes the Union
-(§4.2).
+(§4.2). Beyond the seed, ``combine(..., margins=...)`` keeps a group when its members' mean FP-SVM margin
+is positive instead of when any member is kept (``svm_union(..., rule="mean")``).
 
 Identities (§4.1, Algorithm 1 line 14): a map remembers, for every ``(tracker, member id)``, the
 combined id it last contributed to. A group reuses a combined id as long as at least one member
@@ -190,7 +191,7 @@ class _IdMap:
 
 
 def combine(results: Sequence[ResultLike], method: Method = "union", keep: Sequence[np.ndarray] | None = None,
-            iou_threshold: float = 0.5) -> Fused:
+            iou_threshold: float = 0.5, margins: Sequence[np.ndarray] | None = None) -> Fused:
     """Combine K trackers' results of one sequence (seed ``003`` §4, Algorithm 1).
 
     Args:
@@ -200,6 +201,12 @@ def combine(results: Sequence[ResultLike], method: Method = "union", keep: Seque
         keep: for ``"svm-union"``, one boolean mask per tracker (True = the FP-SVM keeps the box);
             see :func:`svm_union` to compute them from models.
         iou_threshold: grouping IoU (0.5 in the seed).
+        margins: for ``"svm-union"`` instead of ``keep`` (not in the seed): one array per tracker of the
+            FP-SVM's decision value minus its threshold. All boxes are grouped, and a group is kept when
+            the *mean* margin of its members is positive, so a box one FP-SVM keeps narrowly is dropped
+            when the other trackers' FP-SVMs reject their boxes of the same object, and a lone box is
+            kept by its own FP-SVM as in the Union of kept boxes. ``keep`` = ``margins > 0`` is the
+            seed's rule (a group survives if any member is kept).
 
     Returns:
         :class:`Fused`, frames ascending.
@@ -211,7 +218,20 @@ def combine(results: Sequence[ResultLike], method: Method = "union", keep: Seque
     if K == 0:
         raise InputError("need at least one tracker result", field="results")
     tables = [_arrays(r, k) for k, r in enumerate(results)]
-    if method == "svm-union":
+    margin_arrays = None
+    if margins is not None and method != "svm-union":
+        raise InputError(f"margins are only used by svm-union, not {method}", field="margins")
+    if method == "svm-union" and margins is not None:
+        if keep is not None:
+            raise InputError("give svm-union either keep masks or margins, not both", field="margins")
+        if len(margins) != K:
+            raise InputError(f"{len(margins)} margin arrays for {K} trackers", field="margins")
+        margin_arrays = [np.asarray(m, dtype=np.float64).reshape(-1) for m in margins]
+        for k, (m, t) in enumerate(zip(margin_arrays, tables)):
+            if m.shape[0] != t[0].shape[0] or not np.isfinite(m).all():
+                raise InputError(f"tracker {k}: margins must be {t[0].shape[0]} finite values", field="margins")
+        masks = [np.ones(t[0].shape[0], dtype=bool) for t in tables]
+    elif method == "svm-union":
         if keep is None or len(keep) != K:
             raise InputError("svm-union needs one keep mask per tracker (the FP-SVM's decisions)",
                              field="keep")
@@ -242,8 +262,14 @@ def combine(results: Sequence[ResultLike], method: Method = "union", keep: Seque
             g_rows[present, k] = rows_f[k][groups[present, k]]
         if method == "intersection":
             g_rows = g_rows[(g_rows >= 0).all(axis=1)]
-            if not g_rows.shape[0]:
-                continue
+        elif margin_arrays is not None:
+            total = np.zeros(g_rows.shape[0])
+            for k in range(K):
+                present = g_rows[:, k] >= 0
+                total[present] += margin_arrays[k][g_rows[present, k]]
+            g_rows = g_rows[total / (g_rows >= 0).sum(axis=1) > 0]
+        if not g_rows.shape[0]:
+            continue
         member_ids = np.zeros(g_rows.shape, dtype=np.int64)
         for k in range(K):
             present = g_rows[:, k] >= 0
@@ -280,7 +306,8 @@ def intersection(results: Sequence[ResultLike], iou_threshold: float = 0.5) -> F
     return combine(results, "intersection", iou_threshold=iou_threshold)
 
 
-def svm_union(results: Sequence[ResultLike], models, detections=None, iou_threshold: float = 0.5) -> Fused:
+def svm_union(results: Sequence[ResultLike], models, detections=None, iou_threshold: float = 0.5,
+              rule: str = "any") -> Fused:
     """SVM-Union (§4.2, Algorithm 1): prune each tracker with its FP-SVM, then take the Union.
 
     Args:
@@ -290,7 +317,11 @@ def svm_union(results: Sequence[ResultLike], models, detections=None, iou_thresh
         detections: None, or K entries ``(det_frames, det_boxes xyxy[, det_scores])`` (or None), one
             per tracker: the detections each tracker ran on; needed when the models use detection
             support (scores too for the ``det_score`` feature).
+        rule: ``"any"`` (seed: Union of the boxes each FP-SVM keeps) or ``"mean"`` (group all boxes, keep
+            a group when its members' mean decision margin is positive; see :func:`combine`).
     """
+    if rule not in ("any", "mean"):
+        raise InputError(f"rule must be 'any' or 'mean', got {rule!r}", field="rule")
     K = len(results)
     models = list(models) if isinstance(models, (list, tuple)) else [models]
     if len(models) == 1 and K > 1:
@@ -303,6 +334,9 @@ def svm_union(results: Sequence[ResultLike], models, detections=None, iou_thresh
     dets = [(None, None, None) if d is None else (tuple(d) + (None,))[:3] for d in dets]
     keep = []
     for res, model, (df, db, ds) in zip(results, models, dets):
-        frames, _, boxes, _ = _arrays(res, 0)
-        keep.append(model.keep(model.features(frames, boxes, df, db, ds)))
-    return combine(results, "svm-union", keep=keep, iou_threshold=iou_threshold)
+        frames, ids, boxes, scores = _arrays(res, 0)
+        keep.append(model.decision_function(model.features(frames, boxes, df, db, ds, ids, scores))
+                    - model.threshold)
+    if rule == "mean":
+        return combine(results, "svm-union", iou_threshold=iou_threshold, margins=keep)
+    return combine(results, "svm-union", keep=[m > 0 for m in keep], iou_threshold=iou_threshold)

@@ -32,6 +32,17 @@ input detections only:
   detection's box inherit its false alarms, and the detector's confidence is the best single cue
   for those.
 
+A third option, also off by default, uses the *track* context of the same output file (the rows that
+share the box's track id); it needs the track ids and the output scores:
+
+* ``track=True``: adds ``track_length``, the log of the number of rows of the box's track in the file,
+  and ``track_score``, the mean output score over those rows. A tracker that starts tracks on a
+  detector's false alarms produces short, low-confidence tracks; true objects persist with
+  consistently high scores. Both are computed from the finished result file (fusion runs offline on
+  complete results, as the seed's does), so they are not causal: a box early in a long track already
+  sees the track's full length. The seed's §3 features stop at one frame's boxes; its crowdedness
+  argument does appeal to "the tracking history", and the tracker's output file is all this uses.
+
 Everything is vectorized over all boxes of all frames at once: within-frame pairs are enumerated
 with array arithmetic (``sum_f n_f^2`` pairs), never with a per-box Python loop.
 """
@@ -45,14 +56,17 @@ from ..errors import InputError
 
 __all__ = [
     "FEATURE_NAMES",
+    "TRACK_FEATURE_NAMES",
     "FeatureConfig",
     "context_features",
     "feature_names",
     "frame_pairs",
     "pairwise_iou_rows",
+    "track_context",
 ]
 
 FEATURE_NAMES = ("height", "overlap", "crowdedness", "support")
+TRACK_FEATURE_NAMES = ("track_length", "track_score")
 
 
 @dataclass(frozen=True)
@@ -65,12 +79,15 @@ class FeatureConfig:
         support_iou: IoU a detection must exceed to support a box (0.5 in §3).
         height: ``"pixels"`` (§3) or ``"relative"`` (over the sequence's median output height).
         det_score: add the best supporting detection's score as a fifth feature (not in §3).
+        track: add ``track_length`` (log rows of the box's track) and ``track_score`` (mean output score
+            of the track) from the same result file (not in §3; needs ``ids`` and ``scores``).
     """
 
     sigma_scale: float = 2.0
     support_iou: float = 0.5
     height: str = "pixels"
     det_score: bool = False
+    track: bool = False
 
     def __post_init__(self) -> None:
         if self.height not in ("pixels", "relative"):
@@ -80,7 +97,8 @@ class FeatureConfig:
 def feature_names(config: FeatureConfig = FeatureConfig(), with_dets: bool = True) -> tuple[str, ...]:
     """Column names of :func:`context_features` for this configuration."""
     names = FEATURE_NAMES if with_dets else FEATURE_NAMES[:3]
-    return names + (("det_score",) if with_dets and config.det_score else ())
+    names = names + (("det_score",) if with_dets and config.det_score else ())
+    return names + (TRACK_FEATURE_NAMES if config.track else ())
 
 
 def _check_boxes(frames: np.ndarray, boxes: np.ndarray, what: str) -> tuple[np.ndarray, np.ndarray]:
@@ -135,8 +153,28 @@ def pairwise_iou_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
+def track_context(ids, scores) -> tuple[np.ndarray, np.ndarray]:
+    """Per row: ``log`` of the number of rows with the same track id, and the mean score of those rows.
+
+    ``ids``, ``scores``: ``(N,)`` track id and output score of every row of one sequence's result.
+    """
+    ids = np.asarray(ids).reshape(-1)
+    scores = np.asarray(scores, dtype=np.float64).reshape(-1)
+    if ids.shape[0] != scores.shape[0]:
+        raise InputError(f"{ids.shape[0]} track ids for {scores.shape[0]} scores", field="scores")
+    if scores.size and not np.isfinite(scores).all():
+        row = int(np.nonzero(~np.isfinite(scores))[0][0])
+        raise InputError(f"non-finite output score in row {row}", field="scores")
+    if not ids.size:
+        return np.zeros(0), np.zeros(0)
+    _, inv, counts = np.unique(ids, return_inverse=True, return_counts=True)
+    mean = np.bincount(inv, weights=scores) / counts
+    return np.log(counts[inv].astype(np.float64)), mean[inv]
+
+
 def context_features(frames, boxes, det_frames=None, det_boxes=None,
-                     config: FeatureConfig = FeatureConfig(), det_scores=None) -> np.ndarray:
+                     config: FeatureConfig = FeatureConfig(), det_scores=None,
+                     ids=None, scores=None) -> np.ndarray:
     """Context features of tracker output boxes (seed ``003`` §3).
 
     Args:
@@ -146,6 +184,7 @@ def context_features(frames, boxes, det_frames=None, det_boxes=None,
             None the ``support`` column is left out.
         config: :class:`FeatureConfig`.
         det_scores: ``(D,)`` detection scores, needed with ``config.det_score``.
+        ids, scores: ``(N,)`` track id and output score of every box, needed with ``config.track``.
 
     Returns:
         ``(N, F)`` float64 in input row order, columns :func:`feature_names` (``height, overlap,
@@ -200,5 +239,12 @@ def context_features(frames, boxes, det_frames=None, det_boxes=None,
             best = np.full(n, -np.inf)
             np.maximum.at(best, r[ok], det_scores[q[ok]])
             columns.append(np.where(support > 0, best, 0.0))
+    if config.track:
+        if ids is None or scores is None:
+            raise InputError("track features need the track ids and output scores of the boxes",
+                             field="ids" if ids is None else "scores")
+        if np.asarray(ids).reshape(-1).shape[0] != n:
+            raise InputError(f"{np.asarray(ids).reshape(-1).shape[0]} track ids for {n} boxes", field="ids")
+        columns.extend(track_context(ids, scores))
     return np.column_stack(columns) if n else np.zeros((0, len(columns)))
 
