@@ -44,3 +44,18 @@ def test_kitti3d_records_online_and_batched_fps(kitti_root, tmp_path):
     assert len(recs) == 2 and all(set(x) == fields for x in recs)
     assert all(x["tracker"] == "lmot3d" and x["fps"] > 0 and x["fps_batch"] > 0 for x in recs)
     assert "fps_batch" in r.stdout
+
+
+def test_numpy_floor_3d_matches_lmot3d_and_writes_records(kitti_root, tmp_path):
+    out = tmp_path / "floor3d.json"
+    r = _run(str(BENCH / "numpy_floor_3d.py"), "--data", str(kitti_root / "train"), "--seqs", "0003",
+             "--repeat", "1", "--json", str(out))
+    assert r.returncode == 0, r.stderr
+    assert "same ids, 3D boxes, scores as trackkit.lmot3d in every frame (Car): True" in r.stdout
+    recs = json.loads(out.read_text())
+    assert {x["tracker"] for x in recs} == {"numpy-floor.lmot3d", "trackkit.lmot3d"}
+    assert all(x["class"] == "Car" and x["frames"] == 144 and x["us_per_frame"] > 0
+               and abs(x["fps"] * x["us_per_frame"] - 1e6) < 1e3 for x in recs)
+    bad = _run(str(BENCH / "numpy_floor_3d.py"), "--data", str(kitti_root / "train"), "--seqs", "0003",
+               "--classes", "Pedestrian")
+    assert bad.returncode != 0 and "Car preset only" in bad.stderr
