@@ -203,8 +203,8 @@ def candidate_pairs(box_a: np.ndarray, box_b: np.ndarray, margin: float | np.nda
     Sort-and-sweep on ``umin``: cost ``O((N + M) log M + candidates)``, never an ``N x M`` array.
     ``margin`` may be a scalar or per-row ``(N,)`` growth of ``box_a``. With ``groups = (ga, gb)``
     (int labels, e.g. classes or sequences) only pairs of the same group are returned, from one
-    sweep: each group is moved along ``u`` to its own stretch, far enough that no grown box
-    reaches the next, and the exact test then runs on the original coordinates.
+    sweep: ``box_b`` is sorted by (group, ``umin``) under an exact integer key, so each row of
+    ``box_a`` searches its own group's boxes only, with that group's widest box as the window.
     """
     n, m = box_a.shape[0], box_b.shape[0]
     if n == 0 or m == 0:
@@ -222,26 +222,32 @@ def candidate_pairs(box_a: np.ndarray, box_b: np.ndarray, margin: float | np.nda
         i, j = np.nonzero(ok)
         return i.astype(np.int64), j.astype(np.int64)
     b_lo = box_b[:, 0]
-    if groups is not None:
-        lo = min(float(a_lo.min()), float(b_lo.min()))
-        hi = max(float(a_hi.max()), float(box_b[:, 2].max()))
-        if not (np.isfinite(lo) and np.isfinite(hi)):
-            raise ValueError("candidate_pairs with groups needs finite boxes and margins")
-        keys, inv = np.unique(np.concatenate([groups[0], groups[1]]), return_inverse=True)
-        stride = 2.0 * (hi - lo) + 1.0  # one stretch per group, separated by more than any reach
-        shift = (inv * stride).astype(np.float64)
-        slack = 1e-9 * (abs(lo) + abs(hi) + stride * len(keys))  # rounding of the shifted values
-        a_lo, a_hi = a_lo + shift[:n] - slack, a_hi + shift[:n] + slack
-        b_lo = b_lo + shift[n:]
-        b_hi = box_b[:, 2] + shift[n:]
-    else:
-        b_hi = box_b[:, 2]
     order = np.argsort(b_lo, kind="stable")
     bmin_sorted = b_lo[order]
-    max_extent = float((b_hi - b_lo).max())
-    # b overlaps a in u  =>  b.umin in [a_lo - extent_b, a_hi]
-    start = np.searchsorted(bmin_sorted, a_lo - max_extent, side="left")
-    stop = np.searchsorted(bmin_sorted, a_hi, side="right")
+    if groups is None:
+        max_extent = float((box_b[:, 2] - b_lo).max())
+        # b overlaps a in u  =>  b.umin in [a_lo - extent_b, a_hi]
+        start = np.searchsorted(bmin_sorted, a_lo - max_extent, side="left")
+        stop = np.searchsorted(bmin_sorted, a_hi, side="right")
+    else:
+        # the same windows, within a's group: b sorted by (group, umin) under an exact integer key
+        # (group slot * (m + 1) + rank of umin); each group's widest box sets its own window
+        keys, inv_b = np.unique(groups[1], return_inverse=True)
+        slot_a = np.searchsorted(keys, groups[0])
+        absent = (slot_a >= len(keys)) | (keys[np.minimum(slot_a, len(keys) - 1)] != groups[0])
+        slot_a[absent] = len(keys)  # an empty slot
+        extent = np.zeros(len(keys) + 1)
+        np.maximum.at(extent, inv_b, box_b[:, 2] - b_lo)
+        rank = np.empty(m, dtype=np.int64)
+        rank[order] = np.arange(m)
+        kb = inv_b.astype(np.int64) * (m + 1) + rank
+        order = np.argsort(kb, kind="stable")
+        kb_sorted = kb[order]
+        base = slot_a.astype(np.int64) * (m + 1)
+        lo_rank = np.searchsorted(bmin_sorted, a_lo - extent[slot_a], side="left")
+        hi_rank = np.searchsorted(bmin_sorted, a_hi, side="right")
+        start = np.searchsorted(kb_sorted, base + lo_rank, side="left")
+        stop = np.maximum(np.searchsorted(kb_sorted, base + hi_rank, side="left"), start)
     counts = stop - start
     total = int(counts.sum())
     i = np.repeat(np.arange(n, dtype=np.int64), counts)
@@ -666,6 +672,19 @@ def _all_pairs(n: int, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return i, j, np.concatenate([i, j + n])
 
 
+def _group_extremes(ga: np.ndarray, gb: np.ndarray, big: np.ndarray, small: np.ndarray):
+    """Per row of ``a``: the largest ``big`` (values >= 0) and smallest ``small`` over the ``b`` rows
+    of its group (``0`` / ``inf`` for a group with no ``b`` rows, so its GIoU bound distance is 0)."""
+    keys, inv = np.unique(gb, return_inverse=True)
+    hi = np.zeros(len(keys) + 1)
+    lo = np.full(len(keys) + 1, np.inf)
+    np.maximum.at(hi, inv, big)
+    np.minimum.at(lo, inv, small)
+    pos = np.searchsorted(keys, ga)
+    pos[(pos >= len(keys)) | (keys[np.minimum(pos, len(keys) - 1)] != ga)] = len(keys)  # not in b: the empty slot
+    return hi[pos], lo[pos]
+
+
 def giou3d_candidates(a, b, threshold: float, frame: Frame = "camera",
                       groups: tuple[np.ndarray, np.ndarray] | None = None):
     """Sparse 3D GIoU: ``(i, j, giou)`` for every pair that can reach ``giou >= threshold``
@@ -696,7 +715,11 @@ def giou3d_candidates(a, b, threshold: float, frame: Frame = "camera",
     k = max(1.0 / (1.0 + threshold) - 0.5, 0.0)
     F = _features(np.concatenate([a, b]), frame)
     fa, fb = F[:, :n], F[:, n:]
-    num, den = k * (fa[_AREA] + fb[_AREA].max()), fa[_RIN] + fb[_RIN].min()
+    if groups is None:
+        num, den = k * (fa[_AREA] + fb[_AREA].max()), fa[_RIN] + fb[_RIN].min()
+    else:  # the bound per group: a's partners are only its own group's boxes
+        big_b, small_b = _group_extremes(groups[0], groups[1], fb[_AREA], fb[_RIN])
+        num, den = k * (fa[_AREA] + big_b), fa[_RIN] + small_b
     if np.count_nonzero(den > 0) == n and np.count_nonzero(np.isfinite(num)) == n:  # usual: no 0/0, no inf
         dmax = num / den
     else:
