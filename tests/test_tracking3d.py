@@ -241,3 +241,15 @@ def test_affinity_blocks_equal_the_per_label_matrices(metric):
         assert np.array_equal(rows, (ga == k).nonzero()[0]) and np.array_equal(cols, (gb == k).nonzero()[0])
         assert np.array_equal(aff, affinity_matrix(metric, a[rows], b[cols]))  # bit for bit
     assert affinity_blocks(metric, a, b, np.zeros(12, int), np.ones(9, int)) == []
+
+
+def test_batched_tracking_refuses_bad_input():
+    from trackkit.errors import InputError
+    from trackkit.trackers.run3d import track_batched
+
+    neg = _dets(_cars(0, 2), cls=-1)
+    with pytest.raises(InputError, match="class ids must be >= 0"):
+        track_batched(LMOT3D(), [[neg]])
+    with pytest.raises(InputError, match="3D tracker"):
+        track_batched(make_tracker("sort"), [[neg]])
+    assert track_batched(LMOT3D(), []) == []

@@ -103,9 +103,9 @@ def track_batched(tracker, sequences: Sequence[Sequence[Detections]],
     n_seq = len(sequences)
     if n_seq == 0:
         return []
-    stride = 1 + max((int(d.classes.max()) for seq in sequences for d in seq if len(d)), default=0)
-    if (stride - 1) < 0:
+    if any(int(d.classes.min()) < 0 for seq in sequences for d in seq if len(d)):
         raise InputError("class ids must be >= 0 for batched tracking", field="classes")
+    stride = 1 + max((int(d.classes.max()) for seq in sequences for d in seq if len(d)), default=0)
     steps = max(len(seq) for seq in sequences)
     merged = []
     for t in range(steps):
