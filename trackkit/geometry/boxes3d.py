@@ -196,6 +196,16 @@ def centre_distance_matrix(a, b, frame: Frame = "camera", bev: bool = False) -> 
     return np.sqrt((d ** 2).sum(-1))
 
 
+def _group_slots(ga: np.ndarray, gb: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
+    """``(number of labels in gb, slot of each b row, slot of each a row)``: slots number gb's sorted
+    labels; an ``a`` label absent from ``gb`` gets the extra slot ``number of labels``."""
+    keys, slot_b = np.unique(gb, return_inverse=True)
+    slot_a = np.searchsorted(keys, ga)
+    absent = (slot_a >= len(keys)) | (keys[np.minimum(slot_a, len(keys) - 1)] != ga)
+    slot_a[absent] = len(keys)
+    return len(keys), slot_b.astype(np.int64).reshape(-1), slot_a.astype(np.int64)
+
+
 def candidate_pairs(box_a: np.ndarray, box_b: np.ndarray, margin: float | np.ndarray = 0.0,
                     groups: tuple[np.ndarray, np.ndarray] | None = None):
     """Index pairs ``(i, j)`` whose ``(umin, vmin, umax, vmax)`` boxes overlap (grown by ``margin``).
@@ -232,18 +242,15 @@ def candidate_pairs(box_a: np.ndarray, box_b: np.ndarray, margin: float | np.nda
     else:
         # the same windows, within a's group: b sorted by (group, umin) under an exact integer key
         # (group slot * (m + 1) + rank of umin); each group's widest box sets its own window
-        keys, inv_b = np.unique(groups[1], return_inverse=True)
-        slot_a = np.searchsorted(keys, groups[0])
-        absent = (slot_a >= len(keys)) | (keys[np.minimum(slot_a, len(keys) - 1)] != groups[0])
-        slot_a[absent] = len(keys)  # an empty slot
-        extent = np.zeros(len(keys) + 1)
-        np.maximum.at(extent, inv_b, box_b[:, 2] - b_lo)
+        n_keys, slot_b, slot_a = _group_slots(groups[0], groups[1])
+        extent = np.zeros(n_keys + 1)
+        np.maximum.at(extent, slot_b, box_b[:, 2] - b_lo)
         rank = np.empty(m, dtype=np.int64)
         rank[order] = np.arange(m)
-        kb = inv_b.astype(np.int64) * (m + 1) + rank
+        kb = slot_b * (m + 1) + rank
         order = np.argsort(kb, kind="stable")
         kb_sorted = kb[order]
-        base = slot_a.astype(np.int64) * (m + 1)
+        base = slot_a * (m + 1)
         lo_rank = np.searchsorted(bmin_sorted, a_lo - extent[slot_a], side="left")
         hi_rank = np.searchsorted(bmin_sorted, a_hi, side="right")
         start = np.searchsorted(kb_sorted, base + lo_rank, side="left")
@@ -675,14 +682,12 @@ def _all_pairs(n: int, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def _group_extremes(ga: np.ndarray, gb: np.ndarray, big: np.ndarray, small: np.ndarray):
     """Per row of ``a``: the largest ``big`` (values >= 0) and smallest ``small`` over the ``b`` rows
     of its group (``0`` / ``inf`` for a group with no ``b`` rows, so its GIoU bound distance is 0)."""
-    keys, inv = np.unique(gb, return_inverse=True)
-    hi = np.zeros(len(keys) + 1)
-    lo = np.full(len(keys) + 1, np.inf)
-    np.maximum.at(hi, inv, big)
-    np.minimum.at(lo, inv, small)
-    pos = np.searchsorted(keys, ga)
-    pos[(pos >= len(keys)) | (keys[np.minimum(pos, len(keys) - 1)] != ga)] = len(keys)  # not in b: the empty slot
-    return hi[pos], lo[pos]
+    n_keys, slot_b, slot_a = _group_slots(ga, gb)
+    hi = np.zeros(n_keys + 1)
+    lo = np.full(n_keys + 1, np.inf)
+    np.maximum.at(hi, slot_b, big)
+    np.minimum.at(lo, slot_b, small)
+    return hi[slot_a], lo[slot_a]
 
 
 def giou3d_candidates(a, b, threshold: float, frame: Frame = "camera",
@@ -705,13 +710,11 @@ def giou3d_candidates(a, b, threshold: float, frame: Frame = "camera",
     if n == 0 or m == 0:
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0)
     if threshold <= -1.0 or n * m <= _DIRECT_PAIRS:  # every pair (tiny inputs: cheaper than the bound's tests)
-        i, j, cols = _all_pairs(n, m)
+        i, j, _ = _all_pairs(n, m)
         if groups is not None:
             same = (groups[0][i] == groups[1][j]).nonzero()[0]
-            i, j, cols = i[same], j[same], np.concatenate([i[same], j[same] + n])
-        if n * m <= _DIRECT_PAIRS:
-            return i, j, _giou_block(_features(np.concatenate([a, b]), frame).take(cols, axis=1), len(i))
-        return i, j, giou3d_pairs(a, b, i, j, frame)
+            i, j = i[same], j[same]
+        return i, j, _giou_table(_features(np.concatenate([a, b]), frame), n, i, j)
     k = max(1.0 / (1.0 + threshold) - 0.5, 0.0)
     F = _features(np.concatenate([a, b]), frame)
     fa, fb = F[:, :n], F[:, n:]
