@@ -253,3 +253,26 @@ def test_batched_tracking_refuses_bad_input():
     with pytest.raises(InputError, match="3D tracker"):
         track_batched(make_tracker("sort"), [[neg]])
     assert track_batched(LMOT3D(), []) == []
+
+
+def test_cli_batch_writes_the_same_result_files(kitti_root, tmp_path):
+    import subprocess
+    import sys
+
+    root = kitti_root / "train"
+
+    def track(out, *extra):
+        return subprocess.run([sys.executable, "-m", "trackkit", "track", "--format", "kitti", str(root), "-o",
+                               str(out), "--seqs", "0000,0003", "--classes", "Car,Cyclist", *extra],
+                              capture_output=True, text=True, check=False)
+
+    assert track(tmp_path / "online").returncode == 0
+    r = track(tmp_path / "batch", "--batch")
+    assert r.returncode == 0, r.stderr
+    for seq in ("0000", "0003"):
+        a, b = (tmp_path / "online" / f"{seq}.txt").read_bytes(), (tmp_path / "batch" / f"{seq}.txt").read_bytes()
+        assert a == b and len(a) > 1000
+    r = subprocess.run([sys.executable, "-m", "trackkit", "track", "--format", "kitti",
+                        str(root / "pointrcnn_Car" / "0000.txt"), "-o", str(tmp_path / "x.txt"), "--batch"],
+                       capture_output=True, text=True, check=False)
+    assert r.returncode == 1 and "--batch needs a KITTI root" in r.stderr

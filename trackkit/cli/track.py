@@ -37,6 +37,8 @@ def register(sub) -> None:
     p.add_argument("--format", choices=("mot", "kitti"), default="mot", help="input format (default mot)")
     p.add_argument("--seqs", help="comma-separated sequence names to track (dataset root mode)")
     p.add_argument("--classes", default=None, help="KITTI classes to track (default Car,Pedestrian,Cyclist)")
+    p.add_argument("--batch", action="store_true",
+                   help="KITTI root: track each class's sequences side by side (same results, faster)")
     p.add_argument("--allow-empty", action="store_true",
                    help="accept detection files without rows (default: an error, usually a wrong file)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -58,6 +60,8 @@ def run(args: argparse.Namespace) -> int:
         return int(run_detector_tracking(args) or 0)
     if not args.dets:
         raise InputError("give a detection file or folder (or --video / --frames)", field="DETS")
+    if args.batch and args.format != "kitti":
+        raise InputError("--batch is for KITTI roots (--format kitti)", field="--batch")
     if args.format == "kitti":
         return _run_kitti(args, settings, progress)
     name = args.tracker or "lmot"
@@ -101,4 +105,5 @@ def _run_kitti(args: argparse.Namespace, settings: dict[str, str], progress: boo
     classes = [c.strip() for c in (args.classes or "Car,Pedestrian,Cyclist").split(",") if c.strip()]
     seqs = [s.strip() for s in args.seqs.split(",")] if args.seqs else None
     return int(track_kitti_path(args.dets, args.output, tracker=args.tracker or "lmot3d",
-                                classes=classes, seqs=seqs, settings=settings, progress=progress) or 0)
+                                classes=classes, seqs=seqs, settings=settings, progress=progress,
+                                batch=args.batch) or 0)

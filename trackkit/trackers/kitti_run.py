@@ -68,8 +68,9 @@ def track_kitti_detections(det_path: str | Path, out_path: str | Path, tracker: 
 
 def track_kitti_path(dets: str | Path, output: str | Path, tracker: str = "lmot3d",
                      classes: Sequence[str] = ("Car", "Pedestrian", "Cyclist"), seqs: Sequence[str] | None = None,
-                     settings: Mapping[str, str] | None = None, progress: bool = False) -> int:
-    """CLI entry: see the module docstring. Prints one line per output file; returns 0."""
+                     settings: Mapping[str, str] | None = None, progress: bool = False, batch: bool = False) -> int:
+    """CLI entry: see the module docstring. Prints one line per output file; returns 0. ``batch``
+    (KITTI roots only) tracks each class's sequences side by side: the same results, faster."""
     if dets is None:
         raise InputError("a KITTI detection file, folder or root is required", field="dets")
     for c in classes:
@@ -79,14 +80,17 @@ def track_kitti_path(dets: str | Path, output: str | Path, tracker: str = "lmot3
     src, out = Path(dets), Path(output)
     if not src.exists():
         raise InputError("not found", path=src)
+    is_root = src.is_dir() and any((src / f"pointrcnn_{c}").is_dir() for c in classes)
+    if batch and not is_root:
+        raise InputError("--batch needs a KITTI root (pointrcnn_<Class>/ folders)", path=src, field="--batch")
     if src.is_file():
         dest = out / f"{src.stem}.txt" if out.is_dir() else out
         n = track_kitti_detections(src, dest, tracker, classes, settings)
         print(f"{src} -> {dest}: {n} track boxes")
         return 0
-    if any((src / f"pointrcnn_{c}").is_dir() for c in classes):
+    if is_root:
         present = [c for c in classes if (src / f"pointrcnn_{c}").is_dir()]
-        run = track_kitti_root(_factory(tracker, settings), src, seqs, present, out)
+        run = track_kitti_root(_factory(tracker, settings), src, seqs, present, out, batch=batch)
         for seq, res in run.results.items():
             print(f"{src / seq} -> {out / (seq + '.txt')}: {sum(len(t) for _, t in res)} track boxes")
         return 0

@@ -180,13 +180,15 @@ def track_kitti_batched(tracker_factory: Callable[[str], Any], root: str | Path,
 
 def track_kitti_root(tracker_factory: Callable[[str], Any], root: str | Path, seqs: Sequence[str] | None = None,
                      classes: Iterable[str] = ("Car", "Pedestrian", "Cyclist"),
-                     out_dir: str | Path | None = None) -> KittiRun:
+                     out_dir: str | Path | None = None, batch: bool = False) -> KittiRun:
     """Track every sequence and class of a KITTI-style root (``label/``, ``pointrcnn_<Class>/``).
 
     ``tracker_factory(class_name)`` builds a fresh tracker per class (per-class constants).
     Sequence length: the label file's frames when present, else the detection file's. Ids are
     made unique across the classes of a sequence (each class's ids follow the previous class's).
-    With ``out_dir``, one result file per sequence (all classes) is written atomically.
+    With ``out_dir``, one result file per sequence (all classes) is written atomically. With
+    ``batch``, each class's sequences are tracked side by side by one tracker
+    (:func:`track_kitti_batched`): the same results, faster offline.
     """
     root = Path(root)
     seqs = list(seqs) if seqs is not None else kitti_sequences(root)
@@ -197,18 +199,27 @@ def track_kitti_root(tracker_factory: Callable[[str], Any], root: str | Path, se
     for c in classes:
         if c not in KITTI_CLASSES:
             raise InputError(f"unknown KITTI class {c!r}", field="classes")
+    if batch:
+        for c in classes:
+            results, seconds, frames = track_kitti_batched(tracker_factory, root, seqs, c)
+            run.seconds[c], run.frames[c] = seconds, frames
+            for seq in seqs:
+                run.per_class[(seq, c)] = results[seq]
+    else:
+        for seq in seqs:
+            for c in classes:
+                table = read_pointrcnn(pointrcnn_path(root, c, seq))
+                timer: list[float] = []
+                res = track_kitti_file(tracker_factory(c), table, _sequence_length(root, seq, table), timer=timer)
+                run.seconds[c] = run.seconds.get(c, 0.0) + timer[0]
+                run.frames[c] = run.frames.get(c, 0) + len(res)
+                run.per_class[(seq, c)] = [t for _, t in res]
     for seq in seqs:
         merged: dict[int, list[Tracks]] = {}
         id_offset = 0  # ids unique across the classes of one sequence file
         for c in classes:
-            table = read_pointrcnn(pointrcnn_path(root, c, seq))
-            timer: list[float] = []
-            res = track_kitti_file(tracker_factory(c), table, _sequence_length(root, seq, table), timer=timer)
-            run.seconds[c] = run.seconds.get(c, 0.0) + timer[0]
-            run.frames[c] = run.frames.get(c, 0) + len(res)
-            run.per_class[(seq, c)] = [t for _, t in res]
             top = 0
-            for f, t in res:
+            for f, t in enumerate(run.per_class[(seq, c)]):
                 if len(t):
                     top = max(top, int(t.ids.max()))
                     t = Tracks(t.ids + id_offset, t.boxes, t.scores, t.classes, t.states, t.det_index,
