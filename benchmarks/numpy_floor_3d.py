@@ -53,17 +53,10 @@ import numpy as np
 
 import trackkit.geometry.boxes3d as g3
 from trackkit.errors import InputError
-from trackkit.io.kitti import (
-    iter_kitti_detections,
-    kitti_sequences,
-    label_path,
-    pointrcnn_path,
-    read_kitti_labels,
-    read_pointrcnn,
-)
+from trackkit.io.kitti import kitti_sequences
 from trackkit.paths import data_root
 from trackkit.trackers.lmot3d import LMOT3DConfig
-from trackkit.trackers.run3d import make_tracker_3d
+from trackkit.trackers.run3d import kitti_sequence_frames, make_tracker_3d
 
 _PI, _TWO_PI, _HALF_PI, _3HALF_PI = np.pi, 2.0 * np.pi, np.pi / 2, 3 * np.pi / 2
 # Table rows: 0-9 state x, z, y, yaw, l, w, h, vx, vz, vy (positions in the BEV-first order of the
@@ -437,10 +430,7 @@ def load_kitti(root: Path, seqs: list[str] | None, class_name: str):
         raise InputError("no sequences found", path=root)
     out = {}
     for s in names:
-        table = read_pointrcnn(pointrcnn_path(root, class_name, s))
-        lp = label_path(root, s)
-        n = max(read_kitti_labels(lp).n_frames if lp.is_file() else 0, table.n_frames)
-        dets = [d for _, d in iter_kitti_detections(table, n_frames=n)]
+        dets = kitti_sequence_frames(root, s, class_name)
         arrays = [np.ascontiguousarray(np.vstack([d.boxes3d[:, _IN].T, d.scores[None]])) for d in dets]
         out[s] = (dets, arrays)
     return out

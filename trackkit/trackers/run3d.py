@@ -26,6 +26,7 @@ from ..io.kitti import (
 __all__ = [
     "TRACKERS_3D",
     "KittiRun",
+    "kitti_sequence_frames",
     "make_tracker_3d",
     "results_to_table",
     "track_batched",
@@ -161,6 +162,14 @@ def _sequence_length(root: Path, seq: str, table: KittiTable) -> int:
     return max(read_kitti_labels(lp).n_frames if lp.is_file() else 0, table.n_frames)
 
 
+def kitti_sequence_frames(root: str | Path, seq: str, class_name: str) -> list[Detections]:
+    """One class's detections of a KITTI-style sequence, one :class:`Detections` per frame from 0,
+    over the frames :func:`track_kitti_root` tracks (the label file's, else the detection file's)."""
+    root = Path(root)
+    table = read_pointrcnn(pointrcnn_path(root, class_name, seq))
+    return [d for _, d in iter_kitti_detections(table, n_frames=_sequence_length(root, seq, table))]
+
+
 def track_kitti_batched(tracker_factory: Callable[[str], Any], root: str | Path, seqs: Sequence[str],
                         class_name: str) -> tuple[dict[str, list[Tracks]], float, int]:
     """One class of several KITTI sequences tracked side by side (:func:`track_batched`).
@@ -168,11 +177,7 @@ def track_kitti_batched(tracker_factory: Callable[[str], Any], root: str | Path,
     Returns ``({seq: [Tracks per frame]}, tracker-only seconds, frames)``; the frames are the ones
     :func:`track_kitti_root` tracks, and the outputs equal its per-class ones.
     """
-    root = Path(root)
-    frames = []
-    for seq in seqs:
-        table = read_pointrcnn(pointrcnn_path(root, class_name, seq))
-        frames.append([d for _, d in iter_kitti_detections(table, n_frames=_sequence_length(root, seq, table))])
+    frames = [kitti_sequence_frames(root, seq, class_name) for seq in seqs]
     timer: list[float] = []
     out = track_batched(tracker_factory(class_name), frames, timer)
     return dict(zip(seqs, out)), timer[0], sum(len(f) for f in frames)
