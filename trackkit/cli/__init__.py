@@ -12,7 +12,7 @@ import sys
 from ..errors import TrackkitError
 
 # subcommand modules, in help order; each file is trackkit/cli/<name>.py
-COMMANDS = ("track", "eval", "demo", "fuse", "fp_train", "viz")
+COMMANDS = ("track", "eval", "demo", "sot", "priors", "fuse", "fp_train", "viz")
 
 
 def build_parser() -> argparse.ArgumentParser:
