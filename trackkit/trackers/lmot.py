@@ -17,6 +17,7 @@ from ..association.cascade import SPARSE_MIN_PAIRS, two_stage
 from ..association.costs import COST_FUNCTIONS, fuse_score, gate_classes
 from ..association.sparse import sparse_iou_distance
 from ..core import Detections, Tracks
+from ..errors import InputError
 from ..lifecycle import _CONFIRMED, _LOST, LifecycleConfig
 from .base import BoxTracker, make_motion_model
 
@@ -32,10 +33,13 @@ class LMOTConfig:
         match_thresh_high / match_thresh_low: JV cost limits of stage 1 / 2 (paper: 0.8 / 0.7).
         max_age: frames an unmatched track stays in the lost buffer (paper: 30).
         min_hits: consecutive matches after birth before a track is confirmed (SORT's 3).
-        report_streak: after a miss, a track is reported again once matched in this many
-            consecutive frames (SORT's reporting rule). With ``min_hits`` and the SORT Kalman
-            model this keeps everything but the paper's association equal to SORT, so the
-            comparison isolates LMOT's contribution; measured on MOT15 in RESULTS.md.
+        report_streak: a confirmed track is reported once matched in this many consecutive
+            frames (after birth and again after a miss; SORT's reporting rule). ``None``
+            (default) means ``min_hits``: one setting, so lowering ``min_hits`` also lowers the
+            reporting delay instead of being silently undone by it (issue 16). With the default
+            ``min_hits`` 3 and the SORT Kalman model this keeps everything but the paper's
+            association equal to SORT, so the comparison isolates LMOT's contribution; measured
+            on MOT15 in RESULTS.md. See :meth:`LMOTConfig.reporting_streak`.
         cost: "iou" | "giou" | "diou" distance.
         fuse_score: weight IoU by detection score in stage 1 (ByteTrack's MOT17 setting; off).
         motion: Kalman model, "sort" (SORT's xysr) or "xyah" (height-proportional noise).
@@ -63,8 +67,26 @@ class LMOTConfig:
     class_aware: bool = False
     output_lost: bool = False
     output_detection_boxes: bool = False
-    report_streak: int = 3
+    report_streak: int | None = None
     freeze_lost_scale: bool = True
+
+    def __post_init__(self) -> None:
+        if self.min_hits < 0:
+            raise InputError(f"min_hits must be >= 0, got {self.min_hits}", field="min_hits")
+        if self.report_streak is not None and self.report_streak < 0:
+            raise InputError(f"report_streak must be >= 0 or None, got {self.report_streak}",
+                             field="report_streak")
+
+    @property
+    def reporting_streak(self) -> int:
+        """The one reporting rule: matched in the last ``report_streak`` frames (``min_hits`` if unset).
+
+        A track is reported in frame ``t`` when it is confirmed, matched in ``t`` and its hit
+        streak is at least this value; during the first ``reporting_streak`` frames of a sequence
+        every matched track is reported (SORT's start-up rule, no warm-up delay).
+        ``output_lost`` adds the lost tracks on top and never removes a reported one.
+        """
+        return self.min_hits if self.report_streak is None else self.report_streak
 
 
 class LMOT(BoxTracker):
@@ -156,12 +178,13 @@ class LMOT(BoxTracker):
         born = unmatched_dets[dets.scores[unmatched_dets] >= cfg.new_track_thresh]
         first_new = len(bank)
         bank.spawn(dets, np.sort(born), self.model)
+        streak = cfg.reporting_streak
         if self.frame_count <= cfg.min_hits:  # as SORT: no warm-up delay at the sequence start
             bank.state[first_new:] = _CONFIRMED
         bank.step_states(self.lifecycle)
         report = (bank.state == _CONFIRMED) & (bank.time_since_update == 0)
-        if self.frame_count > cfg.min_hits:
-            report &= bank.hit_streak >= cfg.report_streak
+        if self.frame_count > streak:
+            report &= bank.hit_streak >= streak
         if cfg.output_lost:
             report |= bank.state == _LOST
         return bank.report(self.model, report, cfg.output_detection_boxes)
