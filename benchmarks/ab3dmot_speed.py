@@ -17,14 +17,22 @@ import time
 from pathlib import Path
 
 import numpy as np
-from pure_ab_3d_mot.dist_metrics import MetricKind
-from pure_ab_3d_mot.matching import MatchingAlgorithm
-from pure_ab_3d_mot.tracker import Ab3DMot
 
-# AB3DMOT's KITTI configuration: matcher, metric, threshold on the affinity, min_hits, max_age
-CONFIG = {"Car": (MatchingAlgorithm.HUNGARIAN, MetricKind.GIOU_3D, -0.2, 3, 2),
-          "Pedestrian": (MatchingAlgorithm.GREEDY, MetricKind.GIOU_3D, -0.4, 1, 4),
-          "Cyclist": (MatchingAlgorithm.HUNGARIAN, MetricKind.DIST_3D, -2, 3, 4)}  # affinity = -distance
+
+def peer():
+    """The peer's tracker class and its KITTI configuration; a clear message when it is not installed."""
+    try:
+        from pure_ab_3d_mot.dist_metrics import MetricKind
+        from pure_ab_3d_mot.matching import MatchingAlgorithm
+        from pure_ab_3d_mot.tracker import Ab3DMot
+    except ImportError as exc:
+        raise SystemExit(f"benchmarks/ab3dmot_speed.py needs pure-ab-3d-mot==2.2.0 ({exc}); "
+                         "see the module docstring for the venv it runs in") from None
+    # AB3DMOT's KITTI configuration: matcher, metric, threshold on the affinity, min_hits, max_age
+    config = {"Car": (MatchingAlgorithm.HUNGARIAN, MetricKind.GIOU_3D, -0.2, 3, 2),
+              "Pedestrian": (MatchingAlgorithm.GREEDY, MetricKind.GIOU_3D, -0.4, 1, 4),
+              "Cyclist": (MatchingAlgorithm.HUNGARIAN, MetricKind.DIST_3D, -2, 3, 4)}  # affinity = -distance
+    return Ab3DMot, config
 
 
 def frames_of(root: Path, cls: str, seq: str) -> list[dict]:
@@ -47,9 +55,10 @@ def main(argv=None) -> int:
     ap.add_argument("--json", default=None)
     args = ap.parse_args(argv)
     root = Path(args.data)
+    Ab3DMot, config = peer()
     records = []
     for cls in args.classes.split(","):
-        alg, metric, thr, min_hits, max_age = CONFIG[cls]
+        alg, metric, thr, min_hits, max_age = config[cls]
         seconds, n = 0.0, 0
         for seq in args.seqs.split(","):
             frames = frames_of(root, cls, seq)

@@ -34,7 +34,7 @@ Usage::
 
     python benchmarks/fusion.py --data ../shared/data/kitti/train --json kitti.json
     python benchmarks/fusion.py --data ../shared/data/mot15 --json mot15.json
-    python benchmarks/fusion.py --data HELD_OUT_KITTI_ROOT --seqs 0001 0006 --json held.json
+    python benchmarks/fusion.py --data HELD_OUT_KITTI_ROOT --seqs 0001,0006 --json held.json
 """
 from __future__ import annotations
 
@@ -318,10 +318,18 @@ def print_tables(agg: list[dict], file=sys.stdout) -> None:
                   f"{fmt(r['TP_lost_pct'])} | {pm} |", file=file)
 
 
+def parse_seqs(items: list[str] | None) -> list[str] | None:
+    """``--seqs A,B`` (every benchmark's form) or the older ``--seqs A B``; None for all."""
+    seqs = [s for item in items or () for s in item.split(",") if s]
+    return seqs or None
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", type=Path, default=None, help="KITTI-like or MOT-like root (default: shared kitti/train)")
-    ap.add_argument("--seqs", nargs="*", default=None, help="sequences of --data (default: all with gt)")
+    ap.add_argument("--seqs", nargs="*", default=None,
+                    help="sequences of --data, comma-separated like every benchmark (A,B); the older "
+                         "space-separated form still works (default: all with gt)")
     ap.add_argument("--train-data", type=Path, default=None,
                     help="root the FP-SVMs are trained on when --data is another root (default: the shared "
                          "root of the same layout); equal to --data -> leave-one-sequence-out")
@@ -367,7 +375,8 @@ def main(argv=None) -> int:
     print(f"fusion benchmark: {kind} root {root}, classes {classes}, members {list(members)}, "
           f"features {args.features} {feature_names(fcfg)}, training "
           f"{'leave-one-sequence-out' if loso else f'on {train_root}'}")
-    test = load_sequences(root, kind, args.seqs, classes)
+    seqs = parse_seqs(args.seqs)
+    test = load_sequences(root, kind, seqs, classes)
     train = None if loso else load_sequences(train_root, kind, None, classes)
     recs = experiment(test, train, members, fcfg, svm, args.union_tp_loss, union_rule=args.union_rule)
     agg = aggregate(recs)
