@@ -45,9 +45,7 @@ def _expected(min_hits: int, report_streak: int | None, output_lost: bool) -> di
                 else:
                     hs = 0
             confirmed = confirmed or hits >= min_hits
-            if matched and confirmed and (t <= streak or hs >= streak):
-                out[t].append(birth)
-            elif not matched and confirmed and output_lost:
+            if matched and confirmed and (t <= streak or hs >= streak) or not matched and confirmed and output_lost:
                 out[t].append(birth)
     return out
 

@@ -103,6 +103,15 @@ class BoxTracker:
         ``x1,y1,x2,y2,id,score,class,det_index`` out (det_index = input row, -1 if predicted)."""
         return self.update(Detections.from_array(dets), frame).to_array()
 
+    def update_with_detections(self, detections, frame: np.ndarray | None = None):
+        """supervision form: ``sv.Detections`` in, the tracked rows with ``tracker_id`` out.
+
+        See :func:`trackkit.integrations.supervision.update_with_detections` (extra ``supervision``).
+        """
+        from ..integrations.supervision import update_with_detections
+
+        return update_with_detections(self, detections, frame)
+
     def predict_tracks(self) -> np.ndarray:
         """Predict all tracks one frame; drop those whose prediction is not finite; return boxes."""
         self.bank.predict(self.model)
