@@ -7,12 +7,13 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from ..errors import TrackkitError
 
 # subcommand modules, in help order; each file is trackkit/cli/<name>.py
-COMMANDS = ("track", "eval", "demo", "sot", "priors", "fuse", "fp_train", "viz")
+COMMANDS = ("track", "eval", "demo", "sot", "priors", "fuse", "fp_train", "viz", "trackers")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -48,6 +49,10 @@ def main(argv: list[str] | None = None) -> int:
     except FileNotFoundError as exc:
         print(f"trackkit {args.command}: error: {exc}", file=sys.stderr)
         return 1
+    except BrokenPipeError:  # `trackkit trackers | head`: the reader left; no traceback
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141  # 128 + SIGPIPE, as shells report it
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -23,7 +23,15 @@ from .base import BoxTracker
 
 @dataclass
 class SORTConfig:
-    """SORT's published defaults."""
+    """SORT's published defaults (Bewley et al. 2016, the reference implementation's arguments).
+
+    Attributes:
+        max_age: frames a track survives unmatched before it is deleted (SORT: 1).
+        min_hits: consecutive matches before a track is reported, except in the first
+            ``min_hits`` frames of a sequence (SORT: 3).
+        iou_threshold: matches with IoU below are rejected (SORT: 0.3).
+        class_aware: only associate tracks and detections of the same class (not in SORT).
+    """
 
     max_age: int = 1
     min_hits: int = 3

@@ -1,0 +1,65 @@
+"""``trackkit trackers`` and :mod:`trackkit.trackers.settings` (issue 16 point 6)."""
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import pytest
+
+from trackkit.cli import main
+from trackkit.errors import InputError
+from trackkit.trackers import config_presets, make_tracker
+from trackkit.trackers.settings import all_trackers, field_docs, tracker_settings
+
+
+def test_every_shipped_setting_is_documented():
+    undocumented = {n: [s.name for s in tracker_settings(n) if not s.meaning] for n in all_trackers()}
+    assert {n: v for n, v in undocumented.items() if v} == {}
+
+
+def test_settings_are_the_config_fields_with_their_defaults():
+    for name, (_, config_cls, _) in all_trackers().items():
+        rows = tracker_settings(name)
+        fields = [f for f in dataclasses.fields(config_cls) if f.init and not f.name.startswith("_")]
+        assert [r.name for r in rows] == [f.name for f in fields]
+        cfg = config_cls()
+        for r in rows:
+            assert r.default == getattr(cfg, r.name) or r.default != r.default  # NaN-safe
+
+
+def test_field_docs_reads_shared_and_inherited_entries():
+    from trackkit.trackers.amf import AMFConfig
+
+    docs = field_docs(AMFConfig)
+    assert docs["match_thresh_high"] == docs["match_thresh_low"]   # "a / b: ..." entry
+    assert "lost buffer" in docs["max_age"]                        # inherited from LMOTConfig
+    assert docs["relation_radius_scale"].startswith("see")         # AMF's own
+
+
+def test_preset_values_are_shown():
+    for name, (_, config_cls, _) in all_trackers().items():
+        for preset in config_presets(config_cls):
+            cfg = getattr(config_cls, preset)()
+            for r in tracker_settings(name, preset):
+                assert r.default is getattr(cfg, r.name) or r.default == getattr(cfg, r.name), (name, r.name)
+    with pytest.raises(InputError, match="unknown preset"):
+        tracker_settings("sort", "nonexistent")
+
+
+def test_cli_lists_all_and_json_round_trips(capsys):
+    assert main(["trackers"]) == 0
+    text = capsys.readouterr().out
+    for name in all_trackers():
+        assert f"\n{name} (" in "\n" + text
+    assert main(["trackers", "lmot", "--json"]) == 0
+    records = json.loads(capsys.readouterr().out)
+    by_name = {r["setting"]: r for r in records}
+    assert by_name["max_age"]["default"] == 30 and by_name["max_age"]["tracker"] == "lmot"
+    # the listed defaults build the tracker they describe
+    tracker = make_tracker("lmot", **{r["setting"]: r["default"] for r in records})
+    assert tracker.config == make_tracker("lmot").config
+
+
+def test_cli_unknown_tracker_is_an_error(capsys):
+    assert main(["trackers", "nope"]) == 1
+    assert "unknown tracker 'nope'" in capsys.readouterr().err
