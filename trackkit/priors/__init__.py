@@ -1,7 +1,11 @@
 """External object lists as tracking priors (seed 000, PC-Track): types, files, POLG generation.
 
 * :mod:`.objects` — :class:`ObjectList` (eq. 1) and :class:`ObjectListStream` (delayed / low-rate lists).
+* :mod:`.io` — CSV / JSON object-list files; :mod:`.polg` — POLG pseudo lists from ground truth (§IV-B1).
 """
+from .io import read_object_lists, read_priors_root, write_object_lists
 from .objects import FRAMES, ObjectList, ObjectListStream, ground_axes
+from .polg import POLGConfig, generate_object_lists, uninformative_object_lists
 
-__all__ = ["FRAMES", "ObjectList", "ObjectListStream", "ground_axes"]
+__all__ = ["FRAMES", "ObjectList", "ObjectListStream", "POLGConfig", "generate_object_lists", "ground_axes",
+           "read_object_lists", "read_priors_root", "uninformative_object_lists", "write_object_lists"]
