@@ -196,6 +196,36 @@ class AB3DConfig:
             raise InputError(f"no KITTI setting for class {class_name!r}", field="class")
         return cls(**table[class_name], assignment="full")
 
+    @classmethod
+    def nuscenes(cls, class_name: str, frame: str = "lidar") -> AB3DConfig:
+        """nuScenes settings (2 Hz key frames, ``[0, 1]`` scores, all classes); see :data:`NUSCENES_DISTANCE`.
+
+        Centre distance with CenterPoint's per-class gates, greedy matching, births from
+        scores >= 0.3 only (AB3DMOT has one score threshold for association and birth; at the
+        default -inf every low-score CenterPoint box starts a track: 9,376 tracks over three
+        scenes, median length 2 frames), tracks kept 3 frames (CenterPoint's ``max_age``).
+        """
+        return cls(metric="dist3d", threshold=nuscenes_distance(class_name), matcher="greedy", min_hits=1,
+                   max_age=3, score_thresh=0.3, frame=frame)
+
+
+#: centre-distance gates (metres) per nuScenes class: CenterPoint's nuScenes tracking values
+#: (Yin et al. 2021, ``NUSCENE_CLS_VELOCITY_ERROR``) for the seven tracked classes; the three
+#: static classes get 1 m (cones, barriers) or the truck value (construction vehicles).
+NUSCENES_DISTANCE: dict[str, float] = {"car": 4.0, "truck": 4.0, "bus": 5.5, "trailer": 3.0, "pedestrian": 1.0,
+                                       "motorcycle": 13.0, "bicycle": 3.0, "construction_vehicle": 4.0,
+                                       "traffic_cone": 1.0, "barrier": 1.0}
+_NUSCENES_ALIASES = {"Car": "car", "Pedestrian": "pedestrian", "Cyclist": "bicycle"}
+
+
+def nuscenes_distance(class_name: str) -> float:
+    """The gate of a nuScenes class name (KITTI's Car / Pedestrian / Cyclist are accepted too)."""
+    name = _NUSCENES_ALIASES.get(class_name, class_name)
+    if name not in NUSCENES_DISTANCE:
+        raise InputError(f"no nuScenes setting for class {class_name!r}; classes: {', '.join(NUSCENES_DISTANCE)}",
+                         field="class")
+    return NUSCENES_DISTANCE[name]
+
 
 _TENTATIVE = int(TrackState.TENTATIVE)  # a plain int: IntEnum attribute access costs a call per frame
 

@@ -25,7 +25,7 @@ import numpy as np
 from ..core import Detections
 from ..errors import InputError
 from . import register_tracker
-from .ab3d import Tracker3D, match_pairs
+from .ab3d import Tracker3D, match_pairs, nuscenes_distance
 
 __all__ = ["LMOT3D", "LMOT3DConfig"]
 
@@ -81,6 +81,22 @@ class LMOT3DConfig:
         if class_name not in table:
             raise InputError(f"no KITTI setting for class {class_name!r}", field="class")
         return cls(**table[class_name])
+
+    @classmethod
+    def nuscenes(cls, class_name: str, frame: str = "lidar") -> LMOT3DConfig:
+        """nuScenes settings (2 Hz key frames, ``[0, 1]`` scores, all classes).
+
+        LMOT's cascade on its own scale: stage 1 and births from scores >= 0.3 (the paper's
+        split), stage 2 from the boxes in ``[0.1, 0.3)`` (CenterPoint's submissions are cut at
+        0.1; lower boxes are dropped), centre distance with CenterPoint's per-class gates
+        (:data:`~trackkit.trackers.ab3d.NUSCENES_DISTANCE`), greedy matching as CenterPoint,
+        reported from the first detection, kept 3 frames. On three CenterPoint scenes of the data
+        folder the default (KITTI Car) settings started 9,376 tracks (median length 2 frames);
+        these start 726. There is no nuScenes ground truth here, so no accuracy was measured.
+        """
+        gate = nuscenes_distance(class_name)
+        return cls(metric="dist3d", high_score=0.3, low_score=0.1, threshold_high=gate, threshold_low=gate,
+                   matcher="greedy", min_hits=1, max_age=3, report_lost=0, frame=frame)
 
 
 class LMOT3D(Tracker3D):
