@@ -447,6 +447,12 @@ def evaluate_kitti(gt_dir: str | Path, pred_dir: str | Path, classes: str | Iter
         files = {s: (gt_dir / f"{s}.txt", pred_dir / f"{s}.txt") for s in names}
     if not names:
         raise InputError("no KITTI label files found", path=gt_dir)
+    if seqs is None and not gt_dir.is_file():
+        absent = [s for s in names if not files[s][1].is_file()]
+        if absent and len(absent) < len(names):
+            raise InputError(f"no result file for {len(absent)} of the {len(names)} labelled sequences "
+                             f"({', '.join(absent)}); to score only the sequences that were tracked, pass "
+                             f"--seqs {','.join(s for s in names if s not in absent)}", path=pred_dir)
     tables = {}
     for s in names:
         g, p = files[s]

@@ -17,6 +17,7 @@ label their own outputs (:func:`match_predictions`).
 """
 from __future__ import annotations
 
+import logging
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,6 +28,8 @@ from scipy.optimize import linear_sum_assignment
 
 from ..errors import InputError
 from . import engine
+
+log = logging.getLogger(__name__)
 
 _EPS = np.finfo("float").eps
 BENCHMARKS = ("MOT15", "MOT16", "MOT17", "MOT20")
@@ -206,11 +209,23 @@ def match_predictions(gt: Any, pred: Any, threshold: float = 0.5, benchmark: str
     return PredictionLabels(is_tp, ignored, gt_id)
 
 
+def _as_table(value: Any, kind: str, what: str) -> Any:
+    """Plain ``(N, 6..10)`` arrays / lists of MOT rows become tables; tables pass through."""
+    from ..io.mot import mot_table
+
+    if isinstance(value, (np.ndarray, list, tuple)):
+        return mot_table(value, kind, name=f"<{what} array>")
+    if not all(hasattr(value, a) for a in ("frames", "ids", "boxes", "scores")):
+        raise InputError(f"expected a path, a MOT table or an (N, 6..10) array of MOT rows, "
+                         f"got {type(value).__name__}", field=what)
+    return value
+
+
 def evaluate_sequence(gt: Any, pred: Any, similarity: str = "iou", metrics: str | Iterable[str] =
                       engine.METRIC_FAMILIES, threshold: float = 0.5, benchmark: str = "auto",
                       num_frames: int | None = None, min_visibility: float = 0.0, raw: bool = False,
                       name: str = "") -> dict:
-    """Evaluate one MOT sequence given gt / result tables (or paths).
+    """Evaluate one MOT sequence given gt / result tables, paths, or ``(N, 6..10)`` arrays of MOT rows.
 
     Returns the devkit-named summary in percent, or with ``raw=True`` the per-family raw results
     (needed to combine sequences).
@@ -224,7 +239,13 @@ def evaluate_sequence(gt: Any, pred: Any, similarity: str = "iou", metrics: str 
         gt = read_table(gt, "gt")
     if isinstance(pred, (str, Path)):
         pred = read_table(pred, "result")
+    gt, pred = _as_table(gt, "gt", "gt"), _as_table(pred, "result", "pred")
     seq = mot_sequence(gt, pred, benchmark, num_frames, min_visibility, name=name)
+    if len(gt.frames) and seq.data.num_gt_dets == 0:
+        rules = detect_benchmark(gt) if benchmark == "auto" else benchmark.upper()
+        raise InputError(f"all {len(gt.frames)} ground-truth rows were removed by the {rules} rules "
+                         f"(min_visibility {min_visibility:g}): nothing left to score; check --benchmark / "
+                         "--min-visibility", path=getattr(gt, "path", None), field="benchmark")
     res = engine.evaluate_data(seq.data, metrics, threshold)
     return res if raw else engine.summary(res)
 
@@ -251,6 +272,13 @@ def _pred_file(root: Path, seq: str) -> Path | None:
         if cand.is_file():
             return cand
     return None
+
+
+def unscored_results(pred_root: str | Path, seqs: Iterable[str]) -> list[str]:
+    """Result files (``<SEQ>.txt`` or ``data/<SEQ>.txt``) under ``pred_root`` for sequences not in ``seqs``."""
+    pred_root, wanted = Path(pred_root), set(seqs)
+    found = {p.stem for d in (pred_root, pred_root / "data") if d.is_dir() for p in d.glob("*.txt")}
+    return sorted(found - wanted)
 
 
 def gt_sequences(gt_root: str | Path) -> dict:
@@ -294,6 +322,11 @@ def evaluate_mot_root(gt_root: str | Path, pred_root: str | Path, seqs: Sequence
                                       min_visibility=min_visibility, raw=True, name=seq)
     combined = engine.combine(raws.values())
     out = {"sequences": {s: engine.summary(r) for s, r in raws.items()}, "combined": engine.summary(combined)}
+    unscored = unscored_results(pred_root, seqs)
+    if unscored:
+        out["unscored"] = unscored
+        log.warning("%d result file(s) in %s not scored (no ground truth or not asked for): %s",
+                    len(unscored), pred_root, ", ".join(unscored))
     if keep_raw:
         out["raw"] = {"sequences": raws, "combined": combined}
     return out

@@ -190,6 +190,46 @@ def _parse(path: Path, kind: str) -> MotTable:
                     rows=np.arange(n, dtype=np.int64)[order], path=str(path))
 
 
+def mot_table(rows, kind: str = "result", name: str = "<array>") -> MotTable:
+    """A :class:`MotTable` from an in-memory ``(N, 6..10)`` array of MOT rows (as in the files).
+
+    The same checks as the file reader; errors name ``name`` and the 1-based row as the line.
+    """
+    if kind not in KINDS:
+        raise ValueError(f"kind must be one of {KINDS}")
+    arr = np.asarray(rows, dtype=np.float64)
+    if arr.size == 0:
+        arr = arr.reshape(0, 10)
+    names = _NAMES[kind]
+    min_fields = 7 if kind == "det" else 6
+    if arr.ndim != 2 or not min_fields <= arr.shape[1] <= 10:
+        raise InputError(f"expected an (N, {min_fields}..10) array of MOT {kind} rows, got shape {arr.shape}",
+                         path=name)
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        r, c = map(int, np.argwhere(bad)[0])
+        raise InputError(f"non-finite value {arr[r, c]}", path=name, line=r + 1, field=names[c])
+    checks = [(0, (arr[:, 0] != np.trunc(arr[:, 0])) | (arr[:, 0] < 0), "frame must be a non-negative integer"),
+              (1, (arr[:, 1] != np.trunc(arr[:, 1])) | ((arr[:, 1] < 0) if kind != "det" else False),
+               "id must be an integer" + ("" if kind == "det" else " >= 0")),
+              (4, arr[:, 4] < 0, "negative width"), (5, arr[:, 5] < 0, "negative height")]
+    for col, mask, message in checks:
+        if np.any(mask):
+            r = int(np.nonzero(mask)[0][0])
+            raise InputError(f"{message}, got {arr[r, col]:g}", path=name, line=r + 1, field=names[col])
+    full = np.full((arr.shape[0], 10), -1.0)
+    full[:, :arr.shape[1]] = arr
+    if arr.shape[1] < 7:
+        full[:, 6] = 1.0  # results without a score column count as confident
+    order = np.argsort(full[:, 0], kind="stable")
+    full = full[order]
+    boxes = full[:, 2:6].copy()
+    boxes[:, 2:] += boxes[:, :2]
+    return MotTable(frames=full[:, 0].astype(np.int64), ids=full[:, 1].astype(np.int64), boxes=boxes,
+                    scores=full[:, 6].copy(), classes=full[:, 7].astype(np.int64), visibility=full[:, 8].copy(),
+                    lines=order.astype(np.int64) + 1, rows=order.astype(np.int64), path=name)
+
+
 def read_mot(path: str | Path, kind: str = "det") -> MotTable:
     """Read a MOT det / gt / result file strictly (see module docstring for the rules)."""
     path = Path(path)
