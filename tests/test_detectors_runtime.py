@@ -63,7 +63,30 @@ def test_torch_runtime_forms(tmp_path):
     np.testing.assert_allclose(got.boxes[np.argsort(got.boxes[:, 0])], boxes[np.argsort(boxes[:, 0])])
 
 
-@pytest.mark.parametrize("kind", ["onnx", "ts", "pt", "module"])
+class _Payload:
+    """Unpickling this creates ``path``: a stand-in for code a crafted model file would run."""
+
+    def __init__(self, path):
+        self.path = str(path)
+
+    def __reduce__(self):
+        return (open, (self.path, "w"))
+
+
+def test_pickled_files_run_no_code(tmp_path):
+    """issue 17 case 1: a pickled payload in a .pt file must not execute on load."""
+    torch = pytest.importorskip("torch")
+    marker = tmp_path / "ran.txt"
+    torch.save({"model": _Payload(marker)}, tmp_path / "evil.pt")
+    with pytest.raises(InputError, match="runs arbitrary code"):
+        load_runtime(str(tmp_path / "evil.pt"))
+    assert not marker.exists()
+    torch.save(torch_centernet_module(), tmp_path / "module.pt")       # a whole pickled nn.Module
+    with pytest.raises(InputError, match="torch.jit.save"):
+        load_runtime(str(tmp_path / "module.pt"))
+
+
+@pytest.mark.parametrize("kind", ["onnx", "ts", "pt2", "module"])
 def test_centernet_runtimes_agree_with_letterbox(tmp_path, kind):
     """A 2x frame letterboxed onto the 160x256 input: boxes come back in frame pixels."""
     if kind == "onnx":
@@ -74,9 +97,11 @@ def test_centernet_runtimes_agree_with_letterbox(tmp_path, kind):
         if kind == "ts":
             torch.jit.trace(module, torch.zeros(1, 3, 160, 256)).save(str(tmp_path / "m.ts"))
             model = str(tmp_path / "m.ts")
-        elif kind == "pt":
-            torch.save(module, tmp_path / "m.pt")
-            model = str(tmp_path / "m.pt")
+        elif kind == "pt2":
+            batch = torch.export.Dim("batch", min=1, max=8)
+            program = torch.export.export(module, (torch.zeros(2, 3, 160, 256),), dynamic_shapes=({0: batch},))
+            torch.export.save(program, str(tmp_path / "m.pt2"))
+            model = str(tmp_path / "m.pt2")
         else:
             model = module
     import cv2

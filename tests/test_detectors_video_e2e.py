@@ -37,9 +37,9 @@ def models(scene):
         return out
     module = torch_centernet_module()
     torch.jit.trace(module, torch.zeros(1, 3, 160, 256)).save(str(scene["dir"] / "cn.ts"))
-    torch.save(module, scene["dir"] / "cn.pt")
+    torch.export.save(torch.export.export(module, (torch.zeros(1, 3, 160, 256),)), str(scene["dir"] / "cn.pt2"))
     out["ts"] = scene["dir"] / "cn.ts"
-    out["pt"] = scene["dir"] / "cn.pt"
+    out["pt2"] = scene["dir"] / "cn.pt2"
     return out
 
 
@@ -53,7 +53,7 @@ def test_frame_sources_agree(scene):
         np.testing.assert_array_equal(a, b)
 
 
-@pytest.mark.parametrize("runtime", ["onnx", "ts", "pt"])
+@pytest.mark.parametrize("runtime", ["onnx", "ts", "pt2"])
 @pytest.mark.parametrize("source", ["video", "frames"])
 def test_video_detector_tracker_eval(scene, models, runtime, source, tmp_path):
     if runtime not in models:

@@ -4,9 +4,10 @@ The runtime is chosen by the model file's suffix (:func:`load_runtime`):
 
 * ``.onnx`` -> :class:`OnnxRuntime` (onnxruntime; the CPU provider, with GPU execution providers
   put first when the installed build has them, unless ``device="cpu"``).
-* ``.pt`` / ``.ts`` / ``.pth`` / ``.jit`` -> :class:`TorchRuntime` (a TorchScript archive, or a
-  pickled ``nn.Module`` saved with ``torch.save(model)``); ``.pt2`` -> a ``torch.export``
-  program (``torch.export.save``); an ``nn.Module`` object can be passed directly too.
+* ``.pt`` / ``.ts`` / ``.pth`` / ``.jit`` -> :class:`TorchRuntime` (a TorchScript archive,
+  ``torch.jit.save``); ``.pt2`` -> a ``torch.export`` program (``torch.export.save``); an
+  ``nn.Module`` object can be passed directly too. Pickled modules (``torch.save(model)``) are
+  refused: unpickling one runs whatever code the file carries.
 
 Both are optional extras (``pip install trackkit[onnx]`` / ``trackkit[torch]``) and are imported
 only when a model of that kind is loaded.
@@ -94,7 +95,11 @@ class OnnxRuntime:
 
 
 class TorchRuntime:
-    """A torch model: TorchScript archive, pickled ``nn.Module`` file, or a module object.
+    """A torch model: TorchScript archive, ``torch.export`` program (``.pt2``) or a module object.
+
+    Loading a file runs no code: pickled ``nn.Module`` files (``torch.save(model)``) are refused
+    with a message saying how to re-save them (unpickling a module executes whatever the file
+    says; issue 17). ``torch.load`` is only ever called with ``weights_only=True``.
 
     The module is called as ``model(*inputs)`` in the order of ``input_names``. Its result may be a
     ``dict`` of tensors (names kept), a tuple/list (named by ``output_names``) or one tensor
@@ -148,17 +153,20 @@ class TorchRuntime:
                 warnings.simplefilter("ignore", DeprecationWarning)  # torch 2.13 deprecates jit
                 return torch.jit.load(str(path), map_location=self.device)
         except (RuntimeError, ValueError):
-            pass  # not a TorchScript archive: try a pickled module
+            pass  # not a TorchScript archive: see what the restricted loader finds
         try:
-            # a whole pickled nn.Module runs arbitrary code on load: only load files you trust
-            obj = torch.load(str(path), map_location=self.device, weights_only=False)
+            # weights_only: the restricted unpickler (tensors, dicts, numbers), which runs no code
+            obj = torch.load(str(path), map_location=self.device, weights_only=True)
         except Exception as exc:
-            raise InputError(f"neither TorchScript nor a pickled torch module: {exc}", path=path,
-                             field="model") from exc
+            raise InputError(
+                "not a TorchScript (.pt/.ts via torch.jit.save) or torch.export (.pt2) archive; if it is a "
+                "pickled nn.Module, trackkit refuses it because unpickling a module runs arbitrary code: "
+                "re-save it with torch.jit.save(torch.jit.trace(model, example)) or torch.export.save "
+                f"({type(exc).__name__})", path=path, field="model") from None
         if isinstance(obj, Mapping):
             raise InputError("file holds a state_dict, not a module: build the nn.Module and pass it "
                              "(TorchRuntime(model)) or save it with torch.jit.save", path=path, field="model")
-        return obj
+        raise InputError(f"file holds a {type(obj).__name__}, not a model", path=path, field="model")
 
     def run(self, inputs: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         torch = self._torch
