@@ -37,6 +37,10 @@ def xyxy_to_xywh(b: np.ndarray) -> np.ndarray:
     return out
 
 
+#: smallest box side (pixels) the Kalman box models measure; see :func:`xyxy_to_xysr_t`
+MIN_SIDE = 1e-3
+
+
 def xyxy_to_cxcywh(b: np.ndarray) -> np.ndarray:
     b = np.asarray(b, dtype=np.float64)
     wh = b[..., 2:4] - b[..., 0:2]
@@ -56,13 +60,19 @@ def xyxy_to_xysr(b: np.ndarray) -> np.ndarray:
 
 
 def xyxy_to_xysr_t(b: np.ndarray) -> np.ndarray:
-    """:func:`xyxy_to_xysr` on field-major boxes ``(4, N)``."""
+    """:func:`xyxy_to_xysr` on field-major boxes ``(4, N)``.
+
+    Sides below :data:`MIN_SIDE` (zero-size boxes, which the readers accept) are measured as
+    ``MIN_SIDE`` so area and aspect stay finite: such a box is tracked, and reported, as a box of
+    that size about its centre instead of turning the track into NaN (issue 17).
+    """
     out = np.empty(b.shape)
     wh = b[2:4] - b[0:2]
+    np.multiply(wh, 0.5, out=out[0:2])
+    out[0:2] += b[0:2]
+    np.maximum(wh, MIN_SIDE, out=wh)
     np.multiply(wh[0], wh[1], out=out[2])
     np.divide(wh[0], wh[1], out=out[3])
-    wh /= 2.0
-    np.add(b[0:2], wh, out=out[0:2])
     return out
 
 
@@ -97,13 +107,14 @@ def xyxy_to_xyah(b: np.ndarray) -> np.ndarray:
 
 
 def xyxy_to_xyah_t(b: np.ndarray) -> np.ndarray:
-    """:func:`xyxy_to_xyah` on field-major boxes ``(4, N)``."""
+    """:func:`xyxy_to_xyah` on field-major boxes ``(4, N)`` (sides floored at :data:`MIN_SIDE`)."""
     out = np.empty(b.shape)
     wh = b[2:4] - b[0:2]
+    np.multiply(wh, 0.5, out=out[0:2])
+    out[0:2] += b[0:2]
+    np.maximum(wh, MIN_SIDE, out=wh)
     np.divide(wh[0], wh[1], out=out[2])
     out[3] = wh[1]
-    wh /= 2.0
-    np.add(b[0:2], wh, out=out[0:2])
     return out
 
 
