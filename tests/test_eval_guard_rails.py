@@ -38,8 +38,12 @@ def test_bad_arrays_name_row_and_field():
 
 
 def test_rules_that_remove_all_ground_truth_are_an_error():
+    dim = GT.copy()
+    dim[:, 8] = 0.2                                  # every box mostly occluded
     with pytest.raises(InputError, match=r"all 3 ground-truth rows were removed by the MOT17 rules"):
-        evaluate_sequence(GT, PRED, benchmark="MOT17", min_visibility=1.5)
+        evaluate_sequence(dim, PRED, benchmark="MOT17", min_visibility=0.5)
+    with pytest.raises(InputError, match="min_visibility must be in"):
+        evaluate_sequence(GT, PRED, min_visibility=1.5)
     assert evaluate_sequence(GT, PRED, benchmark="MOT17", min_visibility=0.5)["MOTA"] == pytest.approx(100.0)
 
 
@@ -69,3 +73,14 @@ def test_detections_beyond_seqlength_are_an_error_not_dropped(tmp_path):
     assert not (tmp_path / "out.txt").exists()
     res = track_mot_file(make_tracker("lmot", min_hits=1), det, last_frame=6)
     assert res.frames.max() <= 6
+
+
+@pytest.mark.parametrize("value", [-1.0, 0.0, 2.0, float("nan")])
+def test_iou_thresholds_out_of_range_are_refused(value):
+    from trackkit.eval.kitti import KittiConfig
+
+    with pytest.raises(InputError, match="threshold must be in"):
+        evaluate_sequence(GT, PRED, threshold=value)
+    with pytest.raises(InputError, match="threshold must be in"):
+        KittiConfig(threshold=value)
+    assert KittiConfig(threshold=0.25).min_overlap() == 0.25

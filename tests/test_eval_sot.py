@@ -51,3 +51,12 @@ def test_sequences_pool_frames_and_shapes_are_checked():
     assert r.precision == pytest.approx(25.0)
     with pytest.raises(InputError):
         evaluate_ope(a, a[:, :3])
+
+
+def test_perfect_rotated_boxes_score_100():
+    from trackkit.eval.sot import evaluate_ope
+
+    rng = np.random.default_rng(3)
+    boxes = np.column_stack([rng.uniform(-10, 10, (20, 3)), rng.uniform(0.5, 3, (20, 3)), rng.uniform(-3, 3, 20)])
+    res = evaluate_ope(boxes, boxes.copy())
+    assert res.success == pytest.approx(100.0) and res.precision == pytest.approx(100.0)

@@ -68,6 +68,16 @@ class KittiConfig:
     min_height: float = 25.0
     recall_points: int = NUM_RECALL_POINTS
 
+    def __post_init__(self) -> None:
+        if self.similarity not in ("iou3d", "iou2d", "bev"):
+            raise InputError(f"similarity must be iou3d, iou2d or bev, got {self.similarity!r}", field="similarity")
+        if self.threshold is not None and not (0.0 < float(self.threshold) <= 1.0):
+            raise InputError(f"IoU threshold must be in (0, 1], got {self.threshold}", field="threshold")
+        if self.recall_points < 1:
+            raise InputError(f"recall_points must be >= 1, got {self.recall_points}", field="recall_points")
+        if self.min_height < 0:
+            raise InputError(f"min_height must be >= 0, got {self.min_height}", field="min_height")
+
     def min_overlap(self) -> float:
         if self.threshold is not None:
             return float(self.threshold)

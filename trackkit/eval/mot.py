@@ -233,6 +233,10 @@ def evaluate_sequence(gt: Any, pred: Any, similarity: str = "iou", metrics: str 
     if similarity != "iou":
         raise InputError(f"MOT tables carry 2D boxes: similarity must be 'iou', not {similarity!r}",
                          field="similarity")
+    if not 0.0 < float(threshold) <= 1.0:  # also refuses NaN
+        raise InputError(f"IoU threshold must be in (0, 1], got {threshold}", field="threshold")
+    if not 0.0 <= float(min_visibility) <= 1.0:
+        raise InputError(f"min_visibility must be in [0, 1], got {min_visibility}", field="min_visibility")
     if isinstance(gt, (str, Path)):
         parent = Path(gt).parent
         name = name or (parent.parent.name if parent.name == "gt" else parent.name)

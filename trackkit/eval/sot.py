@@ -24,6 +24,10 @@ N_THRESHOLDS = 21
 _trapezoid = getattr(np, "trapezoid", None) or np.trapz   # numpy < 2 has only trapz
 
 
+#: slack on the IoU thresholds of the success plot (floating-point IoU of identical boxes)
+IOU_TOLERANCE = 1e-9
+
+
 @dataclass
 class OPEResult:
     """Per-frame overlaps and centre errors of one or more sequences, with the two OPE curves."""
@@ -44,7 +48,9 @@ class OPEResult:
     def success_curve(self) -> np.ndarray:
         if self.overlaps.size == 0:
             return np.zeros(self.n_thresholds)
-        return (self.overlaps[None, :] >= self.success_thresholds[:, None]).mean(1)
+        # IOU_TOLERANCE: two identical rotated boxes give IoU 1 - 5e-15 in floating point, which
+        # must still count at the last threshold (1.0)
+        return (self.overlaps[None, :] >= self.success_thresholds[:, None] - IOU_TOLERANCE).mean(1)
 
     def precision_curve(self) -> np.ndarray:
         if self.errors.size == 0:
