@@ -1,9 +1,14 @@
-"""``trackkit eval``: CLEAR / Identity / HOTA on MOTChallenge files, KITTI 2D/3D with sAMOTA.
+"""``trackkit eval``: CLEAR / Identity / HOTA on MOTChallenge files, KITTI 2D/3D with sAMOTA, 3D SOT.
 
 File mode: ``--gt gt.txt --pred result.txt``. Dataset mode: ``--gt ROOT --pred RESULTS_DIR`` with
 ``--seqs A,B`` or ``--seqmap FILE`` (default: every sequence with ground truth). Prints one row per
 sequence and a combined row; ``--json OUT`` writes ``{"sequences": {SEQ: {...}}, "combined": {...}}``
 (percent, devkit names; for KITTI ``combined`` holds one entry per class).
+
+SOT (``--format sot --gt GTDIR --pred PREDDIR``): folders of ``SEQ_CLASS_TID.txt`` files
+(``trackkit sot``), matched by name; prints one-pass Success / Precision per class and over all
+tracklets (:mod:`trackkit.eval.sot_files`), the initialisation frame not scored unless
+``--score-first``; ``--json`` adds every tracklet's row.
 """
 from __future__ import annotations
 
@@ -18,6 +23,7 @@ from .._atomic import atomic_write
 from ..errors import InputError
 
 MOT_COLUMNS = ("HOTA", "DetA", "AssA", "MOTA", "MOTP", "IDF1", "IDs", "FP", "FN", "Frag", "MT", "ML")
+SOT_COLUMNS = ("Success", "Precision", "frames", "tracklets", "missing")
 KITTI_COLUMNS = ("sAMOTA", "AMOTA", "AMOTP", "MOTA", "MOTP", "IDs", "Frag", "FP", "FN", "MT", "ML", "HOTA", "IDF1")
 
 
@@ -26,11 +32,12 @@ def register(sub) -> None:
                        description=__doc__.split("\n\n")[0])
     p.add_argument("--gt", required=True, help="gt file, or a dataset root / KITTI label folder")
     p.add_argument("--pred", required=True, help="result file, or a folder of <SEQ>.txt results")
-    p.add_argument("--format", choices=("mot", "kitti"), default="mot")
+    p.add_argument("--format", choices=("mot", "kitti", "sot"), default="mot")
     p.add_argument("--metrics", default="clear,identity,hota",
                    help="comma list of clear, identity, hota (default all); KITTI: identity / hota are "
                         "added in 2D mode (--iou2d), by TrackEval's Kitti2DBox rules")
-    p.add_argument("--classes", default="Car,Pedestrian,Cyclist", help="KITTI classes (comma list)")
+    p.add_argument("--classes", default=None,
+                   help="KITTI classes (comma list, default Car,Pedestrian,Cyclist); sot: default all")
     p.add_argument("--seqs", default=None, help="comma-separated sequence names")
     p.add_argument("--seqmap", default=None, help="MOTChallenge seqmap file (header line + names)")
     p.add_argument("--iou", type=float, default=0.5, help="MOT: IoU threshold of a match (default 0.5)")
@@ -41,6 +48,9 @@ def register(sub) -> None:
     p.add_argument("--iou2d", type=float, default=None,
                    help="KITTI: evaluate 2D boxes at this IoU (e.g. 0.5) instead of 3D")
     p.add_argument("--bev", type=float, default=None, help="KITTI: evaluate BEV IoU at this threshold")
+    p.add_argument("--score-first", action="store_true",
+                   help="sot: also score each tracklet's first (initialisation) frame; default skipped, "
+                        "as trackkit.sot.run.evaluate_runs and benchmarks/kitti_sot.py")
     p.add_argument("--json", default=None, help="write results as JSON here")
     p.add_argument("--plots", default=None, help="write HOTA-vs-alpha / sMOTA-vs-recall plots to this folder")
     p.add_argument("--quiet", action="store_true", help="no table on stdout")
@@ -110,7 +120,14 @@ def _run_kitti(args) -> dict:
     gt, pred = Path(args.gt), Path(args.pred)
     if gt.is_file() and not pred.is_file():
         raise InputError("file mode: --pred must be a result file when --gt is a file", path=pred)
-    return evaluate_kitti(gt, pred, args.classes, seqs=_seq_list(args), config=cfg)
+    return evaluate_kitti(gt, pred, args.classes or "Car,Pedestrian,Cyclist", seqs=_seq_list(args), config=cfg)
+
+
+def _run_sot(args) -> dict:
+    from ..eval.sot_files import evaluate_sot_dirs
+
+    classes = [c.strip() for c in args.classes.split(",") if c.strip()] if args.classes else None
+    return evaluate_sot_dirs(args.gt, args.pred, classes, _seq_list(args), skip_first=not args.score_first)
 
 
 class _Boxes2D:
@@ -157,7 +174,11 @@ def _finite(obj):
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.format == "kitti":
+    if args.format == "sot":
+        out = _run_sot(args)
+        if not args.quiet:
+            print(format_table({**out["classes"], "combined": out["combined"]}, SOT_COLUMNS))
+    elif args.format == "kitti":
         out = _run_kitti(args)
         if args.iou2d is not None:
             _kitti_id_hota(args, out)

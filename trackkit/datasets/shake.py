@@ -74,8 +74,8 @@ class ShakeConfig:
                 raise InputError(f"must be in [0, 1], got {v}", field=name)
         if not 0.0 <= self.correlation < 1.0:
             raise InputError(f"must be in [0, 1), got {self.correlation}", field="correlation")
-        if min(self.rot_std_deg) < 0 or min(self.trans_std_m) < 0 or len(self.rot_std_deg) != 3 \
-                or len(self.trans_std_m) != 3:
+        if len(self.rot_std_deg) != 3 or len(self.trans_std_m) != 3 or min(self.rot_std_deg) < 0 \
+                or min(self.trans_std_m) < 0:
             raise InputError("rot_std_deg / trans_std_m must be three non-negative numbers", field="std")
         if self.calm_frames < 0:
             raise InputError(f"must be >= 0, got {self.calm_frames}", field="calm_frames")

@@ -30,6 +30,7 @@ message`` (:class:`~trackkit.errors.InputError`); files are written atomically.
 """
 from __future__ import annotations
 
+import itertools
 import re
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -43,7 +44,7 @@ from ..errors import InputError
 from .kitti import KITTI_CLASSES, KittiTable, iter_kitti_detections, label_path, pointrcnn_path, \
     read_kitti_labels, read_pointrcnn
 
-__all__ = ["CandidateSource", "SOT_FIELDS", "SOTTrack", "Tracklet", "kitti_tracklets", "load_candidates",
+__all__ = ["SOT_FIELDS", "CandidateSource", "SOTTrack", "Tracklet", "kitti_tracklets", "load_candidates",
            "parse_tracklet_name", "read_sot_dir", "read_sot_file", "tracklet_candidates", "tracklet_file_name",
            "tracklets_from_root", "write_sot_file"]
 
@@ -86,8 +87,7 @@ def tracklet_file_name(seq: str, class_name: str, track_id: str | int) -> str:
 def parse_tracklet_name(name: str | Path) -> tuple[str, str, str]:
     """``SEQ_CLASS_TID(.txt)`` -> ``(seq, class, tid)`` (the class may contain ``_``)."""
     stem = Path(name).name
-    if stem.endswith(".txt"):
-        stem = stem[:-4]
+    stem = stem.removesuffix(".txt")
     seq, sep1, rest = stem.partition("_")
     cls, sep2, tid = rest.rpartition("_")
     if not (sep1 and sep2 and seq and cls and tid):
@@ -119,7 +119,7 @@ def kitti_tracklets(labels: KittiTable | str | Path, seq: str, class_name: str, 
             cuts = np.nonzero(np.diff(t.frames) > 1)[0] + 1
             bounds = np.concatenate([[0], cuts, [len(t)]])
             pieces = [(str(int(tid)) if len(bounds) == 2 else f"{int(tid)}-{k}", slice(s, e))
-                      for k, (s, e) in enumerate(zip(bounds[:-1], bounds[1:]))]
+                      for k, (s, e) in enumerate(itertools.pairwise(bounds))]
         for name, sl in pieces:
             if sl.stop - sl.start < min_frames:
                 continue
@@ -142,10 +142,16 @@ def tracklets_from_root(root: str | Path, seqs: Iterable[str], classes: Iterable
 
 @dataclass
 class CandidateSource:
-    """The candidate detections of one (sequence, class): the parsed file and per-frame lists."""
+    """The candidate detections of one (sequence, class): the parsed file and per-frame lists.
+
+    ``frames`` spans frame 0 .. the last frame of the *whole file* (rows of every type), so a
+    file that simply has no detection of this class in its final frames is not "short";
+    ``end_line`` is the line of that last row (``None`` for a file without rows).
+    """
 
     table: KittiTable
     frames: list[Detections] = field(repr=False)
+    end_line: int | None = None
 
     @property
     def path(self) -> str | None:
@@ -158,12 +164,14 @@ class CandidateSource:
 
 def load_candidates(root: str | Path, seq: str, class_name: str) -> CandidateSource:
     """``ROOT/pointrcnn_<Class>/SEQ.txt`` as per-frame Detections (rows of other types dropped)."""
-    table = read_pointrcnn(pointrcnn_path(root, class_name, seq))
+    full = read_pointrcnn(pointrcnn_path(root, class_name, seq))
+    end_line = int(full.lines[full.frames == full.frames.max()].max()) if len(full) else None
+    table = full
     code = KITTI_CLASSES.get(class_name)
     if code is not None and len(table):
         table = table.subset(np.nonzero(table.classes == code)[0])
-    frames = [d for _, d in iter_kitti_detections(table, table.n_frames)]
-    return CandidateSource(table, frames)
+    frames = [d for _, d in iter_kitti_detections(table, full.n_frames)]
+    return CandidateSource(table, frames, end_line)
 
 
 def tracklet_candidates(source: CandidateSource, tracklet: Tracklet, allow_short: bool = False) -> list[Detections]:
@@ -174,11 +182,8 @@ def tracklet_candidates(source: CandidateSource, tracklet: Tracklet, allow_short
     last = int(tracklet.frames[-1]) if len(tracklet) else -1
     if last > source.last_frame and not allow_short:
         k = len(tracklet) - 1
-        if len(source.table):
-            ln = int(source.table.lines[np.argmax(source.table.frames)])
-            where = f"its last row (frame {source.last_frame}) is line {ln}"
-        else:
-            ln, where = None, "it has no rows"
+        ln = source.end_line
+        where = "it has no rows" if ln is None else f"its last row (frame {source.last_frame}) is line {ln}"
         raise InputError(f"candidate file is shorter than the sequence: {where}, but tracklet {tracklet.name} "
                          f"needs frame {last} ({tracklet.where(k)})", path=source.path, line=ln, field="frame")
     empty = Detections.empty(with_3d=True)
@@ -272,7 +277,10 @@ def write_sot_file(path: str | Path, frames, boxes, responses=None, states=None,
     """Write one tracklet's rows atomically; validates like :func:`read_sot_file` (no NaN, sizes > 0)."""
     path = Path(path)
     frames = np.asarray(frames, np.int64).reshape(-1)
-    boxes = np.asarray(boxes, np.float64).reshape(-1, 7)
+    boxes = np.asarray(boxes, np.float64)
+    if boxes.size % 7 or (boxes.ndim == 2 and boxes.shape[1] != 7):
+        raise InputError(f"boxes must be (T, 7), got {boxes.shape}", path=path, field="box")
+    boxes = boxes.reshape(-1, 7)
     n = len(frames)
     responses = np.ones(n) if responses is None else np.asarray(responses, np.float64).reshape(-1)
     states = ["tracking"] * n if states is None else [str(s) for s in states]
