@@ -26,6 +26,7 @@ import numpy as np
 from .._atomic import atomic_write
 from ..core import Detections, Tracks
 from ..errors import InputError
+from .limits import check_frame_numbers
 from ..geometry.boxes3d import wrap_angle
 
 __all__ = [
@@ -203,6 +204,7 @@ def _read_label_like(path: str | Path, need_score: bool) -> KittiTable:
         k = int(np.nonzero(flipped)[0][0])
         raise InputError(f"x2 < x1 or y2 < y1: {x1y1x2y2[k].tolist()}", path=path, line=lines[k], field="x2")
     classes = np.array([KITTI_CLASSES.get(t, 0) for t in types], dtype=np.int64)
+    check_frame_numbers(frames, lines, path)
     return KittiTable(frames, ids, types, classes, arr[:, 2], _integer(path, lines, arr[:, 3], "occluded", -1),
                       arr[:, 4], x1y1x2y2.copy(), _boxes3d(arr[:, 9:12], arr[:, 12:15], arr[:, 15]),
                       scores, np.asarray(lines, dtype=np.int64), np.arange(n, dtype=np.int64), str(path))
@@ -237,6 +239,7 @@ def read_pointrcnn(path: str | Path, type_names: Mapping[int, str] | None = None
     arr = _numeric(path, lines, toks, list(range(15)), _DET_FIELDS)
     n = arr.shape[0]
     frames = _integer(path, lines, arr[:, 0], "frame", 0)
+    check_frame_numbers(frames, lines, path)
     codes = _integer(path, lines, arr[:, 1], "type", 0)
     _check_sizes(path, lines, arr[:, 7:10], np.ones(n, dtype=bool))
     b2 = arr[:, 2:6].copy()

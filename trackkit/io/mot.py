@@ -26,6 +26,7 @@ import numpy as np
 from .._atomic import atomic_write
 from ..core import Detections, Tracks
 from ..errors import InputError
+from .limits import check_frame_numbers
 
 KINDS = ("det", "gt", "result")
 _FIELDS = ("frame", "id", "x", "y", "w", "h", "score", "col8", "col9", "col10")
@@ -180,6 +181,7 @@ def _parse(path: Path, kind: str) -> MotTable:
     arr = np.asarray(values, dtype=np.float64).reshape(-1, 10) if fast is None else fast[0]
     lines = lines if fast is None else fast[1]
     n = arr.shape[0]
+    check_frame_numbers(arr[:, 0], lines, path)
     order = np.argsort(arr[:, 0], kind="stable")
     arr = arr[order]
     boxes = arr[:, 2:6].copy()
@@ -217,6 +219,7 @@ def mot_table(rows, kind: str = "result", name: str = "<array>") -> MotTable:
         if np.any(mask):
             r = int(np.nonzero(mask)[0][0])
             raise InputError(f"{message}, got {arr[r, col]:g}", path=name, line=r + 1, field=names[col])
+    check_frame_numbers(arr[:, 0], np.arange(1, arr.shape[0] + 1), name)
     full = np.full((arr.shape[0], 10), -1.0)
     full[:, :arr.shape[1]] = arr
     if arr.shape[1] < 7:
@@ -257,9 +260,11 @@ def sequence_length(seq_dir: Path) -> int | None:
     cp = configparser.ConfigParser()
     cp.read(ini)
     try:
-        return int(cp["Sequence"]["seqLength"])
+        length = int(cp["Sequence"]["seqLength"])
     except (KeyError, ValueError):
         return None
+    check_frame_numbers(np.array([length]), None, ini, field="seqLength")
+    return length
 
 
 def iter_frames(table: MotTable, first: int | None = None, last: int | None = None
