@@ -26,8 +26,8 @@ import numpy as np
 from .._atomic import atomic_write
 from ..core import Detections, Tracks
 from ..errors import InputError
-from .limits import check_frame_numbers
 from ..geometry.boxes3d import wrap_angle
+from .limits import check_frame_numbers
 
 __all__ = [
     "KITTI_CLASSES",
