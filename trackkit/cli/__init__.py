@@ -23,6 +23,8 @@ def build_parser() -> argparse.ArgumentParser:
     from .. import __version__
 
     parser.add_argument("--version", action="version", version=f"trackkit {__version__}")
+    parser.add_argument("--debug", action="store_true",
+                        help="show the Python traceback of an error instead of the one-line message")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
         try:
@@ -43,16 +45,27 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         return int(args.func(args) or 0)
-    except TrackkitError as exc:
-        print(f"trackkit {args.command}: error: {exc}", file=sys.stderr)
-        return 1
-    except FileNotFoundError as exc:
-        print(f"trackkit {args.command}: error: {exc}", file=sys.stderr)
-        return 1
     except BrokenPipeError:  # `trackkit trackers | head`: the reader left; no traceback
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 141  # 128 + SIGPIPE, as shells report it
+    except (TrackkitError, OSError, MemoryError) as exc:
+        # the expected faults: bad input (file:line: field), files that cannot be read or written
+        # (permissions, a directory where a file was asked for, a full disk), too large an input
+        if getattr(args, "debug", False):
+            raise
+        print(f"trackkit {args.command}: error: {_one_line(exc)}", file=sys.stderr)
+        return 1
+
+
+def _one_line(exc: BaseException) -> str:
+    """The message of an expected fault, with the path for ``OSError`` (``strerror: filename``)."""
+    if isinstance(exc, OSError) and not isinstance(exc, TrackkitError) and exc.strerror:
+        where = f"{exc.filename}: " if exc.filename else ""
+        return f"{where}{exc.strerror}"
+    if isinstance(exc, MemoryError):
+        return "out of memory (is an input far larger than it should be?)"
+    return str(exc) or type(exc).__name__
 
 
 if __name__ == "__main__":  # pragma: no cover
