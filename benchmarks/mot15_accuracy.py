@@ -1,6 +1,7 @@
 """MOTA / IDF1 / HOTA of trackkit's 2D trackers on MOTChallenge sequences with ground truth.
 
     python benchmarks/mot15_accuracy.py [--data ROOT] [--seqs A,B,...] [--trackers sort,lmot] [--json OUT]
+    python benchmarks/mot15_accuracy.py --trackers sort,lmot,lmot:paper   # NAME:PRESET (issue 15)
 
 ROOT is laid out like ``$TRACKKIT_DATA/mot15`` (``<SEQ>/det.txt`` + ``<SEQ>/gt.txt``, or the
 MOTChallenge ``det/det.txt`` + ``gt/gt.txt`` layout). Default: every sequence of ROOT that has
@@ -27,7 +28,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", default=None, help="MOT root (default $TRACKKIT_DATA/mot15)")
     ap.add_argument("--seqs", default=None, help="comma-separated sequences (default: all with gt)")
-    ap.add_argument("--trackers", default="sort,lmot")
+    ap.add_argument("--trackers", default="sort,lmot",
+                    help="comma-separated NAME or NAME:PRESET (e.g. lmot:paper)")
     ap.add_argument("--set", dest="settings", action="append", default=[], metavar="KEY=VALUE",
                     help="config override applied to every tracker that has the field")
     ap.add_argument("--json", default=None, help="write the records here")
@@ -56,12 +58,12 @@ def main(argv: list[str] | None = None) -> int:
         if raws:
             records.append({"tracker": f"trackkit.{name}", "sequence": "COMBINED",
                             **{k: summary(combine(raws))[k] for k in FIELDS}})
-    header = f"{'tracker':<16}{'sequence':<18}" + "".join(f"{f:>8}" for f in FIELDS)
+    header = f"{'tracker':<22}{'sequence':<18}" + "".join(f"{f:>8}" for f in FIELDS)
     print(header)
     print("-" * len(header))
     for r in records:
         cells = "".join(f"{r[f]:8.1f}" if isinstance(r[f], float) else f"{r[f]:8d}" for f in FIELDS)
-        print(f"{r['tracker']:<16}{r['sequence']:<18}{cells}")
+        print(f"{r['tracker']:<22}{r['sequence']:<18}{cells}")
     if args.json:
         from trackkit._atomic import write_json
 

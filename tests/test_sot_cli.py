@@ -116,8 +116,8 @@ def test_failure_while_writing_leaves_out_untouched(tmp_path, monkeypatch, capsy
         return write_sot_file(path, *a, **kw)
 
     monkeypatch.setattr("trackkit.cli.sot.write_sot_file", flaky)
-    with pytest.raises(OSError, match="disk full"):
-        main(["sot", str(root), "--classes", "Pedestrian", "-o", str(out), "--no-progress"])
+    assert main(["sot", str(root), "--classes", "Pedestrian", "-o", str(out), "--no-progress"]) == 1
+    assert "disk full" in capsys.readouterr().err                                 # one line, no traceback
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out", "root"]        # staging folder removed
     assert [p.name for p in out.iterdir()] == ["keep.txt"]
 

@@ -106,3 +106,38 @@ def test_written_files_evaluate_with_trackkit_eval(tmp_path):
     data = json.loads(text)
     flat = json.dumps(data)
     assert '"MOTA": 100.0' in flat and '"IDF1": 100.0' in flat
+
+
+def test_every_non_negative_seed_renders_deterministically():
+    """Issue 15: seeds >= 21,475 overflowed OpenCV's C-int RNG seed; old seeds keep their frames."""
+    from trackkit.datasets.synthetic import render_noise_seed
+    from trackkit.errors import InputError
+
+    cfg = scenario("sudden_turn", n_frames=6)
+    for seed in (21_475, 10**12, 2**64 + 3):
+        a, b = moving_camera_scene(cfg, seed=seed), moving_camera_scene(cfg, seed=seed)
+        np.testing.assert_array_equal(a.dets, b.dets)
+        fa, fb = a.render(4), b.render(4)
+        np.testing.assert_array_equal(fa, fb)
+        assert fa.shape == (cfg.height, cfg.width, 3) and fa.dtype == np.uint8
+    # the noise differs between large seeds and between frames (not one constant stream)
+    big = [render_noise_seed(s, f) for s in (10**12, 10**12 + 1) for f in (1, 2)]
+    assert len(set(big)) == 4 and all(-(2**31) <= v < 0 for v in big)
+    # the mapping is unchanged where it did not overflow (published numbers stay valid)
+    assert render_noise_seed(5, 7) == 5 * 100003 + 7
+    assert render_noise_seed(21_474, 10) == 21_474 * 100003 + 10
+    assert render_noise_seed(21_474, 19_225) == 2**31 - 1  # the last pair that fits a C int
+    assert render_noise_seed(21_474, 19_226) < 0 and render_noise_seed(21_475, 1) < 0
+    # render() draws its noise from exactly that seed (checked against the pre-fix code: frames
+    # of seeds 0, 5 and 21,474 are byte-identical)
+    import cv2
+
+    small = moving_camera_scene(cfg, seed=5)
+    cv2.setRNGSeed(0)
+    before = small.render(3)
+    cv2.setRNGSeed(12345)  # the global RNG state must not leak into the frame
+    np.testing.assert_array_equal(before, small.render(3))
+    with pytest.raises(InputError):
+        moving_camera_scene(cfg, seed=-1)
+    with pytest.raises(InputError):
+        moving_camera_scene(cfg, seed=1.5)

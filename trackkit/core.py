@@ -61,6 +61,9 @@ class Detections:
         embeddings: optional ``(N, C)`` float appearance features (detector heads, histograms).
         boxes3d: optional ``(N, 7)`` ``x, y, z, l, w, h, yaw``.
         index: ``(N,)`` int64 row of each detection in the caller's input (default ``arange(N)``).
+        previous_boxes: optional ``(N, 4)`` each box moved back to the previous frame by a
+            detector's motion head (LMOT/CenterTrack ``tracking`` displacement); trackers may
+            associate with it (``LMOTConfig.motion_cue="displacement"``).
     """
 
     boxes: np.ndarray
@@ -70,9 +73,10 @@ class Detections:
     boxes3d: np.ndarray | None = None
     index: np.ndarray = field(default=None)  # type: ignore[assignment]
     has_2d: bool = True
+    previous_boxes: np.ndarray | None = None
 
     def __init__(self, boxes, scores=None, classes=None, embeddings=None, boxes3d=None, index=None,
-                 has_2d: bool = True, validate: bool = True) -> None:
+                 has_2d: bool = True, validate: bool = True, previous_boxes=None) -> None:
         boxes = _as_float("boxes", boxes, (4,), None)
         n = boxes.shape[0]
         scores = np.ones(n) if scores is None else _as_float("scores", scores, (), n)
@@ -90,6 +94,10 @@ class Detections:
                  else np.asarray(index).astype(np.int64, copy=False).reshape(-1))
         if index.shape[0] != n:
             raise InputError(f"has {index.shape[0]} rows, boxes have {n}", field="index")
+        if previous_boxes is not None:
+            previous_boxes = _as_float("previous_boxes", previous_boxes, (4,), n)
+            if validate:
+                _check_finite("previous_boxes", previous_boxes)
         if validate:
             _check_finite("boxes", boxes)
             _check_finite("scores", scores)
@@ -113,6 +121,7 @@ class Detections:
         object.__setattr__(self, "boxes3d", boxes3d)
         object.__setattr__(self, "index", index)
         object.__setattr__(self, "has_2d", bool(has_2d))
+        object.__setattr__(self, "previous_boxes", previous_boxes)
 
     def __len__(self) -> int:
         return int(self.boxes.shape[0])
@@ -150,7 +159,7 @@ class Detections:
                 det.__dict__.update(boxes=arr[:, :4], scores=cols[4], classes=cols[5].astype(np.int64),
                                     embeddings=None, boxes3d=None,
                                     index=np.arange(arr.shape[0], dtype=np.int64), has_2d=True,
-                                    _boxes_t=cols[:4])
+                                    previous_boxes=None, _boxes_t=cols[:4])
                 return det
         classes = arr[:, 5] if arr.shape[1] == 6 else None
         if classes is not None and not np.isfinite(classes).all():
@@ -168,7 +177,8 @@ class Detections:
         return Detections(self.boxes[sel], self.scores[sel], self.classes[sel],
                           None if self.embeddings is None else self.embeddings[sel],
                           None if self.boxes3d is None else self.boxes3d[sel],
-                          self.index[sel], has_2d=self.has_2d, validate=False)
+                          self.index[sel], has_2d=self.has_2d, validate=False,
+                          previous_boxes=None if self.previous_boxes is None else self.previous_boxes[sel])
 
     def to_array(self) -> np.ndarray:
         """``(N, 6)`` ``x1, y1, x2, y2, score, class``."""

@@ -12,9 +12,13 @@ on request, the ground truth each frame was drawn from. Generators are determini
 """
 from __future__ import annotations
 
+import hashlib
+import operator
 from dataclasses import dataclass
 
 import numpy as np
+
+from ..errors import InputError
 
 __all__ = ["CrowdTruth", "crowd_scene"]
 
@@ -433,9 +437,32 @@ class MovingCameraScene:
             k = 9
             img = cv2.blur(img, (k, 1))
         noise = np.empty(img.shape[:2], np.int8)
-        cv2.setRNGSeed(self.seed * 100003 + frame)
+        cv2.setRNGSeed(render_noise_seed(self.seed, frame))
         cv2.randu(noise, -6, 7)
         return cv2.add(img, noise[..., None].repeat(3, 2), dtype=cv2.CV_8U)
+
+
+_C_INT_MAX = 2**31 - 1
+
+
+def render_noise_seed(seed: int, frame: int) -> int:
+    """The C-int seed of OpenCV's RNG for the pixel noise of ``frame`` (any ``seed >= 0``).
+
+    ``seed * 100003 + frame`` while it fits a C int (every frame of seeds up to 21,473, frames
+    up to 19,225 of seed 21,474: the mapping every published number was rendered with, kept
+    unchanged); beyond, a stable hash of
+    ``(seed, frame)`` mapped to the negative C ints, which the first rule never produces (OpenCV
+    casts the seed to uint64, so they are distinct streams). Deterministic across runs and
+    platforms (BLAKE2b, not Python's salted ``hash``). Issue 15.
+    """
+    seed, frame = operator.index(seed), operator.index(frame)
+    if seed < 0 or frame < 0:
+        raise InputError(f"seed and frame must be >= 0, got {seed}, {frame}", field="seed")
+    legacy = seed * 100003 + frame
+    if legacy <= _C_INT_MAX:
+        return legacy
+    digest = hashlib.blake2b(f"trackkit-render:{seed}:{frame}".encode(), digest_size=8).digest()
+    return -1 - int.from_bytes(digest, "little") % _C_INT_MAX  # in [-2**31 + 1, -1]
 
 
 def moving_camera_scene(config: SceneConfig | str = "smooth_flight", seed: int = 0) -> MovingCameraScene:
@@ -448,6 +475,12 @@ def moving_camera_scene(config: SceneConfig | str = "smooth_flight", seed: int =
     probability ``1 - miss_rate`` (``1 - blur_miss_rate`` on blurred frames), with corner noise;
     ``fp_rate`` false positives per frame (Poisson) of plausible size land anywhere.
     """
+    try:
+        seed = operator.index(seed)
+    except TypeError:
+        raise InputError(f"seed must be an integer, got {seed!r}", field="seed") from None
+    if seed < 0:
+        raise InputError(f"seed must be >= 0, got {seed}", field="seed")
     cfg = SCENARIOS[config] if isinstance(config, str) else config
     rng = np.random.default_rng(seed)
     T, W, H = cfg.n_frames, cfg.width, cfg.height

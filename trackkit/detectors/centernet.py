@@ -13,6 +13,18 @@ Model contract (CenterNet/FairMOT, all names configurable in :class:`CenterNetCo
 * ``id`` ``(B, D, H/s, W/s)`` the ID-embedding head of FairMOT/UAVMOT (``004_1cca9724dae8e470.txt``
   §3.2, ``F_ID``) gathered at the peaks and L2-normalised (optional).
 
+Optional recurrent inputs (LMOT §III-B/Fig. 2 "the previous image frame and its corresponding
+heatmap of detections' centres", as CenterTrack): when the model declares an input named
+``prev_image`` and/or ``prev_hm`` (names configurable), the detector feeds the previous frame's
+preprocessed image (the current one on the first frame, as CenterTrack) and a heatmap rendered
+from the previous frame's detections (:func:`render_prev_heatmap`: CornerNet/CenterTrack Gaussian
+peaks of value 1 at their centres, zero on the first frame). Frames are then run one at a time,
+in order; :meth:`CenterNetDetector.reset` starts a new sequence and
+:meth:`CenterNetDetector.set_previous` lets a tracker feed its tracks instead (CenterTrack renders
+the previous *tracks*). The ``tracking`` head's displacement is returned per detection in
+``extras`` (``displacement``, ``previous_centers``, ``previous_boxes``: frame pixels) and as
+``Detections.previous_boxes``, which ``LMOTConfig(motion_cue="displacement")`` associates with.
+
 Decoding (:func:`decode_centernet`) is vectorized: 3x3 max-pool peak extraction on the logits
 (the sigmoid is monotone, so peaks and ranking are the same and it is applied to the K survivors
 only), top-K over all classes and positions, gather of the other heads at the peaks, boxes in
@@ -27,10 +39,11 @@ import numpy as np
 
 from ..core import Detections
 from ..errors import InputError
-from .base import BaseDetector, DetectorOutput, InputSpec, as_frame_list, preprocess
+from .base import BaseDetector, DetectorOutput, InputSpec, Letterbox, as_frame_list, preprocess
 from .runtime import load_runtime
 
-__all__ = ["CenterNetConfig", "CenterNetDecoded", "CenterNetDetector", "decode_centernet", "maxpool_peaks"]
+__all__ = ["CenterNetConfig", "CenterNetDecoded", "CenterNetDetector", "decode_centernet", "gaussian_radius",
+           "maxpool_peaks", "render_prev_heatmap"]
 
 
 @dataclass(frozen=True)
@@ -51,6 +64,17 @@ class CenterNetConfig:
         hm_is_logit: False when the model already applies the sigmoid.
         size_multiple: without a declared input size, frames are padded up to a multiple of
             this (32: DLA-34 downsamples to 1/32 before upsampling back to 1/4).
+        prev_image, prev_hm: names of the optional recurrent inputs (previous preprocessed
+            frame, previous-detection heatmap); used only when the model declares them.
+        input_names: positional input names of a torch model (ONNX models declare theirs);
+            None: ``(image,)``.
+        prev_hm_threshold: previous detections at or above this score are drawn into
+            ``prev_hm`` (CenterTrack's ``pre_thresh``, default its track threshold 0.3 = LMOT's
+            high threshold §IV-C).
+        prev_hm_stride: input pixels per ``prev_hm`` cell; None: from the model's declared
+            ``prev_hm`` shape, else ``stride`` (output resolution). CenterTrack's models take
+            the input resolution (1).
+        prev_hm_min_overlap: CornerNet's ``min_overlap`` of the Gaussian radius (0.7).
     """
 
     stride: int = 4
@@ -67,6 +91,12 @@ class CenterNetConfig:
     normalize_embeddings: bool = True
     hm_is_logit: bool = True
     size_multiple: int = 32
+    prev_image: str = "prev_image"
+    prev_hm: str = "prev_hm"
+    input_names: tuple[str, ...] | None = None
+    prev_hm_threshold: float = 0.3
+    prev_hm_stride: int | None = None
+    prev_hm_min_overlap: float = 0.7
 
 
 @dataclass
@@ -105,6 +135,56 @@ def maxpool_peaks(hm: np.ndarray, size: int = 3) -> np.ndarray:
     fp = np.zeros((1,) * (hm.ndim - 2) + (size, size), dtype=bool)
     fp[..., :, :] = True
     return maximum_filter(hm, footprint=fp, mode="constant", cval=-np.inf) == hm
+
+
+def gaussian_radius(height: np.ndarray, width: np.ndarray, min_overlap: float = 0.7) -> np.ndarray:
+    """CornerNet's ``gaussian_radius`` (as used by CenterNet/CenterTrack, including its ``r1``).
+
+    The radius within which a corner shift keeps IoU >= ``min_overlap``; vectorized over boxes.
+    """
+    h, w = np.asarray(height, np.float64), np.asarray(width, np.float64)
+    b1 = h + w
+    c1 = w * h * (1 - min_overlap) / (1 + min_overlap)
+    r1 = (b1 + np.sqrt(np.maximum(b1 ** 2 - 4 * c1, 0))) / 2
+    b2 = 2 * (h + w)
+    c2 = (1 - min_overlap) * w * h
+    r2 = (b2 + np.sqrt(np.maximum(b2 ** 2 - 16 * c2, 0))) / 2
+    a3 = 4 * min_overlap
+    b3 = -2 * min_overlap * (h + w)
+    c3 = (min_overlap - 1) * w * h
+    r3 = (b3 + np.sqrt(np.maximum(b3 ** 2 - 4 * a3 * c3, 0))) / 2
+    return np.minimum(np.minimum(r1, r2), r3)
+
+
+def render_prev_heatmap(boxes: np.ndarray, shape: tuple[int, int], classes: np.ndarray | None = None,
+                        channels: int = 1, min_overlap: float = 0.7) -> np.ndarray:
+    """CenterTrack's ``pre_hm``: ``(channels, H, W)`` float32, a Gaussian of peak 1 per box.
+
+    ``boxes`` ``(N, 4)`` xyxy in heatmap cells. As CenterTrack's ``_get_additional_inputs``:
+    radius ``max(0, int(gaussian_radius(ceil(h), ceil(w))))``, centre truncated to an integer
+    cell, ``sigma = (2r + 1) / 6``, overlapping peaks combined by maximum (``draw_umich_gaussian``).
+    With one channel all classes share it; else class ``c`` goes to channel ``c`` (others skipped).
+    """
+    H, W = shape
+    hm = np.zeros((channels, H, W), np.float32)
+    boxes = np.asarray(boxes, np.float64).reshape(-1, 4)
+    if not len(boxes):
+        return hm
+    cls = np.zeros(len(boxes), np.int64) if classes is None or channels == 1 else np.asarray(classes)
+    bh, bw = boxes[:, 3] - boxes[:, 1], boxes[:, 2] - boxes[:, 0]
+    radius = np.maximum(0, gaussian_radius(np.ceil(bh), np.ceil(bw), min_overlap).astype(np.int64))
+    cx = ((boxes[:, 0] + boxes[:, 2]) / 2).astype(np.int64)
+    cy = ((boxes[:, 1] + boxes[:, 3]) / 2).astype(np.int64)
+    for x, y, r, c, h_ok in zip(cx, cy, radius, cls, (bh > 0) & (bw > 0)):
+        if not h_ok or not (0 <= c < channels) or not (0 <= x < W and 0 <= y < H):
+            continue
+        sigma = (2 * r + 1) / 6
+        x0, x1, y0, y1 = max(0, x - r), min(W, x + r + 1), max(0, y - r), min(H, y + r + 1)
+        yy, xx = np.mgrid[y0 - y:y1 - y, x0 - x:x1 - x]
+        g = np.exp(-(xx * xx + yy * yy) / (2 * sigma * sigma))
+        g[g < np.finfo(g.dtype).eps * g.max()] = 0
+        np.maximum(hm[c, y0:y1, x0:x1], g, out=hm[c, y0:y1, x0:x1])
+    return hm
 
 
 def _logit(p: float) -> float:
@@ -194,33 +274,101 @@ class CenterNetDetector(BaseDetector):
             frame size padded up to a multiple of ``config.size_multiple``), letterboxed, RGB in
             ``[0, 1]``.
         device: ``auto`` (default: GPU when the runtime has one), ``cpu`` or ``gpu``.
+
+    A model declaring ``config.prev_image`` / ``config.prev_hm`` inputs is *recurrent*
+    (:attr:`recurrent_inputs`): frames are run one by one and fed the previous frame and the
+    heatmap of its detections (see the module docstring). Call :meth:`reset` between sequences.
     """
 
     def __init__(self, model: Any, config: CenterNetConfig = CenterNetConfig(),
                  input_spec: InputSpec | None = None, device: str = "auto") -> None:
         self.config = config
-        self.runtime = load_runtime(model, device=device, output_names=list(config.output_order))
+        self.runtime = load_runtime(model, device=device, output_names=list(config.output_order),
+                                    input_names=config.input_names)
         self.input_spec = input_spec or InputSpec(size=_static_hw(self.runtime))
         self.max_batch = _static_batch(self.runtime)
+        names = list(getattr(self.runtime, "input_names", None) or [self.input_spec.input_name])
+        #: the recurrent inputs this model declares (subset of ``(prev_image, prev_hm)``)
+        self.recurrent_inputs: tuple[str, ...] = tuple(n for n in (config.prev_image, config.prev_hm)
+                                                       if n in names)
+        self.reset()
 
-    def run(self, batch: np.ndarray) -> dict[str, np.ndarray]:
+    def reset(self) -> None:
+        """Start a new sequence: the next frame is fed as its own previous frame, empty heatmap."""
+        self._prev_batch: np.ndarray | None = None
+        self._prev_boxes = np.zeros((0, 4))
+        self._prev_classes = np.zeros(0, np.int64)
+
+    def set_previous(self, boxes: np.ndarray, classes: np.ndarray | None = None) -> None:
+        """Boxes (``(N, 4)`` xyxy, frame pixels) to render into the next frame's ``prev_hm``.
+
+        By default the detector feeds back its own detections above ``prev_hm_threshold``;
+        CenterTrack feeds the tracker's output instead: call this after ``tracker.update``.
+        """
+        boxes = np.asarray(boxes, np.float64).reshape(-1, 4)
+        self._prev_boxes = boxes
+        self._prev_classes = (np.zeros(len(boxes), np.int64) if classes is None
+                              else np.asarray(classes, np.int64).reshape(-1))
+
+    def run(self, batch: np.ndarray, extra: dict[str, np.ndarray] | None = None) -> dict[str, np.ndarray]:
         """Run the network on a preprocessed ``(B, 3, H, W)`` batch (split if the model is batch-1)."""
         name = self.input_spec.input_name
+        if extra:
+            return self.runtime.run({name: batch, **extra})
         if self.max_batch is None or batch.shape[0] <= self.max_batch:
             return self.runtime.run({name: batch})
         parts = [self.runtime.run({name: batch[i:i + 1]}) for i in range(batch.shape[0])]
         return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
-    def detect(self, frames: Any) -> list[DetectorOutput]:
-        frame_list, _ = as_frame_list(frames)
+    def _spec_for(self, frame_list: list[np.ndarray]) -> InputSpec:
         spec = self.input_spec
         if spec.size is None and spec.letterbox:
             # feed frames at their own size, padded up to a multiple of size_multiple
             h, w = frame_list[0].shape[:2]
             s = max(self.config.size_multiple, self.config.stride)
             spec = replace(spec, size=(-(-h // s) * s, -(-w // s) * s))
-        batch, lbs = preprocess(frame_list, spec)
-        outs = self.run(batch)
+        return spec
+
+    def detect(self, frames: Any) -> list[DetectorOutput]:
+        frame_list, _ = as_frame_list(frames)
+        if self.recurrent_inputs:
+            return [self._detect_recurrent(f) for f in frame_list]
+        batch, lbs = preprocess(frame_list, self._spec_for(frame_list))
+        return self._outputs(self.run(batch), lbs)
+
+    def recurrent_feed(self, batch: np.ndarray, lb: Letterbox) -> dict[str, np.ndarray]:
+        """The ``prev_image`` / ``prev_hm`` arrays the next run gets for preprocessed ``batch``."""
+        cfg, feed = self.config, {}
+        if cfg.prev_image in self.recurrent_inputs:
+            prev = self._prev_batch
+            feed[cfg.prev_image] = batch if prev is None or prev.shape != batch.shape else prev
+        if cfg.prev_hm in self.recurrent_inputs:
+            H, W = batch.shape[2:]
+            declared = _input_shape(self.runtime, cfg.prev_hm)
+            channels = 1
+            if declared is not None and len(declared) == 4 and isinstance(declared[1], int) and declared[1] > 0:
+                channels = int(declared[1])
+            if (declared is not None and len(declared) == 4
+                    and all(isinstance(d, int) and d > 0 for d in declared[2:])):
+                hh, ww = int(declared[2]), int(declared[3])
+            else:
+                st = cfg.prev_hm_stride or cfg.stride
+                hh, ww = H // st, W // st
+            boxes = lb.apply_boxes(self._prev_boxes) if len(self._prev_boxes) else np.zeros((0, 4))
+            boxes = boxes * np.array([ww / W, hh / H, ww / W, hh / H])  # input pixels -> cells
+            hm = render_prev_heatmap(boxes, (hh, ww), self._prev_classes, channels, cfg.prev_hm_min_overlap)
+            feed[cfg.prev_hm] = hm[None].astype(batch.dtype, copy=False)
+        return feed
+
+    def _detect_recurrent(self, frame: np.ndarray) -> DetectorOutput:
+        batch, lbs = preprocess([frame], self._spec_for([frame]))
+        out = self._outputs(self.run(batch, self.recurrent_feed(batch, lbs[0])), lbs)[0]
+        self._prev_batch = batch
+        keep = out.detections.scores >= self.config.prev_hm_threshold
+        self.set_previous(out.detections.boxes[keep], out.detections.classes[keep])
+        return out
+
+    def _outputs(self, outs: dict[str, np.ndarray], lbs: list[Letterbox]) -> list[DetectorOutput]:
         cfg = self.config
         if cfg.hm not in outs or cfg.wh not in outs:
             raise InputError(f"model outputs {sorted(outs)} lack {cfg.hm!r}/{cfg.wh!r}", field="model")
@@ -231,32 +379,41 @@ class CenterNetDetector(BaseDetector):
             boxes = lb.invert_boxes(dec.boxes)
             centers = lb.invert_boxes(np.hstack([dec.centers, dec.centers]))[:, :2]
             extras: dict[str, Any] = {"centers": centers}
+            previous_boxes = None
             if dec.displacement is not None:
                 disp = lb.invert_vectors(dec.displacement)
                 extras["displacement"] = disp
                 sign = -1.0 if cfg.displacement == "current_minus_previous" else 1.0
-                extras["previous_centers"] = centers + sign * disp
-            dets = Detections(boxes, dec.scores, dec.classes, embeddings=dec.embeddings)
+                back = sign * disp  # current centre -> previous centre
+                extras["previous_centers"] = centers + back
+                previous_boxes = extras["previous_boxes"] = boxes + np.hstack([back, back])
+            dets = Detections(boxes, dec.scores, dec.classes, embeddings=dec.embeddings,
+                              previous_boxes=previous_boxes)
             results.append(DetectorOutput(dets, extras))
         return results
 
 
 def _static_hw(runtime: Any) -> tuple[int, int] | None:
-    shape = _input_shape(runtime)
+    shape = _input_shape(runtime, "image")
     if shape is not None and len(shape) == 4 and all(isinstance(d, int) and d > 0 for d in shape[2:]):
         return int(shape[2]), int(shape[3])
     return None
 
 
 def _static_batch(runtime: Any) -> int | None:
-    shape = _input_shape(runtime)
+    shape = _input_shape(runtime, "image")
     if shape is not None and shape and isinstance(shape[0], int) and shape[0] > 0:
         return int(shape[0])
     return None
 
 
-def _input_shape(runtime: Any):
+def _input_shape(runtime: Any, name: str | None = None):
+    """Declared shape of input ``name`` (default the first) of an ONNX session, else None."""
     sess = getattr(runtime, "session", None)
     if sess is None:
         return None
-    return list(sess.get_inputs()[0].shape)
+    inputs = sess.get_inputs()
+    named = [i for i in inputs if i.name == name]
+    if name is not None and not named and name != "image":
+        return None
+    return list((named or inputs)[0].shape)

@@ -72,6 +72,8 @@ def track_video(source: Any, detector: Any, tracker: Any, progress: bool = True,
         total = len(open_frames(source)) or None
     if hasattr(tracker, "reset"):
         tracker.reset()
+    if hasattr(detector, "reset"):  # recurrent detectors (prev_image / prev_hm) start afresh
+        detector.reset()
     pairs = detect_frames(source, detector, batch_size)
     return list(run_frames(tracker, pairs, progress=progress, total=total, desc="track"))
 

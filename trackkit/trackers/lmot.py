@@ -6,10 +6,16 @@ low-confidence and still unmatched detections against the remaining tracks (limi
 Unmatched high-confidence detections start tracks; unmatched tracks stay in a lost buffer for
 30 frames. The detector network itself (DLA-34 + linear transformer) is out of scope here: the
 tracker consumes detection files or a detector adapter.
+
+The defaults keep trackkit's measured choices where the paper is silent or they measured better
+(SORT's 3-frame confirmation, the 0.1 score floor, no output of lost tracks, frozen scale of lost
+tracks); :meth:`LMOTConfig.paper` (``make_tracker("lmot", preset="paper")``) is the paper as
+written, each interpretation named there. Both are measured on MOT15 in ``benchmarks/RESULTS.md``.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -51,6 +57,11 @@ class LMOTConfig:
             practice; measured on MOT15: +0.2 MOTA, +0.5 IDF1).
         output_detection_boxes: report matched tracks with their detection's box instead of
             the Kalman-filtered box.
+        motion_cue: "kalman" (the paper, §III-E: IoU of Kalman-predicted track boxes with the
+            detections) or "displacement": when the detections carry ``previous_boxes`` (a
+            detector's tracking head, LMOT §III-D / CenterTrack), IoU of each track's
+            previous-frame box with each detection moved back by its displacement (frames
+            without ``previous_boxes`` fall back to "kalman"). Not in the paper's association.
     """
 
     high_thresh: float = 0.3
@@ -69,8 +80,12 @@ class LMOTConfig:
     output_detection_boxes: bool = False
     report_streak: int | None = None
     freeze_lost_scale: bool = True
+    motion_cue: str = "kalman"
 
     def __post_init__(self) -> None:
+        if self.motion_cue not in ("kalman", "displacement"):
+            raise InputError(f"motion_cue must be 'kalman' or 'displacement', got {self.motion_cue!r}",
+                             field="motion_cue")
         if self.min_hits < 0:
             raise InputError(f"min_hits must be >= 0, got {self.min_hits}", field="min_hits")
         if self.report_streak is not None and self.report_streak < 0:
@@ -87,6 +102,50 @@ class LMOTConfig:
         ``output_lost`` adds the lost tracks on top and never removes a reported one.
         """
         return self.min_hits if self.report_streak is None else self.report_streak
+
+    @classmethod
+    def paper(cls, **overrides: Any) -> LMOTConfig:
+        """LMOT's association as written (seed ``002_4e0012e449358679.txt`` §III-E, §IV-C, Fig. 1).
+
+        Where the seed speaks (literal):
+
+        - two stages, stage 1 the detections with score >= 0.3 against all active and lost
+          tracklets, stage 2 "the low-confidence and unmatched detections" against the rest:
+          ``high_thresh=0.3``, ``low_thresh=-inf`` (every lower score, no ByteTrack 0.1 floor);
+        - Kalman-predicted boxes (``motion_cue="kalman"``), IoU distance, Jonker-Volgenant,
+          matching thresholds 0.8 / 0.7 (§III-E, §IV-C);
+        - unmatched tracklets kept 30 frames (``max_age=30``, §IV-C);
+        - Fig. 1 / §I: LMOT "infer[s] their location even when they are fully occluded", i.e.
+          the Kalman-predicted boxes of lost tracklets are output (``output_lost=True``; for
+          every frame they are kept, the seed giving no shorter horizon).
+
+        Where it is silent (interpretations, each named):
+
+        - confirmation: §III-E initialises unmatched detections "as new tracklets" and describes
+          no probation, so a tracklet is reported from its first frame: ``min_hits=0`` (and
+          ``report_streak`` None, i.e. 0; an overridden ``min_hits`` carries the reporting
+          delay with it). SORT's 3-frame delay is not in the paper;
+        - birth: "we initialize unmatched detections" has no score qualifier; read as the
+          high-confidence ones (``new_track_thresh=0.3``), the stage-1 "prioritize
+          high-confidence" framing; ``new_track_thresh=-inf`` gives the all-detections reading;
+        - Kalman model: "Kalman filter [8]" without a state; SORT's ``xysr`` box model
+          (``motion="sort"``) and no scale freeze of lost tracks (``freeze_lost_scale=False``:
+          plain prediction, no ByteTrack extra);
+        - output boxes: the tracklets' (filtered) boxes, ``output_detection_boxes=False``;
+          one class (pedestrians): ``class_aware=False``; no score fusion (``fuse_score=False``).
+
+        Measured on MOT15 (``benchmarks/RESULTS.md``): combined MOTA -89.7 against the defaults'
+        48.2, nearly all of it from reporting every lost tracklet's prediction for 30 frames
+        (41.1 with ``output_lost=False``); the 0.1 floor never binds there (all scores >= 0.5).
+
+        ``overrides`` replace fields afterwards (validated by ``__post_init__``).
+        """
+        base = {"high_thresh": 0.3, "low_thresh": float("-inf"), "new_track_thresh": 0.3,
+                "match_thresh_high": 0.8, "match_thresh_low": 0.7, "max_age": 30,
+                "min_hits": 0, "report_streak": None, "cost": "iou", "fuse_score": False,
+                "motion": "sort", "matcher": "jv", "class_aware": False, "output_lost": True,
+                "output_detection_boxes": False, "freeze_lost_scale": False, "motion_cue": "kalman"}
+        return cls(**{**base, **overrides})
 
 
 class LMOT(BoxTracker):
@@ -148,11 +207,21 @@ class LMOT(BoxTracker):
             lost = bank.state == _LOST
             if np.count_nonzero(lost):
                 bank.x[lost, self.model.scale_velocity_index] = 0.0
+        use_disp = cfg.motion_cue == "displacement" and dets.previous_boxes is not None
+        if use_disp:  # the tracks' boxes of the previous frame, before this frame's prediction
+            ids_before = bank.ids.copy()
+            prev_boxes = bank.boxes(self.model) if len(bank) else np.zeros((0, 4))
         predicted = self.predict_tracks()
         dets, predicted = self.pre_association(dets, predicted, frame)
         high = dets.scores >= cfg.high_thresh
         low = ~high & (dets.scores >= cfg.low_thresh)
-        first, second = self.associate(predicted, dets, high.nonzero()[0], low.nonzero()[0])
+        if use_disp and dets.previous_boxes is not None:
+            if len(ids_before) != len(bank):  # predict_tracks dropped non-finite tracks
+                prev_boxes = prev_boxes[np.isin(ids_before, bank.ids)]
+            moved = Detections(dets.previous_boxes, dets.scores, dets.classes, validate=False)
+            first, second = self.associate(prev_boxes, moved, high.nonzero()[0], low.nonzero()[0])
+        else:
+            first, second = self.associate(predicted, dets, high.nonzero()[0], low.nonzero()[0])
         pairs = np.concatenate([first.pairs, second.pairs])
         bank.update(pairs[:, 0], dets, pairs[:, 1], self.model, embedding_momentum=self.embedding_momentum)
         return self.finish_frame(dets, second.unmatched_dets)
