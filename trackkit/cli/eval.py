@@ -53,6 +53,8 @@ def register(sub) -> None:
                         "as trackkit.sot.run.evaluate_runs and benchmarks/kitti_sot.py")
     p.add_argument("--json", default=None, help="write results as JSON here")
     p.add_argument("--plots", default=None, help="write HOTA-vs-alpha / sMOTA-vs-recall plots to this folder")
+    p.add_argument("--tracker-name", default=None,
+                   help="tracker name in the plots' titles and legends (default: the --pred file / folder name)")
     p.add_argument("--quiet", action="store_true", help="no table on stdout")
     p.set_defaults(func=run)
 
@@ -173,6 +175,11 @@ def _finite(obj):
     return obj
 
 
+def _tracker_name(args) -> str:
+    """The name plots give the tracker: ``--tracker-name``, else the result file / folder name."""
+    return getattr(args, "tracker_name", None) or Path(args.pred).stem
+
+
 def run(args: argparse.Namespace) -> int:
     if args.format == "sot":
         out = _run_sot(args)
@@ -194,7 +201,8 @@ def run(args: argparse.Namespace) -> int:
             from ..eval.plots import plot_recall_curve
 
             for c, curve in curves.items():
-                p = plot_recall_curve(curve, Path(args.plots) / f"sMOTA_recall_{c}.png", title=f"{c}")
+                p = plot_recall_curve(curve, Path(args.plots) / f"sMOTA_recall_{c}.png", title=f"{c}",
+                                      tracker=_tracker_name(args), best=out["combined"][c])
                 print(f"wrote {p}")
     else:
         out, raw = _run_mot(args)
@@ -206,7 +214,9 @@ def run(args: argparse.Namespace) -> int:
                 raise InputError("--plots needs the hota metrics", field="metrics")
             from ..eval.plots import plot_hota_alpha
 
-            p = plot_hota_alpha(raw["combined"]["hota"], Path(args.plots) / "hota_alpha.png", title="combined")
+            per_seq = {s: r["hota"] for s, r in raw["sequences"].items() if "hota" in r}
+            p = plot_hota_alpha(raw["combined"]["hota"], Path(args.plots) / "hota_alpha.png", title="combined",
+                                tracker=_tracker_name(args), sequences=per_seq if len(per_seq) > 1 else None)
             print(f"wrote {p}")
     if args.json:
         with atomic_write(args.json) as fh:

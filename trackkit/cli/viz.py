@@ -36,7 +36,10 @@ def register(sub) -> None:
     p.add_argument("--bev-frame", choices=("camera", "lidar"), default="camera",
                    help="coordinate frame of the 3D boxes (KITTI files: camera)")
     p.add_argument("--range", type=float, nargs=4, metavar=("FWD_MIN", "FWD_MAX", "LAT_MIN", "LAT_MAX"),
-                   default=(-5.0, 60.0, -30.0, 30.0), help="BEV window in metres")
+                   default=None, help="BEV window in metres (default: fitted to every box of the file, "
+                                      "5 m margin, the same for all frames)")
+    p.add_argument("--ppm", type=float, default=8.0, help="BEV pixels per metre (lowered by the automatic range "
+                                                        "to keep the image within 1000 px)")
     p.set_defaults(func=run)
 
 
@@ -81,21 +84,22 @@ def _run_bev(args: argparse.Namespace) -> int:
 
     table = read_kitti_labels(args.result)
     table = table.subset(table.ids >= 0)  # DontCare rows have no box to draw
-    fmin, fmax, lmin, lmax = args.range
-    view = BevView(forward=(fmin, fmax), lateral=(lmin, lmax))
+    if args.range is None:
+        view = BevView.fit(table.boxes3d, args.bev_frame, pixels_per_metre=args.ppm)
+    else:
+        fmin, fmax, lmin, lmax = args.range
+        view = BevView(forward=(fmin, fmax), lateral=(lmin, lmax), pixels_per_metre=args.ppm)
     by_frame = table.by_frame()
     first, last = (min(by_frame), max(by_frame)) if by_frame else (0, -1)
 
     def pairs():
-        import cv2
-
         for f in range(first, last + 1):
             part = by_frame.get(f)
             boxes = np.zeros((0, 7)) if part is None else part.boxes3d
             ids = np.zeros(0, np.int64) if part is None else part.ids
-            img = draw_bev(boxes, ids, frame=args.bev_frame, view=view, thickness=args.thickness)
-            cv2.putText(img, f"frame {f}", (8, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (220, 220, 220), 1)
-            yield f, img
+            types = None if part is None else part.types
+            yield f, draw_bev(boxes, ids, frame=args.bev_frame, view=view, thickness=args.thickness,
+                              classes=types, title=f"frame {f}")
 
     n = _sink(args.output, args.fps or 10.0)(pairs())
     print(f"{n} BEV frames -> {args.output}")

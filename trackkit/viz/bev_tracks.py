@@ -6,7 +6,7 @@
 """
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 
 import cv2
 import numpy as np
@@ -17,9 +17,7 @@ from ..geometry.boxes3d import bev_corners, bev_params
 from .bev import BevView, draw_bev
 from .colors import id_colors
 
-_VIEW = BevView(forward=(0.0, 70.0), lateral=(-35.0, 35.0))
-
-__all__ = ["bev_trails", "draw_bev_trails", "plot_bev_tracks"]
+__all__ = ["bev_trails", "draw_bev_trails", "fit_view", "plot_bev_tracks"]
 
 
 def bev_trails(results: Iterable[tuple[int, Tracks]], frame: str = "camera",
@@ -39,16 +37,31 @@ def bev_trails(results: Iterable[tuple[int, Tracks]], frame: str = "camera",
     return {i: np.asarray(v) for i, v in pts.items()}
 
 
+def fit_view(results: Iterable[tuple[int, Tracks]], frame: str = "camera", until: int | None = None,
+             **kwargs) -> BevView:
+    """:meth:`BevView.fit` of every box in ``results`` (up to frame ``until``): one window for a whole
+    sequence, so that every frame of a BEV video has the same size and nothing is cut off."""
+    boxes = [t.boxes3d for f, t in results if (until is None or f <= until) and len(t) and t.boxes3d is not None]
+    return BevView.fit(np.vstack(boxes) if boxes else np.zeros((0, 7)), frame, **kwargs)
+
+
 def draw_bev_trails(results: list[tuple[int, Tracks]], at: int | None = None, frame: str = "camera",
-                    view: BevView = _VIEW,
-                    thickness: int = 2) -> np.ndarray:
-    """BGR image: trails of every id up to frame ``at`` (default: last) and the boxes at ``at``."""
+                    view: BevView | None = None, thickness: int = 2,
+                    class_names: Mapping[int, str] | None = None, title: str | None = None) -> np.ndarray:
+    """BGR image: trails of every id up to frame ``at`` (default: last) and the boxes at ``at``.
+
+    ``view`` defaults to :func:`fit_view` of the boxes up to ``at``; with ``class_names`` (e.g.
+    :data:`trackkit.io.kitti.KITTI_CLASS_NAMES`) the tracks' ``classes`` get markers and a legend.
+    """
     if not results:
-        return draw_bev(np.zeros((0, 7)), frame=frame, view=view)
+        return draw_bev(np.zeros((0, 7)), frame=frame, view=view or BevView(), title=title)
     at = results[-1][0] if at is None else at
+    view = fit_view(results, frame, until=at) if view is None else view
     current = next((t for f, t in results if f == at), Tracks.empty(with_3d=True))
+    classes = current.classes if class_names is not None and len(current) else None
     canvas = draw_bev(current.boxes3d if current.boxes3d is not None else np.zeros((0, 7)),
-                      current.ids, frame=frame, view=view, thickness=thickness)
+                      current.ids, frame=frame, view=view, thickness=thickness, classes=classes,
+                      class_names=class_names, title=title)
     trails = bev_trails(results, frame, until=at)
     if not trails:
         return canvas

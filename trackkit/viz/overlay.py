@@ -12,8 +12,9 @@ import cv2
 import numpy as np
 
 from .colors import id_colors
+from .labels import Label, place_labels
 
-__all__ = ["TrailHistory", "draw_tracks", "render_tracks"]
+__all__ = ["TrailHistory", "draw_tracks", "label_layout", "render_tracks"]
 
 
 class TrailHistory:
@@ -43,8 +44,14 @@ class TrailHistory:
 
 def draw_tracks(image: np.ndarray, boxes: np.ndarray, ids: np.ndarray, labels: Iterable[str] | None = None,
                 trails: dict[int, np.ndarray] | None = None, thickness: int = 2, font_scale: float = 0.5,
-                copy: bool = True) -> np.ndarray:
-    """Draw ``(N, 4)`` xyxy ``boxes`` with their ``ids`` (and optional text ``labels``) on a BGR image."""
+                copy: bool = True, layout: bool = True) -> np.ndarray:
+    """Draw ``(N, 4)`` xyxy ``boxes`` with their ``ids`` (and optional text ``labels``) on a BGR image.
+
+    Labels sit just above their box when there is room; with ``layout`` (default) they are placed by
+    :func:`trackkit.viz.labels.place_labels`: never over another label, always inside the image,
+    moved around the box (with a leader line) or skipped in a crowd. ``layout=False`` puts every
+    label above its box's top-left corner (inside when at the top edge), as older versions did.
+    """
     out = image.copy() if copy else image
     boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
     ids = np.asarray(ids, dtype=np.int64).reshape(-1)
@@ -58,15 +65,38 @@ def draw_tracks(image: np.ndarray, boxes: np.ndarray, ids: np.ndarray, labels: I
                 w = max(1, round(thickness * k / n))
                 cv2.line(out, tuple(p[k - 1]), tuple(p[k]), c, w, cv2.LINE_AA)
     labels = list(labels) if labels is not None else [str(i) for i in ids]
-    for b, c, text in zip(np.round(boxes).astype(np.int64), cols, labels):
+    ib = np.round(boxes).astype(np.int64)
+    for b, c in zip(ib, cols):
+        cv2.rectangle(out, (int(b[0]), int(b[1])), (int(b[2]), int(b[3])), tuple(int(v) for v in c), thickness)
+    metrics = [cv2.getTextSize(t, cv2.FONT_HERSHEY_SIMPLEX, font_scale, 1) for t in labels]
+    sizes = [(tw + 4, th + base + 2) for (tw, th), base in metrics]
+    if layout:
+        placed = label_layout(boxes, labels, out.shape, font_scale)
+    else:
+        placed = []
+        for b, (w, h) in zip(ib, sizes):
+            y0 = int(b[1]) - h if b[1] - h >= 0 else int(b[1])
+            placed.append(Label((int(b[0]), y0, int(b[0]) + w, y0 + h)))
+    for lab, c, text, ((tw, th), base) in zip(placed, cols, labels, metrics):
+        if lab.rect is None:
+            continue
         color = tuple(int(v) for v in c)
-        cv2.rectangle(out, (int(b[0]), int(b[1])), (int(b[2]), int(b[3])), color, thickness)
-        (tw, th), base = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, font_scale, 1)
-        y0 = int(b[1]) - th - base - 2 if b[1] - th - base - 2 >= 0 else int(b[1])
-        cv2.rectangle(out, (int(b[0]), y0), (int(b[0]) + tw + 4, y0 + th + base + 2), color, -1)
-        cv2.putText(out, text, (int(b[0]) + 2, y0 + th + 1), cv2.FONT_HERSHEY_SIMPLEX, font_scale,
+        x0, y0, x1, y1 = lab.rect
+        if lab.leader is not None:
+            cv2.line(out, lab.leader[:2], lab.leader[2:], color, 1, cv2.LINE_AA)
+        cv2.rectangle(out, (x0, y0), (x1 - 1, y1 - 1), color, -1)
+        cv2.putText(out, text, (x0 + 2, y0 + th + 1), cv2.FONT_HERSHEY_SIMPLEX, font_scale,
                     (0, 0, 0), 1, cv2.LINE_AA)
     return out
+
+
+def label_layout(boxes: np.ndarray, labels: list[str], image_shape, font_scale: float = 0.5) -> list[Label]:
+    """Where :func:`draw_tracks` puts each label (filled rectangles ``[x1, x2) x [y1, y2)``, leaders)."""
+    sizes = []
+    for t in labels:
+        (tw, th), base = cv2.getTextSize(t, cv2.FONT_HERSHEY_SIMPLEX, font_scale, 1)
+        sizes.append((tw + 4, th + base + 2))
+    return place_labels(np.round(np.asarray(boxes, dtype=np.float64).reshape(-1, 4)), sizes, image_shape)
 
 
 def render_tracks(frames: Iterable[tuple[int, np.ndarray]], table, trail: int = 30, thickness: int = 2,
