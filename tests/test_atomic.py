@@ -94,3 +94,32 @@ def test_signal_during_write_leaves_nothing(tmp_path, signum):
         time.sleep(0.05)
     assert proc.returncode == -signum                                # ended by the signal, as asked
     assert os.listdir(tmp_path) == []
+
+
+def test_frame_images_refuse_a_planted_symlink(tmp_path):
+    import numpy as np
+
+    from trackkit.io.video import write_frames
+
+    victim = tmp_path / "victim.txt"
+    victim.write_text("keep")
+    out = tmp_path / "frames"
+    out.mkdir()
+    (out / "000002.png").symlink_to(victim)
+    img = np.zeros((4, 4, 3), np.uint8)
+    with pytest.raises(InputError, match="symbolic link"):
+        write_frames(out, iter([(1, img), (2, img)]))
+    assert victim.read_text() == "keep"
+    assert sorted(os.listdir(out)) == ["000001.png", "000002.png"]     # no temp file left
+
+
+def test_video_writer_temp_is_removed_on_failure(tmp_path):
+    import numpy as np
+
+    from trackkit.io.video import VideoWriter
+
+    out = tmp_path / "v.avi"
+    with pytest.raises(InputError, match="differs"), VideoWriter(out) as w:
+        w.write(np.zeros((8, 8, 3), np.uint8))
+        w.write(np.zeros((16, 16, 3), np.uint8))
+    assert os.listdir(tmp_path) == []

@@ -115,13 +115,10 @@ def atomic_write(path: str | Path, mode: str = "w", encoding: str | None = "utf-
         _LIVE.discard(tmp)
 
 
-@contextlib.contextmanager
-def atomic_path(path: str | Path, suffix: str = "") -> Iterator[Path]:
-    """Like :func:`atomic_write` for writers that need a file *name* (OpenCV's ``imwrite``, video).
-
-    Yields a fresh exclusive temp path in the target's folder ending in ``suffix`` (writers pick
-    the format from it); on clean exit it is renamed onto ``path``, on any failure removed.
-    """
+def new_temp(path: str | Path, suffix: str = "") -> tuple[Path, int | None]:
+    """An exclusive empty temp file beside ``path`` (checked by :func:`check_target`), tracked for
+    signal cleanup; returns it and the permission bits to give the result (None: a new file).
+    Finish with :func:`commit_temp` or :func:`discard_temp`."""
     path = Path(path)
     keep_mode = check_target(path)
     try:
@@ -132,16 +129,39 @@ def atomic_path(path: str | Path, suffix: str = "") -> Iterator[Path]:
     os.close(fd)
     _install_handlers()
     _LIVE.add(tmp)
+    return Path(tmp), keep_mode
+
+
+def commit_temp(tmp: Path, path: str | Path, keep_mode: int | None) -> None:
+    """Give ``tmp`` its final permission bits and rename it onto ``path``."""
     try:
-        yield Path(tmp)
         os.chmod(tmp, keep_mode if keep_mode is not None else 0o666 & ~_umask())
         os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
     finally:
-        _LIVE.discard(tmp)
+        _LIVE.discard(str(tmp))
+
+
+def discard_temp(tmp: Path) -> None:
+    """Remove ``tmp`` (a failed or interrupted write)."""
+    with contextlib.suppress(FileNotFoundError):
+        os.unlink(tmp)
+    _LIVE.discard(str(tmp))
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | Path, suffix: str = "") -> Iterator[Path]:
+    """Like :func:`atomic_write` for writers that need a file *name* (OpenCV's ``imwrite``, video).
+
+    Yields a fresh exclusive temp path in the target's folder ending in ``suffix`` (writers pick
+    the format from it); on clean exit it is renamed onto ``path``, on any failure removed.
+    """
+    tmp, keep_mode = new_temp(path, suffix)
+    try:
+        yield tmp
+        commit_temp(tmp, path, keep_mode)
+    except BaseException:
+        discard_temp(tmp)
+        raise
 
 
 def write_json(path: str | Path, obj, indent: int = 1) -> None:

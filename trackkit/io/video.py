@@ -7,10 +7,7 @@ videos, 1-based positions (the MOTChallenge convention).
 """
 from __future__ import annotations
 
-import contextlib
-import os
 import re
-import tempfile
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,6 +15,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from .._atomic import atomic_path, commit_temp, discard_temp, new_temp
 from ..errors import InputError
 
 __all__ = [
@@ -127,10 +125,7 @@ class VideoWriter:
                              field="output")
         self.fourcc = fourcc or _FOURCC[suffix]
         self.fps = float(fps)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{self.path.stem}.", suffix=suffix, dir=self.path.parent)
-        os.close(fd)
-        self._tmp = Path(tmp)
+        self._tmp, self._keep_mode = new_temp(self.path, suffix)
         self._writer: cv2.VideoWriter | None = None
         self._size: tuple[int, int] | None = None
         self.frames = 0
@@ -158,13 +153,9 @@ class VideoWriter:
             self._writer.release()
             self._writer = None
         if ok and self.frames:
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(self._tmp, 0o666 & ~umask)  # mkstemp makes 0600 files
-            os.replace(self._tmp, self.path)
+            commit_temp(self._tmp, self.path, self._keep_mode)
         else:
-            with contextlib.suppress(FileNotFoundError):
-                self._tmp.unlink()
+            discard_temp(self._tmp)
             if ok:
                 raise InputError("no frames written", path=self.path, field="output")
 
@@ -178,16 +169,16 @@ class VideoWriter:
 def write_frames(directory: str | Path, frames: Iterator[tuple[int, np.ndarray]], pattern: str = "{:06d}.png") -> int:
     """Write ``(frame_number, image)`` pairs as image files in ``directory``; returns the count.
 
-    Each file is written to a temporary name and renamed, so no partial image is left.
+    Each file is written to an exclusive temporary name (:func:`trackkit._atomic.atomic_path`)
+    and renamed, so no partial image is left and a planted symlink is refused, not followed.
     """
     d = Path(directory)
     d.mkdir(parents=True, exist_ok=True)
     n = 0
     for num, img in frames:
         target = d / pattern.format(num)
-        tmp = target.with_name(f".{target.stem}.tmp{target.suffix}")
-        if not cv2.imwrite(str(tmp), img):
-            raise InputError("cannot write image", path=target, field="output")
-        os.replace(tmp, target)
+        with atomic_path(target, suffix=target.suffix) as tmp:
+            if not cv2.imwrite(str(tmp), img):
+                raise InputError("cannot write image", path=target, field="output")
         n += 1
     return n
