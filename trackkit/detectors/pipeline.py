@@ -49,7 +49,7 @@ def detect_frames(source: Any, detector: Any, batch_size: int = 1) -> Iterator[t
         yield from zip(nums, detector(imgs))
 
 
-def track_video(source: Any, detector: Any, tracker: Any, progress: bool = True,
+def track_video(source: Any, detector: Any, tracker: Any, progress: bool | None = None,
                 batch_size: int = 1) -> list[tuple[int, Tracks]]:
     """Detect and track every frame of a video file or frames directory.
 
@@ -57,7 +57,7 @@ def track_video(source: Any, detector: Any, tracker: Any, progress: bool = True,
         source: video path, image directory, or an iterable of ``(frame_number, BGR image)``.
         detector: any :class:`~trackkit.detectors.base.Detector` (``detector(image) -> Detections``).
         tracker: any tracker with ``update(Detections) -> Tracks`` (it is ``reset()`` first).
-        progress: show a tqdm progress bar.
+        progress: True / False, or None (default) for a bar only when stderr is a terminal.
         batch_size: frames per detector call.
 
     Returns:
@@ -158,7 +158,7 @@ def run_detector_tracking(args: argparse.Namespace) -> int:
         overrides[key.strip()] = value  # make_tracker coerces strings to the config field types
     tracker = make_tracker(getattr(args, "tracker", None) or "lmot", **overrides)
     quiet = getattr(args, "quiet", False) or getattr(args, "no_progress", False)
-    results = track_video(source, detector, tracker, progress=not quiet,
+    results = track_video(source, detector, tracker, progress=False if quiet else None,
                           batch_size=max(1, int(getattr(args, "batch_size", 1) or 1)))
     rows = write_mot_results(out, results)
     if not getattr(args, "quiet", False):

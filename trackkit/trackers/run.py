@@ -6,24 +6,24 @@ from pathlib import Path
 
 import numpy as np
 
+from .._progress import progress_bar
 from ..core import Detections, Tracks
 from ..errors import InputError
 from ..io.mot import MotTable, iter_frames, read_mot, results_table, write_mot_results
 
 
-def run_frames(tracker, frames: Iterable[tuple[int, Detections]], progress: bool = False,
+def run_frames(tracker, frames: Iterable[tuple[int, Detections]], progress: bool | None = None,
                total: int | None = None, desc: str | None = None) -> Iterator[tuple[int, Tracks]]:
-    """Feed ``(frame, Detections)`` pairs to ``tracker.update``; yield ``(frame, Tracks)``."""
-    if progress:
-        from tqdm import tqdm
+    """Feed ``(frame, Detections)`` pairs to ``tracker.update``; yield ``(frame, Tracks)``.
 
-        frames = tqdm(frames, total=total, desc=desc, unit="frame", leave=False)
-    for frame, dets in frames:
+    ``progress``: True / False, or None for a bar only on a terminal (:mod:`trackkit._progress`).
+    """
+    for frame, dets in progress_bar(frames, progress, total=total, desc=desc):
         yield frame, tracker.update(dets)
 
 
 def track_mot_file(tracker, det_path: str | Path, out_path: str | Path | None = None,
-                   progress: bool = False, last_frame: int | None = None) -> MotTable:
+                   progress: bool | None = None, last_frame: int | None = None) -> MotTable:
     """Track a MOT detection file from frame 1; optionally write the results atomically.
 
     The tracker is reset first, so ids start at 1 for every file. ``last_frame`` (the sequence
