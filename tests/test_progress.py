@@ -42,3 +42,18 @@ def test_bar_on_a_terminal(monkeypatch):
     monkeypatch.setattr(sys, "stderr", err)
     out = list(run_frames(trackkit.make_tracker("lmot"), _frames(20), total=20, desc="seq"))
     assert len(out) == 20 and "seq" in err.getvalue() and "/20" in err.getvalue()
+
+
+def test_library_warnings_reach_the_cli_user(tmp_path, capsys):
+    """Unscored result files are logged by trackkit.eval.mot; the CLI shows them on stderr."""
+    from trackkit.cli import main
+
+    gt = tmp_path / "gt" / "A" / "gt"
+    gt.mkdir(parents=True)
+    (gt / "gt.txt").write_text("1,1,10,10,20,20,1,1,1\n")
+    pred = tmp_path / "pred"
+    pred.mkdir()
+    (pred / "A.txt").write_text("1,3,10,10,20,20,0.9\n")
+    (pred / "B.txt").write_text("1,3,10,10,20,20,0.9\n")
+    assert main(["eval", "--gt", str(tmp_path / "gt"), "--pred", str(pred)]) == 0
+    assert "not scored" in capsys.readouterr().err

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import logging
 import os
 import sys
 
@@ -23,6 +24,8 @@ def build_parser() -> argparse.ArgumentParser:
     from .. import __version__
 
     parser.add_argument("--version", action="version", version=f"trackkit {__version__}")
+    parser.add_argument("-v", "--verbose", action="store_true",
+                        help="more messages on stderr (library debug logging)")
     parser.add_argument("--debug", action="store_true",
                         help="show the Python traceback of an error instead of the one-line message")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
@@ -43,6 +46,7 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    _configure_logging(args)
     try:
         return int(args.func(args) or 0)
     except BrokenPipeError:  # `trackkit trackers | head`: the reader left; no traceback
@@ -56,6 +60,19 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"trackkit {args.command}: error: {_one_line(exc)}", file=sys.stderr)
         return 1
+
+
+def _configure_logging(args: argparse.Namespace) -> None:
+    """The library logs (``logging.getLogger("trackkit...")``); the CLI shows those messages on
+    stderr: warnings and info by default, debug with ``-v``, warnings only with a command's ``--quiet``."""
+    level = logging.DEBUG if args.verbose else logging.WARNING if getattr(args, "quiet", False) else logging.INFO
+    log = logging.getLogger("trackkit")
+    log.setLevel(level)
+    if not any(getattr(h, "_trackkit_cli", False) for h in log.handlers):
+        handler = logging.StreamHandler(sys.stderr)
+        handler.setFormatter(logging.Formatter("trackkit: %(message)s"))
+        handler._trackkit_cli = True  # type: ignore[attr-defined]
+        log.addHandler(handler)
 
 
 def _one_line(exc: BaseException) -> str:
