@@ -62,6 +62,18 @@ def main(argv: list[str] | None = None) -> int:
         return 1
 
 
+class _StderrHandler(logging.StreamHandler):
+    """Writes to whatever ``sys.stderr`` is at emit time (redirections and test capture follow)."""
+
+    @property
+    def stream(self):  # type: ignore[override]
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, value) -> None:
+        pass
+
+
 def _configure_logging(args: argparse.Namespace) -> None:
     """The library logs (``logging.getLogger("trackkit...")``); the CLI shows those messages on
     stderr: warnings and info by default, debug with ``-v``, warnings only with a command's ``--quiet``."""
@@ -69,7 +81,7 @@ def _configure_logging(args: argparse.Namespace) -> None:
     log = logging.getLogger("trackkit")
     log.setLevel(level)
     if not any(getattr(h, "_trackkit_cli", False) for h in log.handlers):
-        handler = logging.StreamHandler(sys.stderr)
+        handler = _StderrHandler()
         handler.setFormatter(logging.Formatter("trackkit: %(message)s"))
         handler._trackkit_cli = True  # type: ignore[attr-defined]
         log.addHandler(handler)
