@@ -21,7 +21,7 @@ import numpy as np
 from .._atomic import atomic_write
 from ..errors import InputError
 
-__all__ = ["FEATURE_NAMES", "ProposalSelector"]
+__all__ = ["FEATURE_NAMES", "ProposalSelector", "label_proposals", "selector_training_data"]
 
 FORMAT = "trackkit-sot-selector"
 FORMAT_VERSION = 1
@@ -31,7 +31,7 @@ FEATURE_NAMES: tuple[str, ...] = (
     "score_prob",      # candidate score as a probability (sigmoid of a logit)
     "motion_dist",     # centre distance to the Kalman prediction (m)
     "last_dist",       # centre distance to the last located centre (m)
-    "size_dl",         # |l - l_template| / l_template
+    "size_dl",         # |log(l / l_template)|
     "size_dw",
     "size_dh",
     "yaw_diff",        # |yaw - yaw_template| folded to [0, pi/2] (rad; heading is ambiguous by pi)
@@ -148,3 +148,48 @@ class ProposalSelector:
             raise InputError("inconsistent array shapes in selector file", path=path)
         return cls(mean=mean, scale=scale, coefs=coefs, intercepts=intercepts,
                    feature_names=tuple(head["feature_names"]), info=dict(head.get("info", {})))
+
+
+def label_proposals(boxes: np.ndarray, gt_box: np.ndarray, max_dist: float = 0.5, frame: str = "camera") -> np.ndarray:
+    """Training labels of one frame's proposals: 1 for the one nearest the ground truth when its
+    centre is within ``max_dist`` m, else 0."""
+    from .refine import box_centres
+
+    y = np.zeros(len(boxes), np.int64)
+    if len(boxes):
+        d = np.linalg.norm(box_centres(boxes, frame) - box_centres(gt_box, frame)[0], axis=1)
+        k = int(np.argmin(d))
+        if d[k] <= max_dist:
+            y[k] = 1
+    return y
+
+
+def selector_training_data(root, seqs, classes, config=None, shakes: Sequence[str] = ("none", "strong"),
+                           seed: int = 0, max_dist: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+    """``(features (N, F), labels (N,))`` from running the tracker (no selector) on the ground-truth
+    tracklets of ``seqs`` under each shake level: every frame's eligible proposals (the refinement's
+    M proposals, and the candidates above Omega while tracking) with :func:`label_proposals`.
+    Only frames with at least two proposals are kept (one proposal needs no choice)."""
+    from dataclasses import replace
+
+    from .run import iter_kitti_tracklets
+    from .tracker import SingleObjectTracker3D, SOTConfig
+
+    Xs, ys = [], []
+    for shake in shakes:
+        for tl, gt, cands in iter_kitti_tracklets(root, seqs, classes, shake, seed):
+            cfg = SOTConfig.kitti(tl.class_name) if config is None else replace(config, class_name=tl.class_name)
+            trk = SingleObjectTracker3D(cfg)
+            trk.record_features = True
+            trk.init(gt[0], int(tl.frames[0]))
+            pos = {int(f): k for k, f in enumerate(tl.frames.tolist())}
+            for k in range(1, len(tl)):
+                trk.update(cands[k], int(tl.frames[k]))
+            for f, feats, boxes in trk.feature_log:
+                if len(boxes) < 2:
+                    continue
+                Xs.append(feats)
+                ys.append(label_proposals(boxes, gt[pos[f]], max_dist, cfg.frame))
+    if not Xs:
+        raise InputError("no training frames with two or more proposals", field="seqs")
+    return np.concatenate(Xs), np.concatenate(ys)
