@@ -39,6 +39,10 @@ def register(sub) -> None:
     p.add_argument("--classes", default=None, help="KITTI classes to track (default Car,Pedestrian,Cyclist)")
     p.add_argument("--batch", action="store_true",
                    help="KITTI root: track each class's sequences side by side (same results, faster)")
+    p.add_argument("--priors", default=None, metavar="PRIORS_ROOT",
+                   help="KITTI: folder of object lists SEQ.csv / SEQ.json used as priors (implies --tracker pctrack)")
+    p.add_argument("--prior-mode", default=None, choices=("motion", "appearance", "unified"),
+                   help="prior-conditioned association mode (pctrack; default unified)")
     p.add_argument("--allow-empty", action="store_true",
                    help="accept detection files without rows (default: an error, usually a wrong file)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -62,6 +66,8 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("give a detection file or folder (or --video / --frames)", field="DETS")
     if args.batch and args.format != "kitti":
         raise InputError("--batch is for KITTI roots (--format kitti)", field="--batch")
+    if (getattr(args, "priors", None) or getattr(args, "prior_mode", None)) and args.format != "kitti":
+        raise InputError("--priors / --prior-mode are for KITTI input (--format kitti)", field="--priors")
     if args.format == "kitti":
         return _run_kitti(args, settings, progress)
     name = args.tracker or "lmot"
@@ -104,6 +110,11 @@ def _run_kitti(args: argparse.Namespace, settings: dict[str, str], progress: boo
         raise InputError(f"KITTI tracking is not available: {exc}", field="--format") from None
     classes = [c.strip() for c in (args.classes or "Car,Pedestrian,Cyclist").split(",") if c.strip()]
     seqs = [s.strip() for s in args.seqs.split(",")] if args.seqs else None
-    return int(track_kitti_path(args.dets, args.output, tracker=args.tracker or "lmot3d",
+    priors = getattr(args, "priors", None)
+    prior_mode = getattr(args, "prior_mode", None)
+    tracker = args.tracker or ("pctrack" if priors or prior_mode else "lmot3d")
+    if prior_mode:
+        settings = {**settings, "prior_mode": prior_mode}
+    return int(track_kitti_path(args.dets, args.output, tracker=tracker,
                                 classes=classes, seqs=seqs, settings=settings, progress=progress,
-                                batch=args.batch) or 0)
+                                batch=args.batch, priors=priors) or 0)

@@ -42,8 +42,9 @@ def _factory(tracker: str, settings: Mapping[str, str] | None):
 
 def track_kitti_detections(det_path: str | Path, out_path: str | Path, tracker: str = "lmot3d",
                            classes: Sequence[str] = ("Car", "Pedestrian", "Cyclist"),
-                           settings: Mapping[str, str] | None = None) -> int:
-    """Track one multi-class detection file; write one result file. Returns the rows written."""
+                           settings: Mapping[str, str] | None = None, priors=None) -> int:
+    """Track one multi-class detection file; write one result file. Returns the rows written.
+    ``priors``: an :class:`~trackkit.priors.ObjectListStream` for the file (pctrack)."""
     table = read_pointrcnn(det_path)
     make = _factory(tracker, settings)
     merged: dict[int, list[Tracks]] = {f: [] for f in range(table.n_frames)}
@@ -53,6 +54,10 @@ def track_kitti_detections(det_path: str | Path, out_path: str | Path, tracker: 
         if not sel.any():
             continue
         tr = make(cls)
+        if priors is not None:
+            if not hasattr(tr, "set_priors"):
+                raise InputError(f"tracker {tracker!r} takes no priors (use pctrack)", field="--priors")
+            tr.set_priors(priors)
         top = 0
         for f, dets in iter_kitti_detections(table.subset(sel), n_frames=table.n_frames):
             t = tr.update(dets)
@@ -68,9 +73,12 @@ def track_kitti_detections(det_path: str | Path, out_path: str | Path, tracker: 
 
 def track_kitti_path(dets: str | Path, output: str | Path, tracker: str = "lmot3d",
                      classes: Sequence[str] = ("Car", "Pedestrian", "Cyclist"), seqs: Sequence[str] | None = None,
-                     settings: Mapping[str, str] | None = None, progress: bool = False, batch: bool = False) -> int:
+                     settings: Mapping[str, str] | None = None, progress: bool = False, batch: bool = False,
+                     priors: str | Path | None = None) -> int:
     """CLI entry: see the module docstring. Prints one line per output file; returns 0. ``batch``
-    (KITTI roots only) tracks each class's sequences side by side: the same results, faster."""
+    (KITTI roots only) tracks each class's sequences side by side: the same results, faster.
+    ``priors``: a folder of object lists ``SEQ.csv`` / ``SEQ.json`` (sequence = detection file stem),
+    all read (and validated) before anything is written."""
     if dets is None:
         raise InputError("a KITTI detection file, folder or root is required", field="dets")
     for c in classes:
@@ -83,14 +91,19 @@ def track_kitti_path(dets: str | Path, output: str | Path, tracker: str = "lmot3
     is_root = src.is_dir() and any((src / f"pointrcnn_{c}").is_dir() for c in classes)
     if batch and not is_root:
         raise InputError("--batch needs a KITTI root (pointrcnn_<Class>/ folders)", path=src, field="--batch")
+    if priors is not None and batch:
+        raise InputError("--priors cannot be combined with --batch", field="--priors")
+    if priors is not None:
+        from ..priors.io import read_priors_root
     if src.is_file():
         dest = out / f"{src.stem}.txt" if out.is_dir() else out
-        n = track_kitti_detections(src, dest, tracker, classes, settings)
+        stream = None if priors is None else read_priors_root(priors, src.stem)
+        n = track_kitti_detections(src, dest, tracker, classes, settings, stream)
         print(f"{src} -> {dest}: {n} track boxes")
         return 0
     if is_root:
         present = [c for c in classes if (src / f"pointrcnn_{c}").is_dir()]
-        run = track_kitti_root(_factory(tracker, settings), src, seqs, present, out, batch=batch)
+        run = track_kitti_root(_factory(tracker, settings), src, seqs, present, out, batch=batch, priors=priors)
         for seq, res in run.results.items():
             print(f"{src / seq} -> {out / (seq + '.txt')}: {sum(len(t) for _, t in res)} track boxes")
         return 0
@@ -99,7 +112,8 @@ def track_kitti_path(dets: str | Path, output: str | Path, tracker: str = "lmot3
         files = [f for f in files if f.stem in set(seqs)]
     if not files:
         raise InputError("no detection files (*.txt) or pointrcnn_<Class>/ folders", path=src)
+    streams = {f.stem: None if priors is None else read_priors_root(priors, f.stem) for f in files}
     for f in files:
-        n = track_kitti_detections(f, out / f.name, tracker, classes, settings)
+        n = track_kitti_detections(f, out / f.name, tracker, classes, settings, streams[f.stem])
         print(f"{f} -> {out / f.name}: {n} track boxes")
     return 0

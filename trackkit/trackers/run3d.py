@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -39,11 +39,12 @@ __all__ = [
 def _registry() -> dict[str, tuple[type, type]]:
     from .ab3d import AB3D, AB3DConfig
     from .lmot3d import LMOT3D, LMOT3DConfig
+    from .pctrack import PCTrack, PCTrackConfig
 
-    return {"ab3d": (AB3D, AB3DConfig), "lmot3d": (LMOT3D, LMOT3DConfig)}
+    return {"ab3d": (AB3D, AB3DConfig), "lmot3d": (LMOT3D, LMOT3DConfig), "pctrack": (PCTrack, PCTrackConfig)}
 
 
-TRACKERS_3D = ("ab3d", "lmot3d")
+TRACKERS_3D = ("ab3d", "lmot3d", "pctrack")
 
 
 def make_tracker_3d(name: str, class_name: str | None = None, **overrides: Any):
@@ -60,8 +61,11 @@ def make_tracker_3d(name: str, class_name: str | None = None, **overrides: Any):
 
 def track_kitti_file(tracker, det_path: str | Path | KittiTable, n_frames: int | None = None,
                      out_path: str | Path | None = None,
-                     timer: list[float] | None = None) -> list[tuple[int, Tracks]]:
+                     timer: list[float] | None = None, priors=None) -> list[tuple[int, Tracks]]:
     """Track one KITTI detection file (PointRCNN format) from frame 0; ids restart at 1.
+
+    ``priors`` (an :class:`~trackkit.priors.ObjectListStream`) is handed to the tracker's
+    ``set_priors`` after the reset (trackers that take priors: ``pctrack``).
 
     Returns ``[(frame, Tracks)]`` for every frame; writes the KITTI result file atomically when
     ``out_path`` is given. ``timer`` (a list) receives the seconds spent inside ``tracker.update``
@@ -70,6 +74,10 @@ def track_kitti_file(tracker, det_path: str | Path | KittiTable, n_frames: int |
     table = det_path if isinstance(det_path, KittiTable) else read_pointrcnn(det_path)
     frames = list(iter_kitti_detections(table, n_frames=n_frames))
     tracker.reset()
+    if priors is not None:
+        if not hasattr(tracker, "set_priors"):
+            raise InputError(f"{type(tracker).__name__} takes no priors (use pctrack)", field="priors")
+        tracker.set_priors(priors)
     out = []
     t0 = time.perf_counter()
     for f, dets in frames:
@@ -185,7 +193,8 @@ def track_kitti_batched(tracker_factory: Callable[[str], Any], root: str | Path,
 
 def track_kitti_root(tracker_factory: Callable[[str], Any], root: str | Path, seqs: Sequence[str] | None = None,
                      classes: Iterable[str] = ("Car", "Pedestrian", "Cyclist"),
-                     out_dir: str | Path | None = None, batch: bool = False) -> KittiRun:
+                     out_dir: str | Path | None = None, batch: bool = False,
+                     priors: Mapping[str, Any] | str | Path | None = None) -> KittiRun:
     """Track every sequence and class of a KITTI-style root (``label/``, ``pointrcnn_<Class>/``).
 
     ``tracker_factory(class_name)`` builds a fresh tracker per class (per-class constants).
@@ -193,7 +202,9 @@ def track_kitti_root(tracker_factory: Callable[[str], Any], root: str | Path, se
     made unique across the classes of a sequence (each class's ids follow the previous class's).
     With ``out_dir``, one result file per sequence (all classes) is written atomically. With
     ``batch``, each class's sequences are tracked side by side by one tracker
-    (:func:`track_kitti_batched`): the same results, faster offline.
+    (:func:`track_kitti_batched`): the same results, faster offline. ``priors``: object lists
+    per sequence, ``{seq: ObjectListStream}`` or a priors folder (``SEQ.csv`` / ``SEQ.json``,
+    :func:`trackkit.priors.io.read_priors_root`), given to each tracker (online mode only).
     """
     root = Path(root)
     seqs = list(seqs) if seqs is not None else kitti_sequences(root)
@@ -204,6 +215,16 @@ def track_kitti_root(tracker_factory: Callable[[str], Any], root: str | Path, se
     for c in classes:
         if c not in KITTI_CLASSES:
             raise InputError(f"unknown KITTI class {c!r}", field="classes")
+    streams: Mapping[str, Any] = {}
+    if priors is not None:
+        if batch:
+            raise InputError("priors are not supported with batch tracking", field="priors")
+        if isinstance(priors, (str, Path)):
+            from ..priors.io import read_priors_root
+
+            streams = {seq: read_priors_root(priors, seq) for seq in seqs}  # all read before tracking
+        else:
+            streams = priors
     if batch:
         for c in classes:
             results, seconds, frames = track_kitti_batched(tracker_factory, root, seqs, c)
@@ -215,7 +236,8 @@ def track_kitti_root(tracker_factory: Callable[[str], Any], root: str | Path, se
             for c in classes:
                 table = read_pointrcnn(pointrcnn_path(root, c, seq))
                 timer: list[float] = []
-                res = track_kitti_file(tracker_factory(c), table, _sequence_length(root, seq, table), timer=timer)
+                res = track_kitti_file(tracker_factory(c), table, _sequence_length(root, seq, table), timer=timer,
+                                       priors=streams.get(seq))
                 run.seconds[c] = run.seconds.get(c, 0.0) + timer[0]
                 run.frames[c] = run.frames.get(c, 0) + len(res)
                 run.per_class[(seq, c)] = [t for _, t in res]

@@ -1,0 +1,202 @@
+"""PC-Track (seed 000 §III-B eqs. 6-8): identical to LMOT3D without priors, recovery with priors,
+association head fit / save / load, the three modes, run3d and CLI integration."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from trackkit.association.prior import (
+    FEATURES,
+    MODES,
+    AssociationHead,
+    default_head,
+    fit_head,
+    row_softmax,
+)
+from trackkit.core import Detections
+from trackkit.errors import InputError
+from trackkit.io.kitti import label_path, read_kitti_labels, read_kitti_results
+from trackkit.priors import ObjectList, ObjectListStream
+from trackkit.trackers.lmot3d import LMOT3D, LMOT3DConfig
+from trackkit.trackers.pctrack import PCTrack, PCTrackConfig, fit_pctrack_head
+from trackkit.trackers.run3d import TRACKERS_3D, kitti_sequence_frames, make_tracker_3d, track_kitti_root
+
+FIELDS = ("ids", "boxes", "scores", "classes", "states", "det_index", "boxes3d", "velocities")
+
+
+def gt_stream(labels, noise=0.0, seed=0) -> ObjectListStream:
+    """Object lists from KITTI labels (ids kept, finite-difference velocities), optional position noise."""
+    rng = np.random.default_rng(seed)
+    lab = labels.subset(labels.classes > 0)
+    lists = []
+    for f in range(labels.n_frames):
+        cur = lab.subset(lab.frames == f)
+        prev = lab.subset(lab.frames == f - 1)
+        vel = np.zeros((len(cur), 2))
+        for k, i in enumerate(cur.ids):
+            hit = np.nonzero(prev.ids == i)[0]
+            if len(hit):
+                vel[k] = cur.boxes3d[k, [0, 2]] - prev.boxes3d[hit[0], [0, 2]]
+        boxes = cur.boxes3d.copy()
+        boxes[:, [0, 2]] += rng.normal(0, noise, (len(cur), 2)) if noise else 0.0
+        lists.append(ObjectList(f, f, boxes, vel, cur.classes, np.full(len(cur), max(noise, 0.05)), cur.ids))
+    return ObjectListStream(lists)
+
+
+def assert_same(ta, tb):
+    for f in FIELDS:
+        np.testing.assert_array_equal(getattr(ta, f), getattr(tb, f), err_msg=f)
+
+
+@pytest.mark.parametrize("cls", ["Car", "Pedestrian", "Cyclist"])
+def test_identical_to_lmot3d_without_priors(kitti_root, cls):
+    frames = kitti_sequence_frames(kitti_root / "train", "0000", cls)
+    a, b, c = LMOT3D(LMOT3DConfig.kitti(cls)), PCTrack(PCTrackConfig.kitti(cls)), PCTrack(PCTrackConfig.kitti(cls))
+    c.set_priors(ObjectListStream([ObjectList.empty(k) for k in range(0, len(frames), 7)]))  # only empty lists
+    for d in frames:
+        ta = a.update(d)
+        assert_same(ta, b.update(d, priors=None))
+        assert_same(ta, c.update(d))
+
+
+def test_registered_in_run3d():
+    assert "pctrack" in TRACKERS_3D
+    tr = make_tracker_3d("pctrack", "Pedestrian", prior_mode="motion")
+    assert isinstance(tr, PCTrack) and tr.config.prior_mode == "motion" and tr.config.matcher == "greedy"
+    assert PCTrackConfig.paper("Car").prior_mode == "unified"
+    with pytest.raises(InputError):
+        make_tracker_3d("pctrack", "Car", prior_mode="nope").head  # noqa: B018
+
+
+def _scene(n_frames=30, gap=range(10, 16)):
+    """Two cars driving along +x at 0.8 m/frame, 8 m apart; the detector misses car 0 in ``gap``."""
+    dets, lists = [], []
+    for t in range(n_frames):
+        boxes = np.array([[-10 + 0.8 * t, 1.6, 20.0, 4.0, 1.7, 1.5, 0.0],
+                          [-10 + 0.8 * t, 1.6, 28.0, 4.0, 1.7, 1.5, 0.0]])
+        keep = [1] if t in gap else [0, 1]
+        b = boxes[keep]
+        dets.append(Detections(np.zeros((len(b), 4)), np.full(len(b), 5.0), np.full(len(b), 2), boxes3d=b,
+                               index=np.array(keep), has_2d=False))
+        lists.append(ObjectList(t, t, boxes, np.tile([0.8, 0.0], (2, 1)), [2, 2], [0.2, 0.2], [100, 101]))
+    return dets, ObjectListStream(lists)
+
+
+def test_priors_recover_missed_detections():
+    dets, stream = _scene()
+    base, pc = LMOT3D(LMOT3DConfig.kitti("Car")), PCTrack(PCTrackConfig.kitti("Car"))
+    pc.set_priors(stream)
+    ids_base, ids_pc, prior_updates = [], [], 0
+    for d in dets:
+        tb, tp = base.update(d), pc.update(d)
+        ids_base.append(set(tb.ids[tb.boxes3d[:, 2] < 24].tolist()))
+        ids_pc.append(set(tp.ids[tp.boxes3d[:, 2] < 24].tolist()))
+        prior_updates += int((tp.det_index <= -2).sum())
+    reported = lambda ids: sum(1 for s in ids if s)
+    assert reported(ids_pc) == 30 > reported(ids_base)
+    assert len(set().union(*ids_pc)) == 1  # one identity through the gap
+    assert prior_updates == 6  # updated from the prior in each missed frame (provenance: det_index <= -2)
+
+
+def test_prior_candidates_never_start_tracks():
+    dets, stream = _scene(10, gap=range(10))  # car 0 never detected
+    pc = PCTrack(PCTrackConfig.kitti("Car"))
+    pc.set_priors(stream)
+    for d in dets:
+        t = pc.update(d)
+    assert len(np.unique(t.ids)) == 1 and (t.boxes3d[:, 2] > 24).all()
+
+
+def test_row_softmax():
+    logits = np.array([2.0, 1.0, -1.0, 0.5])
+    rows = np.array([0, 0, 1, 2])
+    p = row_softmax(logits, rows, 4, null_logit=0.0)
+    np.testing.assert_allclose(p[2], 1 / (1 + np.exp(1.0)))  # lone pair: sigmoid(logit - null)
+    np.testing.assert_allclose(p[:2].sum(), (np.e ** 2 + np.e) / (1 + np.e ** 2 + np.e))
+    assert p[0] > p[1] and (p > 0).all() and (p < 1).all()
+    assert row_softmax(np.zeros(0), np.zeros(0, dtype=int), 3).shape == (0,)
+
+
+def test_head_fit_save_load_roundtrip(tmp_path):
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(400, len(FEATURES)))
+    y = (x[:, 0] < 0).astype(int)  # "close pairs are the same object"
+    for mode in MODES:
+        head = fit_head(x, y, mode)
+        back = AssociationHead.load(head.save(tmp_path / f"{mode}.npz"))
+        np.testing.assert_array_equal(back.coef, head.coef)
+        assert back.intercept == head.intercept and back.mode == mode and back.info["pairs"] == 400
+        np.testing.assert_allclose(back.logits(x), head.logits(x))
+    assert fit_head(x, y, "motion").coef[0] < 0
+    assert not fit_head(x, y, "appearance").coef[:9].any()  # motion features masked out
+    with np.load(tmp_path / "unified.npz", allow_pickle=False) as z:
+        assert set(z.files) == {"coef", "header"}
+    (tmp_path / "bad.npz").write_bytes(b"not a zip")
+    with pytest.raises(InputError):
+        AssociationHead.load(tmp_path / "bad.npz")
+    with pytest.raises(InputError):
+        fit_head(x, np.zeros(400), "motion")
+
+
+def test_default_heads_modes():
+    for mode in MODES:
+        h = default_head(mode)
+        assert h.mode == mode and np.isfinite(h.coef).all()
+    nm = 9
+    assert not default_head("motion").coef[nm:].any() and not default_head("appearance").coef[:nm].any()
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_modes_run_and_fitted_head_loads(kitti_root, tmp_path, mode):
+    root = kitti_root / "train"
+    streams = {s: gt_stream(read_kitti_labels(label_path(root, s)), noise=0.2) for s in ("0000", "0003")}
+    head = fit_pctrack_head(root, ["0003"], "Car", streams, mode)  # fitted on 0003, run on 0000
+    path = head.save(tmp_path / "head.npz")
+    run = track_kitti_root(lambda c: make_tracker_3d("pctrack", c, prior_mode=mode, head_path=str(path)),
+                           root, ["0000"], ["Car"], tmp_path / "out", priors={"0000": streams["0000"]})
+    assert sum(len(t) for _, t in run.results["0000"]) > 0
+    assert len(read_kitti_results(tmp_path / "out" / "0000.txt")) > 0
+
+
+def test_cli_end_to_end_with_priors(kitti_root, tmp_path):
+    from trackkit.cli import main as cli_main
+    from trackkit.priors.io import write_object_lists
+
+    root = kitti_root / "train"
+    pri = tmp_path / "priors"
+    pri.mkdir()
+    write_object_lists(pri / "0000.csv", gt_stream(read_kitti_labels(label_path(root, "0000")), noise=0.2))
+    out = tmp_path / "out"
+    rc = cli_main(["track", "--format", "kitti", str(root), "-o", str(out), "--seqs", "0000",
+                   "--classes", "Car", "--priors", str(pri), "--prior-mode", "unified"])
+    assert rc == 0 and len(read_kitti_results(out / "0000.txt")) > 0
+    # a sequence without an object-list file: an error and no partial output
+    out2 = tmp_path / "out2"
+    with pytest.raises((InputError, SystemExit)):
+        rc = cli_main(["track", "--format", "kitti", str(root), "-o", str(out2), "--seqs", "0000,0002",
+                       "--classes", "Car", "--priors", str(pri)])
+        if rc:
+            raise SystemExit(rc)
+    assert not out2.exists() or not any(out2.iterdir())
+
+
+def test_benchmark_script_records(kitti_root, tmp_path):
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "benchmarks" / "kitti_priors.py"
+    out = tmp_path / "r.json"
+    r = subprocess.run([sys.executable, str(script), "--data", str(kitti_root / "train"), "--seqs", "0003",
+                        "--classes", "Car", "--detectors", "pointrcnn", "--modes", "unified", "--sweeps", "",
+                        "--fps-repeats", "1", "--json", str(out)], check=False, capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode == 0, r.stderr
+    recs = json.loads(out.read_text())
+    runs = [x for x in recs if x["mode"] != "fps_check"]
+    assert {x["priors"] for x in runs} == {"none", "polg", "noise"}
+    keys = {"class", "detector", "priors", "mode", "noise", "drop", "delay", "sAMOTA", "AMOTA", "MOTA", "IDS",
+            "FP", "FN", "fps"}
+    assert all(keys <= set(x) for x in runs)
+    assert any(x["mode"] == "fps_check" and x["ratio"] > 0 for x in recs)

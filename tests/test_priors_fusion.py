@@ -1,0 +1,167 @@
+"""Prior/detection fusion (seed 000 §III-A eq. 4): similarity, provenance, no detection dropped."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from trackkit.core import Detections
+from trackkit.priors import ObjectList
+from trackkit.priors.fusion import (
+    SOURCE_BOTH,
+    SOURCE_DETECTION,
+    SOURCE_PRIOR,
+    FusedDetections,
+    PriorFusionConfig,
+    fuse_priors,
+    prior_similarity,
+)
+
+CAR = np.array([0.0, 1.6, 15.0, 4.0, 1.7, 1.5, 0.2])
+PED = np.array([5.0, 1.7, 12.0, 0.8, 0.6, 1.7, 1.0])
+
+
+def plist(boxes, classes, sigma=0.2, ids=None, stamp=0, vel=None):
+    boxes = np.asarray(boxes, dtype=float).reshape(-1, 7)
+    m = len(boxes)
+    return ObjectList(stamp, stamp, boxes, np.zeros((m, 2)) if vel is None else vel, np.asarray(classes),
+                      np.full(m, sigma), np.arange(m) if ids is None else np.asarray(ids))
+
+
+def dets_of(boxes, classes, scores=None):
+    boxes = np.asarray(boxes, dtype=float).reshape(-1, 7)
+    n = len(boxes)
+    return Detections(np.zeros((n, 4)), np.ones(n) * 5 if scores is None else scores, np.asarray(classes),
+                      boxes3d=boxes, has_2d=False)
+
+
+def test_similarity_is_one_at_identity_and_decreases_with_distance():
+    lst = plist([CAR], [2])
+    shifted = np.array([CAR + [dx, 0, 0, 0, 0, 0, 0] for dx in (0.0, 0.3, 1.0, 3.0)])
+    s = prior_similarity(shifted, [2, 2, 2, 2], lst)[:, 0]
+    assert s[0] == pytest.approx(1.0)
+    assert np.all(np.diff(s) < 0) and s[-1] < 0.05
+
+
+def test_similarity_scaled_by_sigma_and_box_size():
+    far = CAR + [1.0, 0, 0, 0, 0, 0, 0]
+    tight, loose = plist([CAR], [2], sigma=0.1), plist([CAR], [2], sigma=1.0)
+    assert prior_similarity(far[None], [2], loose)[0, 0] > prior_similarity(far[None], [2], tight)[0, 0]
+    # the same 0.5 m offset matters more for a pedestrian-sized box than for a car
+    small = CAR.copy()
+    small[3:6] = PED[3:6]
+    s_car = prior_similarity((CAR + [0.5, 0, 0, 0, 0, 0, 0])[None], [2], plist([CAR], [2]))[0, 0]
+    s_ped = prior_similarity((small + [0.5, 0, 0, 0, 0, 0, 0])[None], [2], plist([small], [2]))[0, 0]
+    assert s_car > s_ped
+
+
+def test_similarity_class_and_size_agreement():
+    lst = plist([CAR], [2])
+    cfg = PriorFusionConfig(class_mismatch=0.5)
+    assert prior_similarity(CAR[None], [1], lst, cfg)[0, 0] == pytest.approx(0.5)
+    assert prior_similarity(CAR[None], [1], lst, PriorFusionConfig(class_mismatch=0.0))[0, 0] == 0.0
+    big = CAR.copy()
+    big[3:6] *= 1.5
+    assert prior_similarity(big[None], [2], lst)[0, 0] < 0.5
+    assert prior_similarity(np.zeros((0, 7)), [], lst).shape == (0, 1)
+
+
+def test_no_priors_is_passthrough():
+    d = dets_of([CAR, PED], [2, 1])
+    for p in (None, ObjectList.empty()):
+        f = fuse_priors(d, p)
+        assert isinstance(f, FusedDetections) and len(f) == 2
+        assert f.dets is d and (f.source == SOURCE_DETECTION).all() and (f.prior_index == -1).all()
+
+
+def test_provenance_and_no_detection_dropped():
+    far_car = CAR + [20.0, 0, 10.0, 0, 0, 0, 0]
+    # prior 0 agrees with detection 0 (offset 0.4 m), prior 1 nothing explains, detection 1 has no prior
+    lst = plist([CAR + [0.4, 0, 0, 0, 0, 0, 0], far_car], [2, 2], sigma=0.2, ids=[7, 8])
+    d = dets_of([CAR, PED], [2, 1])
+    f = fuse_priors(d, lst)
+    assert len(f) == 3
+    np.testing.assert_array_equal(f.source, [SOURCE_BOTH, SOURCE_DETECTION, SOURCE_PRIOR])
+    np.testing.assert_array_equal(f.det_row, [0, 1, -1])
+    np.testing.assert_array_equal(f.prior_index, [0, -1, 1])
+    np.testing.assert_array_equal(f.prior_ids, [7, -1, 8])
+    np.testing.assert_array_equal(f.dets.index, [0, 1, -3])
+    # the fused box lies between detection and prior (weights normalised), scores kept
+    assert 0.0 < f.dets.boxes3d[0, 0] < 0.4
+    np.testing.assert_allclose(f.dets.boxes3d[1], PED)
+    np.testing.assert_allclose(f.dets.boxes3d[2], far_car)
+    assert f.dets.scores[0] == 5 and f.dets.scores[2] == PriorFusionConfig().prior_score
+    assert np.isnan(f.velocities[1]).all() and not np.isnan(f.velocities[0]).any()
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_never_drops_detections_random(seed):
+    rng = np.random.default_rng(seed)
+    n, m = rng.integers(0, 12), rng.integers(0, 12)
+    boxes = np.column_stack([rng.uniform(-20, 20, n), rng.uniform(1, 2, n), rng.uniform(5, 50, n),
+                             rng.uniform(0.5, 5, (n, 3)), rng.uniform(-3, 3, n)])
+    pri = np.column_stack([rng.uniform(-20, 20, m), rng.uniform(1, 2, m), rng.uniform(5, 50, m),
+                           rng.uniform(0.5, 5, (m, 3)), rng.uniform(-3, 3, m)])
+    d = dets_of(boxes, rng.integers(1, 4, n), rng.normal(size=n))
+    f = fuse_priors(d, plist(pri, rng.integers(1, 4, m), sigma=0.3))
+    assert len(f) >= n
+    np.testing.assert_array_equal(f.dets.index[:n], d.index)
+    np.testing.assert_array_equal(f.det_row[:n], np.arange(n))
+    assert (f.source[:n] != SOURCE_PRIOR).all() and (f.source[n:] == SOURCE_PRIOR).all()
+    # each prior used at most once
+    used = f.prior_index[f.prior_index >= 0]
+    assert len(used) == len(np.unique(used))
+    unfused = f.source[:n] == SOURCE_DETECTION
+    np.testing.assert_array_equal(f.dets.boxes3d[:n][unfused], boxes[unfused])
+
+
+def test_yaw_fused_on_the_circle_and_pi_ambiguity():
+    a = CAR.copy()
+    a[6] = np.pi - 0.05
+    b = CAR.copy()
+    b[6] = -np.pi + 0.05  # 0.1 rad away across the wrap
+    f = fuse_priors(dets_of([a], [2]), plist([b], [2], sigma=0.15))
+    yaw = f.dets.boxes3d[0, 6]
+    assert abs(np.angle(np.exp(1j * (yaw - np.pi)))) < 0.06
+    c = CAR.copy()
+    c[6] = CAR[6] + np.pi  # the same box, heading flipped: no averaging towards a sideways box
+    f = fuse_priors(dets_of([CAR], [2]), plist([c], [2], sigma=0.15))
+    assert abs(np.sin(f.dets.boxes3d[0, 6] - CAR[6])) < 1e-9
+
+
+def test_reliability_gates_candidates():
+    far = CAR + [20.0, 0, 10.0, 0, 0, 0, 0]
+    d = dets_of([CAR], [2])
+    assert len(fuse_priors(d, plist([far], [2], sigma=0.2))) == 2
+    assert len(fuse_priors(d, plist([far], [2], sigma=5.0))) == 1  # stated sigma too large: no candidate
+    old = plist([far], [2], sigma=0.2).propagate(20)  # a 20-frame-old list
+    assert len(fuse_priors(d, old)) == 1
+    assert len(fuse_priors(d, plist([far], [2]), classes=[1])) == 1  # not a class the tracker follows
+    assert len(fuse_priors(d, plist([far], [2]), PriorFusionConfig(candidates=False))) == 1
+
+
+def test_agreement_history_counts_and_lookup():
+    from trackkit.priors.fusion import AgreementHistory
+
+    h = AgreementHistory()
+    np.testing.assert_array_equal(h.lookup([1, 2]), [0, 0])
+    h.add([5, 3, 3, -1])
+    h.add([3, 9])
+    np.testing.assert_array_equal(h.lookup([3, 5, 9, 4, -1]), [2, 1, 1, 0, 0])
+    np.testing.assert_allclose(h.factor([3, 4], 2.0), [1 - np.exp(-1.0), 0.0])
+    h.reset()
+    assert len(h.ids) == 0
+
+
+def test_history_gates_fresh_ids():
+    """A source whose ids never agree with detections gets neither fusion weight nor candidates."""
+    from trackkit.priors.fusion import AgreementHistory
+
+    far = CAR + [20.0, 0, 10.0, 0, 0, 0, 0]
+    d = dets_of([CAR], [2])
+    h = AgreementHistory()
+    f = fuse_priors(d, plist([CAR + [0.4, 0, 0, 0, 0, 0, 0], far], [2, 2], ids=[1, 2]), history=h)
+    assert len(f) == 1  # id 2 has no record: no candidate
+    assert f.source[0] == SOURCE_BOTH and f.dets.boxes3d[0, 0] == 0.0  # paired, but no weight yet
+    for _ in range(5):  # id 1 keeps agreeing: it gains weight
+        f = fuse_priors(d, plist([CAR + [0.4, 0, 0, 0, 0, 0, 0]], [2], ids=[1]), history=h)
+    assert f.dets.boxes3d[0, 0] > 0.1 and f.agreement[0] > 0.9

@@ -1,0 +1,256 @@
+"""Prior-conditioned track/detection affinity (seed ``/work/shared/seeds/000_cfec5edbbe82154e.txt`` §III-B, eqs. 6-8).
+
+The seed encodes, per detection ``i`` and track ``j``, a *motion prior* ``m_ij = phi(|c_i - c_hat_j|)``
+with ``c_hat_j = c_j + dt * v_j`` (the velocity-propagated track centre) and an *appearance
+interaction* ``a_ij = o_i * u_j`` (eq. 6), sums them (eq. 7), maps the result to a scalar logit with a
+light head ``g`` and normalises each detection's row with a softmax (eq. 8) before Hungarian
+assignment. Its classical, tracking-by-detection form here, on the sparse admissible pairs of the
+base 3D tracker (so every mode keeps the base tracker's spatial gate):
+
+* **motion features** (:data:`MOTION_FEATURES`): ``phi(d)`` = ``d / motion_scale`` and Gaussian radial
+  basis functions of ``d / motion_scale`` at :data:`RBF_CENTRES` (a fixed distance encoder instead of
+  the learned one), where ``d`` is the ground-plane distance between the detection and the
+  Kalman-predicted track centre (the CV prediction is exactly ``c_j + dt * v_j``); the pair's 3D GIoU
+  (geometric consistency); and, when the detection carries a prior velocity, ``|v_i - v_j|``.
+* **appearance features** (:data:`APPEARANCE_FEATURES`): with ``Detections.embeddings`` on both
+  sides, ``sum(o_i * u_j)`` of the unit embeddings (eq. 6's interaction read by an equal-weight
+  projection, which keeps the head independent of the embedding width). Without embeddings a
+  descriptor from box attributes and prior agreement: the summed absolute log size ratio, the
+  axial yaw disagreement ``1 - |cos dyaw|``, whether the detection's prior carries the same /
+  another source id as the prior that last updated the track (the external source's identity is
+  the strongest "appearance" an object list has), the detection's prior similarity, a
+  prior-only-candidate flag and ``tanh`` of the detection score.
+* modes: ``motion`` uses only the motion features, ``appearance`` only the appearance ones,
+  ``unified`` both (eq. 7's sum: a linear head on concatenated features equals a head on their sum
+  in a shared space).
+
+The head is a logistic regression (:class:`AssociationHead`; :func:`fit_head` uses scikit-learn),
+stored pickle-free (``.npz`` with a JSON header, ``allow_pickle=False``). :func:`default_head` has
+hand-set coefficients so the tracker works without a fitted file. :func:`row_softmax` adds a
+"no track" column of logit ``null_logit`` (0: the logistic decision boundary), so a lone
+candidate pair gets ``sigmoid(logit)`` rather than 1.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .._atomic import atomic_write
+from ..errors import InputError
+
+__all__ = ["APPEARANCE_FEATURES", "FEATURES", "MODES", "MOTION_FEATURES", "RBF_CENTRES", "AssociationHead",
+           "PairInputs", "default_head", "fit_head", "pair_features", "row_softmax"]
+
+MODES = ("motion", "appearance", "unified")
+RBF_CENTRES = (0.0, 0.5, 1.0, 2.0, 4.0)
+MOTION_FEATURES = ("dist", *(f"rbf{c:g}" for c in RBF_CENTRES), "giou", "dvel", "has_vel")
+APPEARANCE_FEATURES = ("emb_cos", "has_emb", "dsize", "dyaw", "same_id", "other_id", "prior_sim", "prior_only",
+                       "score")
+FEATURES = MOTION_FEATURES + APPEARANCE_FEATURES
+_RBF = np.asarray(RBF_CENTRES)
+FORMAT = "trackkit-prior-assoc-head"
+FORMAT_VERSION = 1
+
+
+def _mode_mask(mode: str) -> np.ndarray:
+    if mode not in MODES:
+        raise InputError(f"unknown prior mode {mode!r}; choose from {', '.join(MODES)}", field="prior_mode")
+    m = np.zeros(len(FEATURES), dtype=bool)
+    if mode in ("motion", "unified"):
+        m[:len(MOTION_FEATURES)] = True
+    if mode in ("appearance", "unified"):
+        m[len(MOTION_FEATURES):] = True
+    return m
+
+
+@dataclass
+class PairInputs:
+    """Everything :func:`pair_features` reads, for ``K`` pairs ``(track rows[k], det rows[k])``.
+
+    Track-side arrays are indexed by track row, detection-side by detection row.
+    ``track_centres``/``det_centres`` are ``(., 2)`` ground-plane centres (tracks: predicted);
+    ``track_vel`` ``(T, 2)``; ``det_vel`` ``(N, 2)`` (NaN: no prior velocity); sizes ``(., 3)``;
+    yaws; ``track_prior_id``/``det_prior_id`` (-1: none); ``det_prior_sim``, ``det_prior_only``,
+    ``det_scores``; embeddings optional ``(., C)`` unit rows; ``giou`` ``(K,)`` of the pairs.
+    """
+
+    track_centres: np.ndarray
+    track_vel: np.ndarray
+    track_sizes: np.ndarray
+    track_yaw: np.ndarray
+    track_prior_id: np.ndarray
+    det_centres: np.ndarray
+    det_vel: np.ndarray
+    det_sizes: np.ndarray
+    det_yaw: np.ndarray
+    det_prior_id: np.ndarray
+    det_prior_sim: np.ndarray
+    det_prior_only: np.ndarray
+    det_scores: np.ndarray
+    giou: np.ndarray
+    track_emb: np.ndarray | None = None
+    det_emb: np.ndarray | None = None
+
+
+def pair_features(rows: np.ndarray, cols: np.ndarray, inp: PairInputs, motion_scale: float = 1.0,
+                  active: np.ndarray | None = None) -> np.ndarray:
+    """``(K, len(FEATURES))`` features of the pairs (module docstring), NumPy over all pairs at once.
+
+    ``active`` (bool over :data:`FEATURES`, default all): columns to compute; the others stay 0
+    (a head's zero coefficients need no feature).
+    """
+    k = len(rows)
+    f = np.zeros((k, len(FEATURES)))
+    if k == 0:
+        return f
+    on = np.ones(len(FEATURES), dtype=bool) if active is None else np.asarray(active, dtype=bool)
+    nr = len(RBF_CENTRES)
+    if on[:1 + nr].any():
+        dc = inp.det_centres[cols] - inp.track_centres[rows]
+        d = np.sqrt(dc[:, 0] ** 2 + dc[:, 1] ** 2) / motion_scale
+        f[:, 0] = d
+        if on[1:1 + nr].any():
+            f[:, 1:1 + nr] = np.exp(-2.0 * (d[:, None] - _RBF[None, :]) ** 2)
+    o = 1 + nr
+    if on[o]:
+        f[:, o] = inp.giou
+    if on[o + 1] or on[o + 2]:
+        has_v = ~np.isnan(inp.det_vel[cols, 0])
+        if has_v.any():
+            dd = inp.det_vel[cols[has_v]] - inp.track_vel[rows[has_v]]
+            f[has_v, o + 1] = np.sqrt(dd[:, 0] ** 2 + dd[:, 1] ** 2)
+            f[:, o + 2] = has_v
+    a = len(MOTION_FEATURES)
+    if (on[a] or on[a + 1]) and inp.track_emb is not None and inp.det_emb is not None:
+        f[:, a] = (inp.track_emb[rows] * inp.det_emb[cols]).sum(axis=1)
+        f[:, a + 1] = 1.0
+    if on[a + 2]:
+        f[:, a + 2] = np.abs(np.log(np.maximum(inp.det_sizes[cols], 1e-6) / np.maximum(inp.track_sizes[rows], 1e-6))
+                             ).sum(axis=1)
+    if on[a + 3]:
+        f[:, a + 3] = 1.0 - np.abs(np.cos(inp.det_yaw[cols] - inp.track_yaw[rows]))
+    if on[a + 4] or on[a + 5]:
+        tp, dp = inp.track_prior_id[rows], inp.det_prior_id[cols]
+        both = (tp >= 0) & (dp >= 0)
+        f[:, a + 4] = both & (tp == dp)
+        f[:, a + 5] = both & (tp != dp)
+    if on[a + 6]:
+        f[:, a + 6] = inp.det_prior_sim[cols]
+    if on[a + 7]:
+        f[:, a + 7] = inp.det_prior_only[cols]
+    if on[a + 8]:
+        f[:, a + 8] = np.tanh(inp.det_scores[cols] / 4.0)
+    return f
+
+
+@dataclass
+class AssociationHead:
+    """Linear logit ``g(f) = coef . (f * mask(mode)) + intercept`` over :data:`FEATURES` (eq. 7's ``g``)."""
+
+    coef: np.ndarray
+    intercept: float
+    mode: str = "unified"
+    motion_scale: float = 1.0
+    info: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.coef = np.asarray(self.coef, dtype=np.float64).reshape(-1)
+        if self.coef.shape != (len(FEATURES),):
+            raise InputError(f"expected {len(FEATURES)} coefficients, got {self.coef.shape}", field="coef")
+        if not np.isfinite(self.coef).all() or not np.isfinite(self.intercept):
+            raise InputError("non-finite coefficient", field="coef")
+        self.coef = np.where(_mode_mask(self.mode), self.coef, 0.0)
+        self.intercept = float(self.intercept)
+
+    @property
+    def active(self) -> np.ndarray:
+        """Bool over :data:`FEATURES`: the columns with a non-zero coefficient."""
+        return self.coef != 0
+
+    def logits(self, features: np.ndarray) -> np.ndarray:
+        """``(K,)`` logits of ``(K, F)`` features."""
+        return features @ self.coef + self.intercept
+
+    def save(self, path: str | Path) -> Path:
+        """Write ``.npz`` (``coef`` array + JSON ``header``), atomically; no pickle."""
+        path = Path(path)
+        head = {"format": FORMAT, "version": FORMAT_VERSION, "features": list(FEATURES), "mode": self.mode,
+                "intercept": self.intercept, "motion_scale": self.motion_scale, "info": self.info}
+        with atomic_write(path, "wb") as fh:
+            np.savez(fh, coef=self.coef, header=np.array(json.dumps(head)))
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> AssociationHead:
+        """Read a head written by :meth:`save` (``allow_pickle=False``)."""
+        path = Path(path)
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                coef, header = z["coef"], str(z["header"])
+        except FileNotFoundError:
+            raise
+        except (KeyError, ValueError, OSError) as exc:
+            raise InputError(f"not a trackkit association head ({exc})", path=path) from None
+        try:
+            head = json.loads(header)
+        except json.JSONDecodeError as exc:
+            raise InputError(f"bad header ({exc})", path=path, field="header") from None
+        if head.get("format") != FORMAT:
+            raise InputError("not a trackkit association head", path=path, field="format")
+        if int(head.get("version", -1)) > FORMAT_VERSION:
+            raise InputError(f"format version {head.get('version')} is newer than this trackkit reads",
+                             path=path, field="version")
+        if list(head.get("features", [])) != list(FEATURES):
+            raise InputError("feature list differs from this trackkit's", path=path, field="features")
+        return cls(coef, head["intercept"], head["mode"], float(head.get("motion_scale", 1.0)), head.get("info", {}))
+
+
+def default_head(mode: str = "unified", motion_scale: float = 1.0) -> AssociationHead:
+    """Hand-set head (no fitting): logit ``~ 1.5 - 0.5 d/s + 4 GIoU - 0.5 |dv|`` (motion: dominated by the
+    base tracker's own geometric affinity, so priors without information change little) and
+    ``+3`` / ``-3`` for the same / another source id, ``-2`` per unit log size ratio, ``-1`` per unit
+    axial yaw disagreement, ``+3 * emb_cos`` (appearance). Appearance-only keeps a positive
+    intercept because its pairs are already inside the base tracker's spatial gate."""
+    c = dict.fromkeys(FEATURES, 0.0)
+    intercept = 0.0
+    if mode in ("motion", "unified"):
+        c.update(dist=-0.5, giou=4.0, dvel=-0.5)
+        intercept += 1.5
+    if mode in ("appearance", "unified"):
+        c.update(emb_cos=3.0, has_emb=-1.5, dsize=-2.0, dyaw=-1.0, same_id=1.5)
+        intercept += 0.0 if mode == "unified" else 1.5
+    return AssociationHead(np.array([c[k] for k in FEATURES]), intercept, mode, motion_scale, {"source": "default"})
+
+
+def fit_head(features: np.ndarray, labels: np.ndarray, mode: str = "unified", C: float = 1.0,
+             motion_scale: float = 1.0, info: dict | None = None) -> AssociationHead:
+    """Logistic regression (scikit-learn) of ``labels`` (1: same object) on the mode's features."""
+    from sklearn.linear_model import LogisticRegression
+
+    x = np.asarray(features, dtype=np.float64)
+    y = np.asarray(labels).astype(int).reshape(-1)
+    if x.ndim != 2 or x.shape[1] != len(FEATURES) or len(x) != len(y):
+        raise InputError(f"expected (K, {len(FEATURES)}) features and (K,) labels", field="features")
+    if len(np.unique(y)) < 2:
+        raise InputError("training pairs need both positive and negative labels", field="labels")
+    mask = _mode_mask(mode)
+    lr = LogisticRegression(C=C, max_iter=2000, class_weight="balanced")
+    lr.fit(x[:, mask], y)
+    coef = np.zeros(len(FEATURES))
+    coef[mask] = lr.coef_[0]
+    meta = {"source": "fit", "pairs": len(y), "positives": int(y.sum()), "C": C, **(info or {})}
+    return AssociationHead(coef, float(lr.intercept_[0]), mode, motion_scale, meta)
+
+
+def row_softmax(logits: np.ndarray, det_rows: np.ndarray, n_dets: int, null_logit: float = 0.0) -> np.ndarray:
+    """Eq. 8 on sparse pairs: ``P(i, j) = exp(l_ij) / (exp(null) + sum_j' exp(l_ij'))`` per detection ``i``."""
+    if len(logits) == 0:
+        return np.zeros(0)
+    top = np.full(n_dets, float(null_logit))
+    np.maximum.at(top, det_rows, logits)
+    e = np.exp(logits - top[det_rows])
+    z = np.exp(null_logit - top) + np.bincount(det_rows, weights=e, minlength=n_dets)
+    return e / z[det_rows]

@@ -1,0 +1,332 @@
+"""PC-Track in tracking-by-detection form: LMOT3D + external object lists as priors.
+
+Seed ``/work/shared/seeds/000_cfec5edbbe82154e.txt``: §III-A1 eq. 4 (prior/detection fusion,
+:mod:`trackkit.priors.fusion`) and §III-B eqs. 6-8 (prior-conditioned association,
+:mod:`trackkit.association.prior`), §IV-B1 (POLG object lists). Per frame ``t``:
+
+1. the prior is the object list usable at ``t`` (``ObjectListStream.at(t)``: latest arrived list,
+   propagated by its velocities) or the one passed to :meth:`PCTrack.update`;
+2. detections are fused with it (never dropped); unexplained, reliable priors become
+   low-score candidates (score below ``high_score``: they can extend a track, never start one).
+   The tracker keeps the source's :class:`~trackkit.priors.fusion.AgreementHistory` (per source id,
+   the frames it agreed with a detection): ids without a record get no fusion weight, produce no
+   candidates and their velocity is not used by the association, so lists that carry no
+   information (random boxes, fresh ids) leave the tracker close to plain LMOT3D;
+3. association: on LMOT3D's admissible pairs, the logit of the association head in
+   ``prior_mode`` (``motion`` | ``appearance`` | ``unified``) and its row-wise softmax with a
+   "no track" column (eq. 8); pairs with ``P >= match_threshold`` enter LMOT3D's two-stage
+   cascade (confident detections first), solved by JV / greedy on the negated logits (the
+   softmax is a per-detection normalisation: comparing ``P`` across detections, as greedy
+   matching does, would rank a detection with one candidate above a better pair in a crowded
+   row);
+4. update / birth / deletion / reporting are LMOT3D's. A track updated from a prior candidate
+   keeps its previous 2D box and score (as a coasting track reports them) and
+   ``Tracks.det_index = -2 - prior_row``.
+
+Without priors (``None`` or an empty list) a frame is exactly an LMOT3D frame
+(``tests/test_pctrack.py`` checks identical outputs on a KITTI sequence).
+"""
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+
+import numpy as np
+
+from ..association.prior import (
+    AssociationHead,
+    PairInputs,
+    default_head,
+    pair_features,
+    row_softmax,
+)
+from ..core import Detections, Tracks
+from ..geometry.boxes3d import giou3d_pairs
+from ..lifecycle import TrackBank
+from ..motion.kalman3d import BlockBox3DModel, Box3DModel
+from ..priors.fusion import SOURCE_PRIOR, AgreementHistory, FusedDetections, PriorFusionConfig, fuse_priors
+from ..priors.objects import ObjectList, ObjectListStream, ground_axes
+from . import register_tracker
+from .ab3d import TrackBank3D, match_pairs
+from .lmot3d import LMOT3D, LMOT3DConfig
+
+__all__ = ["PCTrack", "PCTrackConfig", "detection_gt_ids", "fit_pctrack_head", "training_pairs"]
+
+
+@dataclass
+class PCTrackConfig(LMOT3DConfig):
+    """LMOT3D's settings plus the prior ones.
+
+    Attributes:
+        prior_mode: "motion" | "appearance" | "unified" (seed §III-B2).
+        head_path: ``.npz`` head from :func:`fit_pctrack_head` / ``AssociationHead.save``; None: the
+            hand-set :func:`~trackkit.association.prior.default_head` of ``prior_mode``.
+        match_threshold: smallest row-softmax probability of an accepted pair.
+        null_logit: logit of the "no track" column of the row softmax.
+        motion_scale: metres per unit of the motion distance feature.
+        sigma_growth: prior sigma growth per frame of propagation (None: the lists' own).
+        keep_score: a track updated from a prior candidate keeps its last detection score (True)
+            or takes the candidate's low score ``fusion.prior_score`` (False).
+        fusion: :class:`~trackkit.priors.fusion.PriorFusionConfig`.
+    """
+
+    prior_mode: str = "unified"
+    head_path: str | None = None
+    match_threshold: float = 0.05
+    null_logit: float = -4.0
+    motion_scale: float = 1.0
+    sigma_growth: float | None = None
+    keep_score: bool = True
+    fusion: PriorFusionConfig = field(default_factory=PriorFusionConfig)
+
+    @classmethod
+    def kitti(cls, class_name: str) -> PCTrackConfig:
+        """LMOT3D's KITTI preset of ``class_name`` with the default prior settings."""
+        base = LMOT3DConfig.kitti(class_name)
+        cfg = cls(**{f.name: getattr(base, f.name) for f in fields(LMOT3DConfig)})
+        # candidates from unexplained priors: Car and Pedestrian. For Cyclist (few, small boxes) they
+        # cost sAMOTA on the training sequences with both detectors (benchmarks/RESULTS.md), so the
+        # Cyclist preset uses the priors for fusion and association only
+        cfg.fusion = PriorFusionConfig(frame=cfg.frame, prior_score=cfg.high_score - 1.0, det_sigma=0.1,
+                                       det_sigma_rel=0.005, gate=0.3, candidates=class_name != "Cyclist")
+        return cfg
+
+    @classmethod
+    def paper(cls, class_name: str = "Car") -> PCTrackConfig:
+        """The seed's choices where they have a classical counterpart: unified association (its best,
+        Table III), eq. 4 with equal alpha = beta, on the KITTI preset of ``class_name``."""
+        cfg = cls.kitti(class_name)
+        cfg.prior_mode = "unified"
+        return cfg
+
+
+class _PriorBank(TrackBank3D):
+    """TrackBank3D that also keeps the source id of the prior that last updated each track."""
+
+    def __init__(self, first_id: int = 1) -> None:
+        TrackBank.__init__(self, Box3DModel.dim_x, embedding_dim=None, first_id=first_id,
+                           cov_width=BlockBox3DModel.cov_width, det_dim=7,
+                           extra_fields={"det_boxes2d": 4, "prior_id": 1})
+        self.current: FusedDetections | None = None
+        self.keep_score = True
+
+    @property
+    def prior_id(self) -> np.ndarray:
+        rows, _ = self._layout["prior_id"]
+        return self._f[rows][0]
+
+    def _extra(self, dets, det_rows):
+        extra = super()._extra(dets, det_rows)
+        cur = self.current
+        pid = (np.full(len(det_rows), -1.0) if cur is None else cur.prior_ids[det_rows].astype(np.float64))
+        extra["prior_id"] = pid[:, None]
+        return extra
+
+    def update(self, rows, dets, det_rows, model, embedding_momentum=None) -> None:  # type: ignore[override]
+        cur = self.current
+        if cur is None or rows.size == 0 or not (cur.source[det_rows] == SOURCE_PRIOR).any():
+            super().update(rows, dets, det_rows, model)
+            return
+        prior_only = cur.source[det_rows] == SOURCE_PRIOR
+        keep_rows = rows[prior_only]
+        b2 = self.det_boxes2d[keep_rows].copy()
+        sc = self.scores[keep_rows].copy()
+        super().update(rows, dets, det_rows, model)
+        self.det_boxes2d[keep_rows] = b2
+        if self.keep_score:
+            self.scores[keep_rows] = sc
+
+
+class PCTrack(LMOT3D):
+    """LMOT3D conditioned on external object lists (module docstring).
+
+    ``recorder``: optional ``callable(features (K, F), track_ids (K,), det_rows (K,), fused)``
+    called on every prior-conditioned association (training-pair collection).
+    """
+
+    def __init__(self, config: PCTrackConfig | None = None) -> None:
+        super().__init__(config or PCTrackConfig())
+        self.bank = _PriorBank()
+        self.stream: ObjectListStream | None = None
+        self.recorder: Callable | None = None
+        self._fused: FusedDetections | None = None
+        self._head_key: tuple | None = None
+        self._head: AssociationHead | None = None
+        self.history = AgreementHistory()
+
+    config: PCTrackConfig  # type: ignore[assignment]
+
+    def reset(self) -> None:
+        super().reset()
+        self.history.reset()
+
+    def set_priors(self, stream: ObjectListStream | None) -> None:
+        """Use ``stream.at(frame)`` as the prior of every following :meth:`update` without one."""
+        self.stream = stream
+
+    @property
+    def head(self) -> AssociationHead:
+        cfg = self.config
+        key = (cfg.head_path, cfg.prior_mode, cfg.motion_scale)
+        if self._head is None or self._head_key != key:
+            if cfg.head_path:
+                head = AssociationHead.load(cfg.head_path)
+                head = AssociationHead(head.coef, head.intercept, cfg.prior_mode, head.motion_scale, head.info) \
+                    if head.mode != cfg.prior_mode else head
+            else:
+                head = default_head(cfg.prior_mode, cfg.motion_scale)
+            self._head, self._head_key = head, key
+        return self._head
+
+    def update(self, dets: Detections | None = None, priors: ObjectList | None = None) -> Tracks:
+        """One frame; ``priors`` (or ``stream.at(frame)``) conditions fusion and association."""
+        if dets is None:
+            dets = Detections.empty(with_3d=True)
+        if priors is None and self.stream is not None:
+            priors = self.stream.at(self.frame_count, self.config.sigma_growth)
+        if (priors is None or len(priors) == 0 or dets.boxes3d is None
+                or (not len(dets) and (not len(self.bank) or not self.config.fusion.candidates))):
+            # nothing to condition: no priors; or no detections and no candidates (no tracks to
+            # extend, candidates never start one; or candidates off): fusion would change nothing
+            self._fused = self.bank.current = None
+            return super().update(dets)
+        self.bank.keep_score = self.config.keep_score
+        tracked = np.unique(self.bank.classes)  # candidates can only extend existing tracks
+        fused = fuse_priors(dets, priors, self.config.fusion, classes=tracked, history=self.history)
+        self._fused = self.bank.current = fused
+        try:
+            return super().update(fused.dets)
+        finally:
+            self.bank.current = None
+
+    def _associate(self, dets: Detections, predicted: np.ndarray):
+        fused = self._fused
+        if fused is None:
+            return super()._associate(dets, predicted)
+        cfg = self.config
+        n_t, n_d = len(self.bank), len(dets)
+        keep = dets.scores >= cfg.low_score
+        high = keep & (dets.scores >= cfg.high_score)
+        i, j, c, _ = self._pairs(cfg.metric, self._loose, dets, keep.nonzero()[0], predicted)
+        if len(i) == 0:
+            return np.zeros((0, 2), dtype=np.int64), high.nonzero()[0]
+        giou = 1.0 - c if cfg.metric == "giou3d" else giou3d_pairs(predicted, dets.boxes3d, i, j, cfg.frame)
+        a, b = ground_axes(cfg.frame)
+        vel = self.model.velocities(self.bank.x)[:, [a, b]]
+        # a prior's velocity is used only once its source id has a record of agreeing with detections
+        det_vel = np.where((fused.agreement >= 0.5)[:, None], fused.velocities, np.nan)
+        inp = PairInputs(predicted[:, [a, b]], vel, predicted[:, 3:6], predicted[:, 6], self.bank.prior_id,
+                         dets.boxes3d[:, [a, b]], det_vel, dets.boxes3d[:, 3:6], dets.boxes3d[:, 6],
+                         fused.prior_ids, fused.similarity * (fused.source == 2),
+                         (fused.source == SOURCE_PRIOR).astype(np.float64), dets.scores, giou)
+        head = self.head
+        feats = pair_features(i, j, inp, head.motion_scale,
+                              None if self.recorder is not None else head.active)
+        if self.recorder is not None:
+            self.recorder(feats, self.bank.ids[i], j, fused)
+        logit = head.logits(feats)
+        prob = row_softmax(logit, j, n_d, cfg.null_logit)
+        ok = prob >= cfg.match_threshold  # eq. 8's row-normalised affinity gates the pairs
+        i, j, logit = i[ok], j[ok], logit[ok]
+        cost = -logit  # ... and the assignment maximises the summed logits of the admitted pairs
+        limit = np.inf
+        s1 = high[j]
+        p1, _, _ = match_pairs(i[s1], j[s1], cost[s1], n_t, n_d, limit, cfg.matcher)
+        t_free = np.ones(n_t, dtype=bool)
+        d_free = keep.copy()
+        t_free[p1[:, 0]] = False
+        d_free[p1[:, 1]] = False
+        s2 = t_free[i] & d_free[j]
+        if not s2.any():
+            return p1, (d_free & high).nonzero()[0]
+        p2, _, _ = match_pairs(i[s2], j[s2], cost[s2], n_t, n_d, limit, cfg.matcher)
+        d_free[p2[:, 1]] = False
+        return np.concatenate([p1, p2]), (d_free & high).nonzero()[0]
+
+
+def detection_gt_ids(frames: Sequence[Detections], labels, class_id: int, max_dist: float = 1.5,
+                     frame: str = "camera") -> list[np.ndarray]:
+    """Per frame, the ground-truth track id of each detection (-1: none), by Hungarian on the
+    ground-plane centre distance gated at ``max_dist`` metres. ``labels``: a KITTI label table."""
+    from scipy.optimize import linear_sum_assignment
+
+    a, b = ground_axes(frame)
+    gt = labels.subset(labels.classes == class_id)
+    by = gt.by_frame()
+    out = []
+    for f, d in enumerate(frames):
+        ids = np.full(len(d), -1, dtype=np.int64)
+        g = by.get(f)
+        if g is not None and len(d):
+            dd = np.hypot(d.boxes3d[:, None, a] - g.boxes3d[None, :, a], d.boxes3d[:, None, b] - g.boxes3d[None, :, b])
+            r, c = linear_sum_assignment(dd)
+            ok = dd[r, c] <= max_dist
+            ids[r[ok]] = g.ids[c[ok]]
+        out.append(ids)
+    return out
+
+
+def training_pairs(config: PCTrackConfig, frames: Sequence[Detections], gt_ids: Sequence[np.ndarray],
+                   stream: ObjectListStream | None) -> tuple[np.ndarray, np.ndarray]:
+    """Run PC-Track over one sequence and label every scored pair: 1 when the detection's
+    ground-truth id equals the id of the object the track was last updated from."""
+    tracker = PCTrack(config)
+    tracker.set_priors(stream)
+    track_gt: dict[int, int] = {}
+    xs, ys = [], []
+    cur_gt: list[np.ndarray] = [np.zeros(0, dtype=np.int64)]
+
+    def rec(feats, track_ids, det_rows, fused):
+        g = cur_gt[0]
+        det_gt = np.where(fused.det_row[det_rows] >= 0, g[np.maximum(fused.det_row[det_rows], 0)], -1)
+        prior_gt = fused.prior_ids[det_rows]  # POLG keeps the ground-truth ids of the objects
+        det_gt = np.where((det_gt < 0) & (fused.source[det_rows] == SOURCE_PRIOR), prior_gt, det_gt)
+        tg = np.array([track_gt.get(int(t), -2) for t in track_ids], dtype=np.int64)
+        xs.append(feats)
+        ys.append((tg == det_gt) & (det_gt >= 0))
+
+    tracker.recorder = rec
+    for f, dets in enumerate(frames):
+        cur_gt[0] = gt_ids[f]
+        tracker.update(dets)
+        bank = tracker.bank
+        fused = tracker._fused
+        for tid, di in zip(bank.ids.tolist(), bank.det_index.tolist()):
+            if bank is not None and di >= 0:
+                rows = np.nonzero(dets.index == di)[0]
+                if len(rows):
+                    track_gt[tid] = int(gt_ids[f][rows[0]])
+            elif di <= -2 and fused is not None:
+                track_gt[tid] = int(fused.prior_ids[len(dets) + np.nonzero(fused.prior_index[len(dets):] == -2 - di)[0][0]]) \
+                    if (fused.prior_index[len(dets):] == -2 - di).any() else track_gt.get(tid, -2)
+    if not xs:
+        from ..association.prior import FEATURES
+        return np.zeros((0, len(FEATURES))), np.zeros(0, dtype=bool)
+    return np.concatenate(xs), np.concatenate(ys)
+
+
+def fit_pctrack_head(root: str | Path, seqs: Sequence[str], class_name: str,
+                     streams: dict[str, ObjectListStream], mode: str = "unified",
+                     config: PCTrackConfig | None = None, C: float = 1.0) -> AssociationHead:
+    """Fit the association head of ``mode`` on the sequences ``seqs`` of a KITTI root (training
+    sequences only: never fit on a sequence you evaluate)."""
+    from ..association.prior import fit_head
+    from ..io.kitti import KITTI_CLASSES, label_path, read_kitti_labels
+    from .run3d import kitti_sequence_frames
+
+    cfg = config or PCTrackConfig.kitti(class_name)
+    cfg.prior_mode = mode
+    xs, ys = [], []
+    for seq in seqs:
+        frames = kitti_sequence_frames(root, seq, class_name)
+        gt = detection_gt_ids(frames, read_kitti_labels(label_path(Path(root), seq)), KITTI_CLASSES[class_name],
+                              frame=cfg.frame)
+        x, y = training_pairs(cfg, frames, gt, streams.get(seq))
+        xs.append(x)
+        ys.append(y)
+    return fit_head(np.concatenate(xs), np.concatenate(ys), mode, C, cfg.motion_scale,
+                    {"class": class_name, "seqs": list(seqs)})
+
+
+register_tracker("pctrack", PCTrack, PCTrackConfig)
