@@ -42,3 +42,19 @@ def test_kitti_eval_without_seqs_names_the_missing_results(tmp_path, kitti_root,
     assert main(["eval", "--format", "kitti", "--gt", str(kitti_root / "train" / "label"), "--pred", str(out)]) == 1
     err = capsys.readouterr().err
     assert "no result file for 9 of the 10 labelled sequences" in err and "--seqs 0000" in err
+
+
+@pytest.mark.parametrize("marker", ["trackkit priors generate", "trackkit sot "])
+def test_priors_and_sot_blocks_run_as_written(tmp_path, kitti_root, monkeypatch, capsys, marker):
+    data = kitti_root.parent
+    block = next(b for b in _bash_blocks(README.read_text()) if any(ln.startswith(marker) for ln in b))
+    monkeypatch.chdir(tmp_path)
+    ran = 0
+    for line in block:
+        if not line.startswith("trackkit "):
+            continue
+        line = re.sub(r"\s\[--[^\]]*\]", "", line)          # optional flags shown in brackets
+        argv = shlex.split(line.replace("../shared/data", str(data)))[1:]
+        assert main(argv) == 0, (line, capsys.readouterr().err)
+        ran += 1
+    assert ran == 2
