@@ -9,6 +9,8 @@ import re
 import shlex
 from pathlib import Path
 
+import pytest
+
 from trackkit.cli import main
 
 README = Path(__file__).resolve().parents[1] / "README.md"
