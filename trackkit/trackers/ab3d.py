@@ -172,6 +172,8 @@ class AB3DConfig:
             rule: scipy's ``linear_sum_assignment`` on the dense affinity of all pairs, then the
             pairs under the threshold are dropped (a pair the threshold rejects can still change
             which other pairs the solver picks). The KITTI presets use "full" to reproduce AB3DMOT.
+        class_aware: only associate tracks and detections of the same class (always: the same
+            setting as the 2D trackers', where it is optional).
     """
 
     metric: str = "giou3d"
@@ -183,6 +185,13 @@ class AB3DConfig:
     frame: str = "camera"
     report_lost: bool = True
     assignment: str = "admissible"
+    class_aware: bool = True
+
+    def __post_init__(self) -> None:
+        if not self.class_aware:
+            raise InputError("3D trackers never associate boxes of different classes; class_aware=False "
+                             "is not available (run one tracker over all boxes with one class id instead)",
+                             field="class_aware")
 
     @classmethod
     def kitti(cls, class_name: str) -> AB3DConfig:

@@ -47,6 +47,8 @@ class LMOT3DConfig:
         report_lost: frames a lost track is still reported with its predicted box.
         lost_score_penalty: subtracted from the reported score per missed frame.
         frame: "camera" (KITTI) or "lidar".
+        class_aware: only associate tracks and detections of the same class (always: the same
+            setting as the 2D trackers', where it is optional).
     """
 
     metric: str = "giou3d"
@@ -60,6 +62,13 @@ class LMOT3DConfig:
     report_lost: int = 1
     lost_score_penalty: float = 0.0
     frame: str = "camera"
+    class_aware: bool = True
+
+    def __post_init__(self) -> None:
+        if not self.class_aware:
+            raise InputError("3D trackers never associate boxes of different classes; class_aware=False "
+                             "is not available (run one tracker over all boxes with one class id instead)",
+                             field="class_aware")
 
     @classmethod
     def kitti(cls, class_name: str) -> LMOT3DConfig:
