@@ -96,6 +96,9 @@ def _split(line: str) -> list[str]:
     return line.split()
 
 
+_FAST_BLOCK = 65536
+
+
 def _parse_fast(text: str, kind: str, min_fields: int):
     """Vectorized parse of a regular comma-separated file (the common case), or ``None``.
 
@@ -110,11 +113,15 @@ def _parse_fast(text: str, kind: str, min_fields: int):
     n_fields = rows[0].count(",") + 1
     if n_fields < min_fields or any(r.count(",") != n_fields - 1 for r in rows):
         return None
-    try:
-        flat = np.array(",".join(rows).split(","), dtype=np.float64)
-    except ValueError:
-        return None
-    vals = flat.reshape(len(rows), n_fields)[:, :10]
+    blocks = []
+    for start in range(0, len(rows), _FAST_BLOCK):  # in blocks: the split strings of a whole file are large
+        part = rows[start:start + _FAST_BLOCK]
+        try:
+            flat = np.array(",".join(part).split(","), dtype=np.float64)
+        except ValueError:
+            return None
+        blocks.append(flat.reshape(len(part), n_fields)[:, :10])
+    vals = np.concatenate(blocks)
     if not np.isfinite(vals).all():
         return None
     frame, ident, w, h = vals[:, 0], vals[:, 1], vals[:, 4], vals[:, 5]
@@ -126,7 +133,7 @@ def _parse_fast(text: str, kind: str, min_fields: int):
     arr[:, :vals.shape[1]] = vals
     if n_fields < 7:
         arr[:, 6] = 1.0  # results without a score column count as confident
-    return arr, list(range(1, len(rows) + 1))
+    return arr, np.arange(1, len(rows) + 1, dtype=np.int64)
 
 
 def _parse(path: Path, kind: str) -> MotTable:
@@ -273,10 +280,13 @@ def iter_frames(table: MotTable, first: int | None = None, last: int | None = No
     lo, hi = table.frame_range
     first = min(1, lo) if first is None else first
     last = hi if last is None else last
-    parts = table.by_frame()
+    # tables are sorted by frame: each frame is one slice, cut lazily (memory does not grow with
+    # the number of frames beyond one int per frame)
+    bounds = np.searchsorted(table.frames, np.arange(first, last + 2))
     empty = table.subset(slice(0, 0))
-    for f in range(first, last + 1):
-        yield f, parts.get(f, empty)
+    for k, f in enumerate(range(first, last + 1)):
+        a, b = int(bounds[k]), int(bounds[k + 1])
+        yield f, table.subset(slice(a, b)) if b > a else empty
 
 
 def iter_mot_detections(path: str | Path, first: int | None = None, last: int | None = None
