@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from trackkit.association.adaptive import MotionMode
 from trackkit.association.appearance import cosine_similarity
 from trackkit.association.relation import (
     RelationConfig,
@@ -34,19 +35,21 @@ from trackkit.association.relation import (
 from trackkit.datasets.synthetic import SCENARIOS, moving_camera_scene, scenario
 from trackkit.eval.mot import evaluate_mot
 from trackkit.io.mot import iter_mot_detections, write_mot_results
-from trackkit.motion.adaptive import MotionMode
 from trackkit.trackers import make_tracker
+from trackkit.trackers.amf import AMF, AMFConfig
 
-# name -> (registered tracker, overrides, needs frames)
+# name -> (registered tracker, overrides or config factory, needs frames)
 TRACKERS = {
     "lmot": ("lmot", {}, False),
     "amf": ("amf", {}, True),
     "amf+cmc": ("amf", {"cmc": "ecc"}, True),
-    "amf-seed": ("amf", {"consistency": False, "refine_motion": False}, True),  # the paper's AMF
+    "amf-seed": ("amf", {"consistency": False, "refine_motion": False}, True),  # the paper's decision path
+    "amf-paper": ("amf", AMFConfig.paper, True),  # AMFConfig.paper(): the seed as written (issue 15)
+    "amf-eager": ("amf", {"lazy_appearance": False}, True),  # histograms every frame (before issue 15)
     "amf-noapp": ("amf", {"appearance": "none"}, False),    # relation filter without appearance
     "amf+cmc-dets": ("amf", {"cmc": "detections"}, False),  # CMC from detections only, no frames
 }
-DEFAULT_TRACKERS = "lmot,amf,amf+cmc,amf-seed"
+DEFAULT_TRACKERS = "lmot,amf,amf+cmc,amf-seed,amf-paper"
 
 
 def _parse_settings(items: list[str]) -> dict:
@@ -61,6 +64,12 @@ def _parse_settings(items: list[str]) -> dict:
     return out
 
 
+def _build(name: str):
+    """A tracker of ``TRACKERS``: overrides are keyword settings or a config factory."""
+    reg, over, _ = TRACKERS[name]
+    return AMF(over()) if callable(over) else make_tracker(reg, **over)
+
+
 def run_scene(name: str, seed: int, trackers: list[str], workdir: Path, frames: int | None,
               settings: dict | None = None) -> list[dict]:
     over = dict(settings or {})
@@ -69,7 +78,7 @@ def run_scene(name: str, seed: int, trackers: list[str], workdir: Path, frames: 
     cfg = scenario(name, **over)
     scene = moving_camera_scene(cfg, seed)
     seq = scene.write(workdir, f"{name}-{seed}")
-    built = {t: make_tracker(TRACKERS[t][0], **TRACKERS[t][1]) for t in trackers}
+    built = {t: _build(t) for t in trackers}
     results: dict[str, list] = {t: [] for t in trackers}
     abnormal = dict.fromkeys(trackers, 0)
     elapsed = dict.fromkeys(trackers, 0.0)

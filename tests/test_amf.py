@@ -4,10 +4,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from trackkit.association.adaptive import ModeConfig, MotionMode, select_mode
 from trackkit.core import Detections
 from trackkit.datasets.synthetic import crowd_scene, moving_camera_scene, scenario
 from trackkit.errors import InputError
-from trackkit.motion.adaptive import ModeConfig, MotionMode, select_mode
 from trackkit.trackers import make_tracker
 from trackkit.trackers.amf import AMF, AMFConfig
 

@@ -53,7 +53,7 @@ def test_vectors_match_reference_loop(n, radius, seed):
 
 
 def test_vectors_chunked_equal_unchunked(monkeypatch):
-    import trackkit.association.relation as rel
+    import trackkit.geometry.layout as rel
 
     pts = np.random.default_rng(3).uniform(0, 1000, (300, 2))
     full, _ = relation_vectors(pts, 80.0)

@@ -13,27 +13,17 @@ no Python loop over boxes.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import cv2
 import numpy as np
 
 from ..errors import InputError
+from ..geometry.layout import (
+    cosine_similarity,  # re-exported: its home is geometry (no association import in motion/)
+)
 
 __all__ = ["HistogramConfig", "color_histogram_embeddings", "cosine_similarity"]
-
-
-def cosine_similarity(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``(len(a), len(b))`` cosine similarity of row vectors; rows of zero norm give 0."""
-    a = np.asarray(a, dtype=np.float64)
-    b = np.asarray(b, dtype=np.float64)
-    if a.ndim != 2 or b.ndim != 2 or a.shape[1] != b.shape[1]:
-        raise InputError(f"expected (M, C) and (N, C) arrays, got {a.shape} and {b.shape}",
-                         field="embeddings")
-    na = np.linalg.norm(a, axis=1, keepdims=True)
-    nb = np.linalg.norm(b, axis=1, keepdims=True)
-    an = np.divide(a, na, out=np.zeros_like(a), where=na > 0)
-    bn = np.divide(b, nb, out=np.zeros_like(b), where=nb > 0)
-    return an @ bn.T
 
 
 @dataclass(frozen=True)
@@ -42,8 +32,14 @@ class HistogramConfig:
 
     ``hue_bins`` bins of hue for saturated, non-dark pixels plus ``value_bins`` bins of
     brightness for the rest (grey, white, black objects). ``inner`` is the fraction of the box
-    (per side length) kept around its centre, to leave out background. Frames are downscaled so
-    their longer side is at most ``max_side`` before the integral histogram is built.
+    (per side length) kept around its centre, to leave out background.
+
+    ``method``: ``"boxes"`` (default) reads only the pixels inside the inner boxes, at full
+    resolution, every ``stride``-th row and column when the boxes hold more than
+    ``max_side ** 2`` pixels in all (cost grows with the boxes' area, not the frame's: the AMF's
+    calm-frame budget, issue 15); ``"integral"`` downscales the frame so its longer side is at most
+    ``max_side`` and builds an integral histogram (the earlier path; identical to ``"boxes"``
+    when the frame needs no downscaling and the boxes no striding).
     """
 
     hue_bins: int = 12
@@ -52,6 +48,7 @@ class HistogramConfig:
     value_min: float = 0.2
     inner: float = 0.7
     max_side: int = 640
+    method: Literal["boxes", "integral"] = "boxes"
 
     @property
     def dim(self) -> int:
@@ -90,6 +87,8 @@ def color_histogram_embeddings(frame: np.ndarray, boxes: np.ndarray,
     n = boxes.shape[0]
     if n == 0:
         return np.zeros((0, config.dim))
+    if config.method == "boxes":
+        return _box_pixel_histograms(frame, boxes, config)
     H, W = frame.shape[:2]
     f = min(1.0, config.max_side / max(H, W))
     if f < 1.0:
@@ -110,6 +109,79 @@ def color_histogram_embeddings(frame: np.ndarray, boxes: np.ndarray,
     y2 = np.clip(np.maximum(hi[:, 1], lo[:, 1] + 1), 0, h)
     hist = (integral[:, y2, x2] - integral[:, y1, x2] - integral[:, y2, x1]
             + integral[:, y1, x1]).T.astype(np.float64)  # (N, dim)
+    total = hist.sum(axis=1, keepdims=True)
+    p = np.divide(hist, total, out=np.zeros_like(hist), where=total > 0)
+    return np.sqrt(p)  # unit L2 norm; cosine = Bhattacharyya coefficient
+
+
+def _inner_edges(boxes: np.ndarray, inner: float, f: float, w: int, h: int):
+    """Integer ``[x1, x2) x [y1, y2)`` of the inner boxes at scale ``f``, clipped to ``w x h``."""
+    c = (boxes[:, :2] + boxes[:, 2:]) / 2.0
+    half = (boxes[:, 2:] - boxes[:, :2]) * (inner / 2.0)
+    lo = np.floor((c - half) * f).astype(np.int64)
+    hi = np.ceil((c + half) * f).astype(np.int64)
+    x1 = np.clip(lo[:, 0], 0, w)
+    y1 = np.clip(lo[:, 1], 0, h)
+    x2 = np.clip(np.maximum(hi[:, 0], lo[:, 0] + 1), 0, w)
+    y2 = np.clip(np.maximum(hi[:, 1], lo[:, 1] + 1), 0, h)
+    return x1, y1, x2, y2
+
+
+def _bin_luts(cfg: HistogramConfig):
+    """Per-value tables of :func:`_bin_map`'s arithmetic (same float ops, so identical bins)."""
+    key = (cfg.hue_bins, cfg.value_bins, cfg.saturation_min, cfg.value_min)
+    if key not in _LUTS:
+        u = np.arange(256)
+        s_ok = (u.astype(np.float64) / 255.0) >= cfg.saturation_min
+        v = u.astype(np.float64) / 255.0
+        v_ok = v >= cfg.value_min
+        hue = np.minimum(np.arange(256, dtype=np.int32) * cfg.hue_bins // 180, cfg.hue_bins - 1)
+        val = cfg.hue_bins + np.minimum((v * cfg.value_bins).astype(np.int32), cfg.value_bins - 1)
+        _LUTS[key] = (s_ok, v_ok, hue.astype(np.int64), val.astype(np.int64))
+    return _LUTS[key]
+
+
+_LUTS: dict = {}
+
+
+def _box_pixel_histograms(frame: np.ndarray, boxes: np.ndarray, config: HistogramConfig) -> np.ndarray:
+    """``method="boxes"``: one gather of every inner-box pixel, one colour conversion, one bincount.
+
+    Few NumPy calls whatever the number of boxes (the AMF calls this for one or two boxes in
+    calm frames)."""
+    n, dim = boxes.shape[0], config.dim
+    h, w = frame.shape[:2]
+    c = (boxes[:, :2] + boxes[:, 2:]) * 0.5
+    half = (boxes[:, 2:] - boxes[:, :2]) * (config.inner / 2.0)
+    lo = np.floor(c - half).astype(np.int64)  # [x1, y1] (as _inner_edges at f = 1)
+    hi = np.maximum(np.ceil(c + half).astype(np.int64), lo + 1)
+    lim = np.array([w, h])
+    lo = np.minimum(np.maximum(lo, 0), lim)
+    hi = np.minimum(np.maximum(hi, 0), lim)
+    ext = hi - lo  # (n, 2) inner width, height
+    area = ext[:, 0] * ext[:, 1]
+    stride = max(1, int(np.ceil(np.sqrt(area.sum() / float(config.max_side) ** 2))))
+    nx, ny = -(-ext[:, 0] // stride), -(-ext[:, 1] // stride)  # ceil division
+    # rows first (a few hundred), then the pixels of each row: flat indices into the frame
+    row_owner = np.repeat(np.arange(n), ny)
+    row_local = np.arange(row_owner.size) - np.repeat(np.cumsum(ny) - ny, ny)
+    row_start = (lo[row_owner, 1] + row_local * stride) * w + lo[row_owner, 0]
+    row_len = nx[row_owner]
+    k = int(row_len.sum())
+    if k == 0:
+        return np.zeros((n, dim))
+    offset = np.arange(k) - np.repeat(np.cumsum(row_len) - row_len, row_len)
+    flat = np.repeat(row_start, row_len) + offset * stride
+    if frame.ndim == 2:
+        pixels = cv2.cvtColor(frame.reshape(-1).take(flat)[None], cv2.COLOR_GRAY2BGR)
+    else:
+        pixels = np.ascontiguousarray(frame[..., :3]).reshape(-1, 3).take(flat, axis=0)[None]
+    hsv = cv2.cvtColor(pixels, cv2.COLOR_BGR2HSV)[0]
+    s_ok, v_ok, hue, val = _bin_luts(config)
+    hh, ss, vv = hsv[:, 0], hsv[:, 1], hsv[:, 2]
+    bins = np.where(s_ok[ss] & v_ok[vv], hue[hh], val[vv])
+    owner = np.repeat(row_owner, row_len)
+    hist = np.bincount(owner * dim + bins, minlength=n * dim).reshape(n, dim).astype(np.float64)
     total = hist.sum(axis=1, keepdims=True)
     p = np.divide(hist, total, out=np.zeros_like(hist), where=total > 0)
     return np.sqrt(p)  # unit L2 norm; cosine = Bhattacharyya coefficient

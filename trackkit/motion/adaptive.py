@@ -1,191 +1,21 @@
-"""UAVMOT's adaptive motion filter: per-frame motion-mode selection (seed ``004_…`` §3.3, Alg. 1 l. 5-10).
+"""Deprecated alias of :mod:`trackkit.association.adaptive` (UAVMOT's mode switch and relation stage).
 
-Each frame the tracks are Kalman-predicted and IoU-matched. If the matches reach ``p`` (0.6)
-as a ratio of the tracks that were seen in the previous frame, the camera moved smoothly
-(*normal* mode) and the IoU association stands; otherwise (*abnormal* mode: the UAV rotated,
-climbed or turned suddenly) the local relation filter decides instead
-(:func:`trackkit.association.relation.relation_association`).
-
-:func:`relation_stage` is that abnormal-mode stage as a reusable function over a
-:class:`~trackkit.lifecycle.TrackBank`, so any 2D tracker can call it. Beyond the seed, with
-``consistency=True`` the relation matches are checked for one global camera motion: a RANSAC
-similarity fit to the relation filter's one-to-one matches, and one to the top-k relation /
-appearance candidates of every detection (:func:`trackkit.motion.cmc.estimate_from_detections`,
-more robust with few objects); the hypothesis under which more detections overlap a warped
-track wins. When one is found, every track state is warped by it (camera-motion compensation
-from the detections alone) and the IoU association is redone on the compensated predictions,
-which also keeps the Kalman velocities sane. When none is found the IoU matches stand and the
-relation filter decides only among what they left. Tracks matched by the relation filter alone
-restart their motion state at their detection (their prediction was wrong).
-
-:func:`refine_global_motion` is the normal-mode counterpart: a global motion fitted to the IoU
-matches (a steadily rotating or zooming camera leaves the objects far from the image centre
-unmatched), applied when it is not negligible.
+The adaptive motion filter's stages match tracks to detections, so they moved to association/
+(motion/ imports only geometry/ and core). Names are resolved lazily, with a
+``DeprecationWarning``, so importing this module does not import :mod:`trackkit.association`.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-from enum import IntEnum
+import importlib
+import warnings
 
-import numpy as np
-
-from ..association.cascade import Association, associate
-from ..association.relation import RelationConfig, box_scale, relation_association
-from ..core import Detections
-from ..geometry.boxes2d import iou_matrix
-from .cmc import apply_to_boxes, estimate_from_detections, fit_transform
-
-__all__ = [
-    "ModeConfig",
-    "MotionMode",
-    "RelationStageResult",
-    "refine_global_motion",
-    "relation_stage",
-    "select_mode",
-]
+__all__ = ["ModeConfig", "MotionMode", "RelationStageResult", "refine_global_motion",  # noqa: F822
+           "relation_stage", "select_mode"]  # resolved lazily by __getattr__
 
 
-class MotionMode(IntEnum):
-    NORMAL = 0
-    ABNORMAL = 1
-
-
-@dataclass(frozen=True)
-class ModeConfig:
-    """Mode selection: ``threshold`` = the seed's ``p`` as a ratio of tracks; with fewer than
-    ``min_tracks`` reference tracks the ratio means little and the frame counts as normal."""
-
-    threshold: float = 0.6
-    min_tracks: int = 3
-
-
-def select_mode(n_matched: int, n_tracks: int, config: ModeConfig = ModeConfig()) -> MotionMode:
-    """Normal when ``n_matched >= threshold * n_tracks`` (or too few tracks to judge)."""
-    if n_tracks < config.min_tracks:
-        return MotionMode.NORMAL
-    return MotionMode.NORMAL if n_matched >= config.threshold * n_tracks else MotionMode.ABNORMAL
-
-
-@dataclass
-class RelationStageResult:
-    """What :func:`relation_stage` decided: the association, and the warp applied (or None)."""
-
-    association: Association
-    warp: np.ndarray | None
-
-
-def refine_global_motion(bank, model, predicted: np.ndarray, dets: Detections, assoc: Association,
-                         track_rows: np.ndarray, det_rows: np.ndarray, make_cost, iou_limit: float,
-                         min_inliers: int = 4, threshold_scale: float = 0.5,
-                         min_shift: float = 0.1) -> RelationStageResult | None:
-    """Normal-mode refinement (beyond the seed): fit one global motion to the IoU matches.
-
-    A camera that rotates or zooms steadily leaves IoU matches near the image centre but loses the
-    objects far from it. The matched pairs' predicted -> detected centres are fitted with a RANSAC
-    similarity; if it moves some matched box by more than ``min_shift`` of the median box size,
-    all states are warped by it and the IoU stage is redone. Returns None when nothing changed.
-    """
-    if len(assoc.pairs) < min_inliers:
-        return None
-    src = predicted[assoc.pairs[:, 0]]
-    dst = dets.boxes[assoc.pairs[:, 1]]
-    size = float(np.median(box_scale(dst)))
-    cs, cd = (src[:, :2] + src[:, 2:]) / 2.0, (dst[:, :2] + dst[:, 2:]) / 2.0
-    A, _ = fit_transform(cs, cd, "similarity", threshold=max(threshold_scale * size, 1.0),
-                           min_inliers=min_inliers)
-    if A is None:
-        return None
-    shift = np.linalg.norm(cs @ A[:, :2].T + A[:, 2] - cs, axis=1)
-    if shift.max(initial=0.0) <= min_shift * size:
-        return None
-    bank.x, bank.P = model.warp(bank.x, bank.P, A)
-    redone = associate(make_cost(model.boxes(bank.x)), track_rows, det_rows, iou_limit)
-    return RelationStageResult(redone, A)
-
-
-def relation_stage(bank, model, predicted: np.ndarray, dets: Detections, track_rows: np.ndarray,
-                   det_rows: np.ndarray, relation: RelationConfig, reference: np.ndarray,
-                   iou_limit: float = 0.8, consistency: bool = True,
-                   consistency_scale: float = 0.5, min_inliers: int = 4,
-                   make_cost=None, iou_first: Association | None = None) -> RelationStageResult:
-    """The abnormal-mode association over ``track_rows`` x ``det_rows`` of a track bank.
-
-    Without ``consistency`` the relation filter decides alone (the seed) and the matched tracks
-    restart their motion state at their detection. With it, a global
-    motion consistent with the relation matches is looked for: found, the states are warped and
-    IoU re-associates; not found, the IoU matches ``iou_first`` stand and the relation filter
-    decides only among the tracks and detections they left unmatched.
-
-    Args:
-        bank, model: the tracker's :class:`~trackkit.lifecycle.TrackBank` and box model (states are
-            warped in place when a global motion is found).
-        predicted: ``(len(bank), 4)`` predicted boxes.
-        reference: ``(len(bank),)`` bool, tracks whose layout the detections can reproduce (seen in
-            the previous frame): the neighbours of the relation vectors.
-        make_cost: ``predicted -> CostFn`` building the IoU cost on compensated predictions
-            (required with ``consistency``).
-    """
-    emb_t = None if bank.embeddings is None else bank.embeddings[track_rows]
-    emb_d = None if dets.embeddings is None else dets.embeddings[det_rows]
-    if emb_t is not None and emb_d is not None and emb_t.shape[1] != emb_d.shape[1]:
-        emb_t = emb_d = None
-    pairs, ud, ut, _ = relation_association(
-        dets.boxes[det_rows], predicted[track_rows], emb_d, emb_t, dets.classes[det_rows],
-        bank.classes[track_rows], relation, trk_neighbours=reference[track_rows])
-    assoc = Association(np.column_stack([track_rows[pairs[:, 1]], det_rows[pairs[:, 0]]]).astype(np.int64),
-                        track_rows[ut], det_rows[ud])
-    if not consistency or make_cost is None:
-        _restart(bank, model, dets, assoc)
-        return RelationStageResult(assoc, None)
-    # candidate global motions: from the relation filter's one-to-one matches, and from the
-    # top-k relation/appearance candidates of every detection (more robust with few objects)
-    hypotheses = []
-    if len(pairs) >= min_inliers:
-        src = predicted[assoc.pairs[:, 0]]
-        dst = dets.boxes[assoc.pairs[:, 1]]
-        thr = consistency_scale * float(np.median(box_scale(dst)))
-        A, _ = fit_transform((src[:, :2] + src[:, 2:]) / 2.0, (dst[:, :2] + dst[:, 2:]) / 2.0, "similarity",
-                             threshold=max(thr, 1.0), min_inliers=min_inliers)
-        hypotheses.append(A)
-    ref = track_rows[reference[track_rows]]
-    hypotheses.append(estimate_from_detections(
-        predicted[ref], dets.boxes[det_rows], None if emb_t is None else bank.embeddings[ref], emb_d,
-        relation=relation, min_inliers=min_inliers)[0])
-    A = _best_by_overlap([h for h in hypotheses if h is not None], predicted[track_rows],
-                         dets.boxes[det_rows], iou_limit)
-    if A is None:
-        if iou_first is None or not len(iou_first.pairs):
-            _restart(bank, model, dets, assoc)
-            return RelationStageResult(assoc, None)
-        rest = relation_stage(bank, model, predicted, dets, iou_first.unmatched_tracks,
-                              iou_first.unmatched_dets, relation, reference, consistency=False)
-        a = rest.association
-        return RelationStageResult(Association(np.concatenate([iou_first.pairs, a.pairs]),
-                                               a.unmatched_tracks, a.unmatched_dets), None)
-    bank.x, bank.P = model.warp(bank.x, bank.P, A)
-    predicted = model.boxes(bank.x)
-    return RelationStageResult(associate(make_cost(predicted), track_rows, det_rows, iou_limit), A)
-
-
-def _restart(bank, model, dets: Detections, assoc: Association) -> None:
-    """Tracks matched by the relation filter alone restart their motion state at the detection.
-
-    Their prediction is known to be wrong (that is why the frame is abnormal); a Kalman update
-    with such an innovation would leave the box between prediction and detection and the velocity
-    corrupted. Identity, counters and appearance are kept.
-    """
-    if len(assoc.pairs):
-        rows, det_rows = assoc.pairs[:, 0], assoc.pairs[:, 1]
-        bank.x[rows], bank.P[rows] = model.initiate(dets.boxes[det_rows])
-
-
-def _best_by_overlap(hypotheses: list[np.ndarray], track_boxes: np.ndarray, det_boxes: np.ndarray,
-                     iou_limit: float) -> np.ndarray | None:
-    """The warp under which most detections overlap a warped track (IoU above ``1 - iou_limit``)."""
-    if not hypotheses:
-        return None
-    if len(hypotheses) == 1:
-        return hypotheses[0]
-    score = [int((iou_matrix(apply_to_boxes(A, track_boxes), det_boxes).max(axis=0, initial=0.0)
-                  > 1.0 - iou_limit).sum()) for A in hypotheses]  # a handful of hypotheses
-    return hypotheses[int(np.argmax(score))]
+def __getattr__(name: str):
+    if name in __all__:
+        warnings.warn(f"trackkit.motion.adaptive.{name} moved to trackkit.association.adaptive",
+                      DeprecationWarning, stacklevel=2)
+        return getattr(importlib.import_module("trackkit.association.adaptive"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

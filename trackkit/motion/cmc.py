@@ -14,9 +14,13 @@ Sources:
 * frames, OpenCV ECC (``cv2.findTransformECC``, dense, accurate for moderate motion);
 * frames, ORB features + RANSAC (``cv2.ORB_create``, ``cv2.estimateAffine2D``; robust to large
   motion);
-* detections alone (no frames): putative correspondences from the local relation filter
-  (:mod:`trackkit.association.relation`, camera-motion invariant) and appearance, then a RANSAC
+* detections alone (no frames): putative correspondences from the relative relation vectors
+  (:mod:`trackkit.geometry.layout`, camera-motion invariant) and appearance, then a RANSAC
   similarity fit (:func:`estimate_from_detections`).
+
+Layering: this module imports only :mod:`trackkit.geometry` (and ``errors``), never
+:mod:`trackkit.association`; the relation *association* stages live in
+:mod:`trackkit.association.adaptive`.
 
 A homography model is estimated as such and then reduced to the affine that best fits it over
 the image (:func:`homography_to_affine`), since states are warped with one affine.
@@ -24,19 +28,20 @@ the image (:func:`homography_to_affine`), since states are warped with one affin
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, Protocol
 
 import cv2
 import numpy as np
 
-from ..association.appearance import cosine_similarity
-from ..association.relation import RelationConfig, box_scale, relation_similarity
 from ..errors import InputError
+from ..geometry.layout import box_scale, cosine_similarity, layout_similarity
 
 __all__ = [
     "IDENTITY",
     "CMCConfig",
     "CameraMotionCompensator",
+    "CorrespondenceConfig",
+    "CorrespondenceSettings",
     "apply_to_boxes",
     "apply_to_points",
     "compose",
@@ -50,6 +55,29 @@ __all__ = [
 Model = Literal["translation", "similarity", "affine", "homography"]
 
 IDENTITY = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+
+
+class CorrespondenceSettings(Protocol):
+    """What :func:`estimate_from_detections` reads of a relation config (duck-typed, so
+    :class:`trackkit.association.relation.RelationConfig` fits without motion/ importing it)."""
+
+    radius: float | None
+    radius_scale: float
+    center: bool
+    relation_weight: float
+    min_appearance: float
+
+
+@dataclass(frozen=True)
+class CorrespondenceConfig:
+    """Default correspondence settings: the same values as ``RelationConfig()``'s."""
+
+    radius: float | None = None
+    radius_scale: float = 8.0
+    center: bool = True
+    normalize: bool = True
+    relation_weight: float = 0.5
+    min_appearance: float = 0.5
 
 
 def apply_to_points(A: np.ndarray, pts: np.ndarray) -> np.ndarray:
@@ -227,24 +255,26 @@ def estimate_from_detections(prev_boxes: np.ndarray, cur_boxes: np.ndarray,
                              prev_embeddings: np.ndarray | None = None,
                              cur_embeddings: np.ndarray | None = None,
                              model: Model = "similarity", top_k: int = 5, threshold_scale: float = 0.5,
-                             min_inliers: int = 4, relation: RelationConfig | None = None,
+                             min_inliers: int = 4, relation: CorrespondenceSettings | None = None,
                              prev_neighbours: np.ndarray | None = None):
     """Global motion from two detection sets alone (no frames); ``(A or None, pairs (K, 2))``.
 
     Each current box proposes its ``top_k`` most similar previous boxes by the fused relation /
-    appearance similarity of :mod:`trackkit.association.relation` (invariant to the camera motion
-    we are estimating), restricted to a plausible size ratio; a RANSAC similarity (or ``model``)
+    appearance similarity (relation vectors of :mod:`trackkit.geometry.layout`, invariant to the
+    camera motion we are estimating; ``relation`` gives radius, centring and the fusion weights,
+    default :class:`CorrespondenceConfig`), restricted to a plausible size ratio; a RANSAC similarity (or ``model``)
     fit with threshold ``threshold_scale * median box size`` keeps the consistent ones. The
     returned ``pairs`` are (cur, prev) inlier correspondences, one per current box at most.
     """
-    relation = relation or RelationConfig()
+    relation = relation or CorrespondenceConfig()
     prev_boxes = np.asarray(prev_boxes, dtype=np.float64).reshape(-1, 4)
     cur_boxes = np.asarray(cur_boxes, dtype=np.float64).reshape(-1, 4)
     m, n = cur_boxes.shape[0], prev_boxes.shape[0]
     empty = np.zeros((0, 2), dtype=np.int64)
     if m < 2 or n < 2:
         return None, empty
-    sim = relation_similarity(cur_boxes, prev_boxes, relation, prev_neighbours)
+    sim = layout_similarity(cur_boxes, prev_boxes, relation.radius, relation.radius_scale, relation.center,
+                            prev_neighbours, getattr(relation, "normalize", True))
     if prev_embeddings is not None and cur_embeddings is not None:
         app = cosine_similarity(cur_embeddings, prev_embeddings)
         sim = relation.relation_weight * sim + (1.0 - relation.relation_weight) * app
