@@ -10,6 +10,7 @@ is scored against the shaken ground truth (what the shaken sensor reports is the
 """
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, replace
@@ -17,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._progress import progress_bar
 from ..core import Detections
 from ..datasets.shake import ShakeConfig, derive_seed, shake_sequence
 from ..errors import InputError
@@ -24,6 +26,8 @@ from ..eval.sot import OPEResult, evaluate_ope
 from ..io.sot import Tracklet, load_candidates, tracklet_candidates, tracklets_from_root
 from .selector import ProposalSelector, selector_training_data
 from .tracker import SingleObjectTracker3D, SOTConfig
+
+log = logging.getLogger(__name__)
 
 __all__ = ["SOTRun", "evaluate_runs", "fit_selector", "run_kitti_sot", "track_tracklet"]
 
@@ -110,7 +114,7 @@ def iter_kitti_tracklets(root: str | Path, seqs: Iterable[str], classes: Iterabl
 
 def run_kitti_sot(root: str | Path, seqs: Iterable[str], classes: Iterable[str], shake: str = "none",
                   config: SOTConfig | None = None, selector: ProposalSelector | dict | None = None,
-                  seed: int = 0, progress: bool = False) -> list[dict]:
+                  seed: int = 0, progress: bool | None = False) -> list[dict]:
     """One-pass runs of every ground-truth tracklet; one dict per tracklet::
 
         {seq, class, track_id, frames (T,), gt (T, 7), pred (T, 7), responses (T,), states (T,), seconds}
@@ -118,17 +122,18 @@ def run_kitti_sot(root: str | Path, seqs: Iterable[str], classes: Iterable[str],
     ``config``: ``None`` -> ``SOTConfig.kitti(class)`` per class; a config's ``class_name`` is
     replaced by each tracklet's class. ``selector``: one for all classes or ``{class: selector}``.
     ``gt`` is the (shaken) ground truth the run is scored against (:func:`evaluate_runs`).
+    ``progress``: a bar over tracklets (None: only on a terminal, :mod:`trackkit._progress`).
     """
     out: list[dict] = []
-    for tl, gt, cands in iter_kitti_tracklets(root, seqs, classes, shake, seed):
+    for tl, gt, cands in progress_bar(iter_kitti_tracklets(root, seqs, classes, shake, seed), progress,
+                                      desc="tracklets", unit="tracklet"):
         cfg = SOTConfig.kitti(tl.class_name) if config is None else replace(config, class_name=tl.class_name)
         sel = selector.get(tl.class_name) if isinstance(selector, dict) else selector
         run = track_tracklet(SingleObjectTracker3D(cfg, sel), gt[0], cands, tl.frames)
         out.append({"seq": tl.seq, "class": tl.class_name, "track_id": tl.track_id, "frames": tl.frames.copy(),
                     "gt": gt, "pred": run.boxes, "responses": run.responses, "states": run.states,
                     "seconds": run.seconds})
-        if progress:
-            print(f"{tl.name}: {len(tl)} frames, {run.seconds * 1e3:.1f} ms", flush=True)
+        log.debug("%s: %d frames, %.1f ms", tl.name, len(tl), run.seconds * 1e3)
     return out
 
 

@@ -12,6 +12,7 @@ Inputs (PointRCNN comma format, see :mod:`trackkit.io.kitti`):
 """
 from __future__ import annotations
 
+import logging
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -19,6 +20,8 @@ from ..core import Tracks
 from ..errors import InputError
 from ..io.kitti import KITTI_CLASSES, iter_kitti_detections, read_pointrcnn, write_kitti_results
 from .run3d import _concat, make_tracker_3d, track_kitti_root
+
+log = logging.getLogger(__name__)
 
 __all__ = ["track_kitti_detections", "track_kitti_path"]
 
@@ -99,13 +102,13 @@ def track_kitti_path(dets: str | Path, output: str | Path, tracker: str = "lmot3
         dest = out / f"{src.stem}.txt" if out.is_dir() else out
         stream = None if priors is None else read_priors_root(priors, src.stem)
         n = track_kitti_detections(src, dest, tracker, classes, settings, stream)
-        print(f"{src} -> {dest}: {n} track boxes")
+        log.info("%s -> %s: %d track boxes", src, dest, n)
         return 0
     if is_root:
         present = [c for c in classes if (src / f"pointrcnn_{c}").is_dir()]
         run = track_kitti_root(_factory(tracker, settings), src, seqs, present, out, batch=batch, priors=priors)
         for seq, res in run.results.items():
-            print(f"{src / seq} -> {out / (seq + '.txt')}: {sum(len(t) for _, t in res)} track boxes")
+            log.info("%s -> %s: %d track boxes", src / seq, out / (seq + ".txt"), sum(len(t) for _, t in res))
         return 0
     files = sorted(src.glob("*.txt"))
     if seqs is not None:
@@ -115,5 +118,5 @@ def track_kitti_path(dets: str | Path, output: str | Path, tracker: str = "lmot3
     streams = {f.stem: None if priors is None else read_priors_root(priors, f.stem) for f in files}
     for f in files:
         n = track_kitti_detections(f, out / f.name, tracker, classes, settings, streams[f.stem])
-        print(f"{f} -> {out / f.name}: {n} track boxes")
+        log.info("%s -> %s: %d track boxes", f, out / f.name, n)
     return 0
