@@ -63,3 +63,18 @@ def test_cli_lists_all_and_json_round_trips(capsys):
 def test_cli_unknown_tracker_is_an_error(capsys):
     assert main(["trackers", "nope"]) == 1
     assert "unknown tracker 'nope'" in capsys.readouterr().err
+
+
+def test_track_help_settings_and_preset(capsys, tmp_path):
+    with pytest.raises(SystemExit) as ex:
+        main(["track", "--tracker", "sort", "--help-settings"])
+    assert ex.value.code == 0 and "iou_threshold" in capsys.readouterr().out
+    with pytest.raises(SystemExit) as ex:
+        main(["track", "--preset", "paper", "--help-settings", "lmot"])
+    out = capsys.readouterr().out
+    assert ex.value.code == 0 and "preset paper" in out and "-inf" in out
+    det = tmp_path / "det.txt"
+    det.write_text("1,-1,10,10,20,20,0.9\n2,-1,11,10,20,20,0.05\n")
+    assert main(["track", str(det), "-o", str(tmp_path / "a.txt"), "--preset", "paper"]) == 0
+    assert main(["track", str(det), "-o", str(tmp_path / "b.txt"), "--set", "preset=paper"]) == 0
+    assert (tmp_path / "a.txt").read_text() == (tmp_path / "b.txt").read_text() != ""

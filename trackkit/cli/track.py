@@ -21,6 +21,22 @@ def parse_settings(items: list[str] | None) -> dict[str, str]:
     return out
 
 
+class _HelpSettings(argparse.Action):
+    """``--help-settings [TRACKER]``: print the tracker's settings (:mod:`trackkit.trackers.settings`), exit."""
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        from ..trackers.settings import describe_tracker
+
+        name = values or getattr(namespace, "tracker", None)
+        if not name:
+            name = "lmot3d" if getattr(namespace, "format", "mot") == "kitti" else "lmot"
+        try:
+            print(describe_tracker(name, getattr(namespace, "preset", None)))
+        except InputError as exc:
+            parser.exit(1, f"trackkit track: error: {exc}\n")
+        parser.exit(0)
+
+
 def register(sub) -> None:
     p = sub.add_parser(
         "track", help="track detections from a MOT file, a dataset root, or a video",
@@ -34,6 +50,11 @@ def register(sub) -> None:
                    help=f"tracker name ({', '.join(available_trackers())}); default lmot (lmot3d for kitti)")
     p.add_argument("--set", dest="settings", action="append", metavar="KEY=VALUE",
                    help="override a tracker config field, e.g. --set max_age=10 (repeatable)")
+    p.add_argument("--preset", default=None,
+                   help="start from a config preset instead of the defaults, e.g. paper (2D trackers)")
+    p.add_argument("--help-settings", nargs="?", const="", default=None, metavar="TRACKER",
+                   action=_HelpSettings,
+                   help="list the settings of TRACKER (or of --tracker given before it) with defaults and exit")
     p.add_argument("--format", choices=("mot", "kitti"), default="mot", help="input format (default mot)")
     p.add_argument("--seqs", help="comma-separated sequence names to track (dataset root mode)")
     p.add_argument("--classes", default=None, help="KITTI classes to track (default Car,Pedestrian,Cyclist)")
@@ -57,6 +78,11 @@ def register(sub) -> None:
 
 def run(args: argparse.Namespace) -> int:
     settings = parse_settings(args.settings)
+    if args.preset:
+        if args.format == "kitti":
+            raise InputError("--preset is for the 2D trackers; KITTI runs use each class's KITTI preset",
+                             field="--preset")
+        settings["preset"] = args.preset
     progress = not args.no_progress and sys.stderr.isatty()
     if getattr(args, "video", None) or getattr(args, "frames", None):
         from ..detectors.pipeline import run_detector_tracking
