@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .core import Detections, Tracks, TrackState
+from .errors import InputError
 from .motion.kalman import BoxMotionModel
 
 # plain ints for the hot path (IntEnum attribute access costs a Python call each time)
@@ -159,6 +160,16 @@ class TrackBank:
         sub._P = None if self._P is None else self._P[rows]
         sub.embeddings = None if self.embeddings is None else self.embeddings[rows]
         return sub
+
+    def ensure_embeddings(self, dim: int) -> None:
+        """Start keeping track embeddings ``(N, dim)`` (zero rows for the tracks alive now: "no
+        look yet"); a no-op when the bank keeps them already. Raises on a different ``dim``."""
+        if self.embeddings is None:
+            self.embedding_dim = int(dim)
+            self.embeddings = np.zeros((len(self), self.embedding_dim))
+        elif self.embeddings.shape[1] != dim:
+            raise InputError(f"detection embeddings have {dim} dimensions, the tracks' "
+                             f"{self.embeddings.shape[1]}", field="embeddings")
 
     @property
     def confirmed(self) -> np.ndarray:

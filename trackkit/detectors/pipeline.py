@@ -24,6 +24,7 @@ __all__ = [
     "detect_frames",
     "parse_detector_options",
     "run_detector_tracking",
+    "track_mot_frames",
     "track_video",
 ]
 
@@ -50,7 +51,8 @@ def detect_frames(source: Any, detector: Any, batch_size: int = 1) -> Iterator[t
 
 
 def track_video(source: Any, detector: Any, tracker: Any, progress: bool | None = None,
-                batch_size: int = 1) -> list[tuple[int, Tracks]]:
+                batch_size: int = 1, reid: Any = None,
+                frames_to_tracker: bool | None = None) -> list[tuple[int, Tracks]]:
     """Detect and track every frame of a video file or frames directory.
 
     Args:
@@ -59,6 +61,13 @@ def track_video(source: Any, detector: Any, tracker: Any, progress: bool | None 
         tracker: any tracker with ``update(Detections) -> Tracks`` (it is ``reset()`` first).
         progress: True / False, or None (default) for a bar only when stderr is a terminal.
         batch_size: frames per detector call.
+        reid: embeddings for the detections (:func:`~.reid.load_reid`): a ReID model file
+            (``.onnx``/``.pt``...), ``"histogram"``, a :class:`~.reid.ReIDModel` or any
+            ``(frame, boxes) -> (N, D)`` callable. The tracker uses them with
+            ``appearance_fusion`` set (``lmot``/``sort``; the ``botsort`` preset sets it).
+        frames_to_tracker: also pass each image to ``tracker.update(dets, frame)`` (camera-motion
+            compensation); None (default): when the tracker says it uses frames
+            (``tracker.uses_frames``, e.g. ``botsort``).
 
     Returns:
         ``[(frame_number, Tracks), ...]`` in frame order (``write_mot_results`` writes it).
@@ -74,8 +83,70 @@ def track_video(source: Any, detector: Any, tracker: Any, progress: bool | None 
         tracker.reset()
     if hasattr(detector, "reset"):  # recurrent detectors (prev_image / prev_hm) start afresh
         detector.reset()
-    pairs = detect_frames(source, detector, batch_size)
-    return list(run_frames(tracker, pairs, progress=progress, total=total, desc="track"))
+    if reid is not None:
+        from .reid import with_reid
+
+        detector = with_reid(detector, reid)
+    if frames_to_tracker is None:
+        frames_to_tracker = bool(getattr(tracker, "uses_frames", False))
+    if not frames_to_tracker:
+        pairs = detect_frames(source, detector, batch_size)
+        return list(run_frames(tracker, pairs, progress=progress, total=total, desc="track"))
+    from .._progress import progress_bar
+    from ..io.video import iter_frames
+
+    images: Iterable[tuple[int, np.ndarray]] = iter_frames(source) if isinstance(source, (str, Path)) else source
+    kept: dict[int, np.ndarray] = {}
+
+    def remember() -> Iterator[tuple[int, np.ndarray]]:
+        for num, img in images:
+            kept[num] = img
+            yield num, img
+
+    out = []
+    for num, dets in progress_bar(detect_frames(remember(), detector, batch_size), progress, total=total,
+                                  desc="track"):
+        out.append((num, tracker.update(dets, kept.pop(num))))
+    return out
+
+
+def track_mot_frames(det_path: Any, frames: Any, tracker: Any, reid: Any = None, progress: bool | None = None,
+                     last_frame: int | None = None) -> list[tuple[int, Tracks]]:
+    """Track a MOT detection file with its images: ReID embeddings on the crops, frames to the tracker.
+
+    Args:
+        det_path: MOT ``det.txt`` (or a sequence folder).
+        frames: the sequence's images (``img1/`` directory or video; frame ``k`` = the k-th image).
+        tracker: any 2D tracker; gets ``update(dets, frame)`` (``botsort`` compensates camera motion).
+        reid: as for :func:`track_video` (None: no embeddings).
+        last_frame: sequence length (default: the number of images).
+
+    Returns ``[(frame_number, Tracks), ...]`` (``write_mot_results`` writes it).
+    """
+    from .._progress import progress_bar
+    from ..io.mot import iter_frames as iter_mot_frames
+    from ..io.mot import read_mot
+    from ..io.video import iter_frames, open_frames
+    from .reid import attach_embeddings, load_reid
+
+    table = read_mot(det_path, "det")
+    n_images = len(open_frames(frames))
+    last = n_images if last_frame is None else last_frame
+    if last > n_images or (len(table) and int(table.frames.max()) > n_images):
+        raise InputError(f"detections / sequence up to frame {max(last, int(table.frames.max(initial=0)))} "
+                         f"but {n_images} images", path=getattr(table, "path", None), field="frames")
+    reid = load_reid(reid)
+    if hasattr(tracker, "reset"):
+        tracker.reset()
+    images = iter_frames(frames)
+    out = []
+    for (num, part), (_, img) in progress_bar(zip(iter_mot_frames(table, 1, last), images), progress,
+                                              total=last, desc=Path(str(det_path)).parent.name):
+        dets = part.detections()
+        if reid is not None and len(dets):
+            dets = attach_embeddings(dets, reid(img, dets.boxes))
+        out.append((num, tracker.update(dets, img)))
+    return out
 
 
 def parse_detector_options(items: Iterable[str] | None) -> dict[str, Any]:
@@ -115,6 +186,10 @@ def add_detector_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--det-set", action="append", default=[], metavar="KEY=VALUE",
                    help="detector config option, e.g. score_threshold=0.2, stride=4, top_k=100 (repeatable)")
     g.add_argument("--batch-size", type=int, default=1, help="frames per detector call")
+    g.add_argument("--reid", default=None, metavar="MODEL",
+                   help="ReID embedding model run on the detection crops (.onnx / .pt / .ts; or "
+                        "'histogram' for colour histograms); the tracker fuses the embeddings with "
+                        "IoU (sets appearance_fusion=min unless --set appearance_fusion=... is given)")
 
 
 def _build_detector(args: argparse.Namespace):
@@ -156,11 +231,30 @@ def run_detector_tracking(args: argparse.Namespace) -> int:
             raise InputError(f"expected KEY=VALUE, got {item!r}", field="--set")
         key, value = item.split("=", 1)
         overrides[key.strip()] = value  # make_tracker coerces strings to the config field types
-    tracker = make_tracker(getattr(args, "tracker", None) or "lmot", **overrides)
+    reid = getattr(args, "reid", None)
+    tracker_name = getattr(args, "tracker", None) or "lmot"
+    if reid is not None:
+        from .reid import load_reid
+
+        reid = load_reid(reid, device=getattr(args, "device", "auto"))
+        if "appearance_fusion" not in overrides and _has_setting(tracker_name, "appearance_fusion"):
+            overrides["appearance_fusion"] = "min"
+    tracker = make_tracker(tracker_name, **overrides)
     quiet = getattr(args, "quiet", False) or getattr(args, "no_progress", False)
     results = track_video(source, detector, tracker, progress=False if quiet else None,
-                          batch_size=max(1, int(getattr(args, "batch_size", 1) or 1)))
+                          batch_size=max(1, int(getattr(args, "batch_size", 1) or 1)), reid=reid)
     rows = write_mot_results(out, results)
     if not getattr(args, "quiet", False):
         print(f"{len(results)} frames, {rows} track rows -> {out}")
     return 0
+
+
+def _has_setting(tracker: str, name: str) -> bool:
+    """Whether tracker ``tracker`` (``name[:preset]``) has config field ``name``."""
+    import dataclasses
+
+    from ..trackers import TRACKERS, _load_optional
+
+    _load_optional()
+    entry = TRACKERS.get(tracker.partition(":")[0])
+    return entry is not None and any(f.name == name for f in dataclasses.fields(entry[1]))

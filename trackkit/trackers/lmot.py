@@ -20,7 +20,15 @@ from typing import Any
 import numpy as np
 
 from ..association.cascade import SPARSE_MIN_PAIRS, two_stage
-from ..association.costs import COST_FUNCTIONS, fuse_score, gate_classes
+from ..association.costs import (
+    COST_FUNCTIONS,
+    check_appearance_settings,
+    embedding_distance,
+    fuse_appearance,
+    fuse_score,
+    gate_classes,
+    pair_embedding_distance,
+)
 from ..association.sparse import sparse_iou_distance
 from ..core import Detections, Tracks
 from ..errors import InputError
@@ -62,6 +70,22 @@ class LMOTConfig:
             detector's tracking head, LMOT §III-D / CenterTrack), IoU of each track's
             previous-frame box with each detection moved back by its displacement (frames
             without ``previous_boxes`` fall back to "kalman"). Not in the paper's association.
+        appearance_fusion: how detection embeddings (``Detections.embeddings``, e.g. from a ReID
+            model, :mod:`trackkit.detectors.reid`) enter stage 1: "none" (default: IoU only,
+            embeddings ignored), "min" (BoT-SORT: the smaller of the IoU and the embedding
+            distance) or "weighted" (``(1 - appearance_weight)`` IoU + ``appearance_weight``
+            embedding distance; pairs beyond ``appearance_max_distance`` forbidden). The
+            embedding distance is ``(1 - cos) / 2`` of the detection's and the track's
+            (moving-average) embedding; appearance is consulted only for pairs passing
+            ``appearance_iou_gate``; frames without embeddings associate by IoU alone. Stage 2
+            (low scores) stays IoU only. See :func:`trackkit.association.costs.fuse_appearance`.
+        appearance_weight: the embedding distance's weight with ``appearance_fusion="weighted"``.
+        appearance_max_distance: embedding distances above this are not used ("min") or forbid
+            the pair ("weighted") (BoT-SORT's appearance threshold 0.25).
+        appearance_iou_gate: appearance is consulted only for pairs whose IoU distance is at most
+            this (BoT-SORT's proximity threshold 0.5: IoU >= 0.5).
+        embedding_momentum: exponential moving average of the track embeddings,
+            ``e <- m e + (1 - m) e_det`` (renormalised; BoT-SORT's 0.9; used when appearance is on).
     """
 
     high_thresh: float = 0.3
@@ -81,8 +105,14 @@ class LMOTConfig:
     report_streak: int | None = None
     freeze_lost_scale: bool = True
     motion_cue: str = "kalman"
+    appearance_fusion: str = "none"
+    appearance_weight: float = 0.5
+    appearance_max_distance: float = 0.25
+    appearance_iou_gate: float = 0.5
+    embedding_momentum: float = 0.9
 
     def __post_init__(self) -> None:
+        check_appearance_settings(self)
         if self.motion_cue not in ("kalman", "displacement"):
             raise InputError(f"motion_cue must be 'kalman' or 'displacement', got {self.motion_cue!r}",
                              field="motion_cue")
@@ -157,10 +187,16 @@ class LMOT(BoxTracker):
         self.lifecycle = LifecycleConfig(min_hits=self.config.min_hits, max_age=self.config.max_age,
                                          tentative_max_age=0)
         self._cost = COST_FUNCTIONS[self.config.cost]
+        if self.config.appearance_fusion != "none":
+            self.embedding_momentum = self.config.embedding_momentum
 
-    def cost_function(self, predicted: np.ndarray, dets: Detections, fuse: bool):
-        """The cost used by both stages: IoU-family distance, optional score fusion and class gate."""
+    def cost_function(self, predicted: np.ndarray, dets: Detections, fuse: bool, appearance: bool = False):
+        """The cost used by both stages: IoU-family distance, optional score fusion, optional
+        appearance fusion (``appearance``: when ``appearance_fusion`` is set and both the
+        detections and the bank carry embeddings) and class gate."""
         cfg, bank = self.config, self.bank
+        appearance = (appearance and cfg.appearance_fusion != "none" and dets.embeddings is not None
+                      and bank.embeddings is not None)
 
         def cost(track_rows: np.ndarray, det_rows: np.ndarray) -> np.ndarray:
             c = self._frame_cost(predicted, dets)
@@ -168,17 +204,30 @@ class LMOT(BoxTracker):
                 c = self._cost(predicted[track_rows], dets.boxes[det_rows])
             else:  # entries depend only on their own pair: slicing equals recomputing
                 c = c[track_rows[:, None], det_rows]
-            if fuse:
-                c = fuse_score(c, dets.scores[det_rows])
+            motion = fuse_score(c, dets.scores[det_rows]) if fuse else c
+            if appearance:
+                emb, valid = embedding_distance(bank.embeddings[track_rows], dets.embeddings[det_rows])
+                motion = fuse_appearance(motion, c, emb, valid, cfg.appearance_fusion, cfg.appearance_weight,
+                                         cfg.appearance_max_distance, cfg.appearance_iou_gate)
+            c = motion
             if cfg.class_aware:
                 c = gate_classes(c, bank.classes[track_rows], dets.classes[det_rows])
             return c
 
-        if cfg.cost == "iou":
+        # with appearance_iou_gate >= 1 pairs without overlap can match by looks: no sparse form
+        if cfg.cost == "iou" and not (appearance and cfg.appearance_iou_gate >= 1.0):
             def sparse(track_rows: np.ndarray, det_rows: np.ndarray):
                 i, j, c = sparse_iou_distance(predicted[track_rows], dets.boxes[det_rows])
+                iou_c = c
                 if fuse:
                     c = 1.0 - (1.0 - c) * dets.scores[det_rows[j]]
+                if appearance:  # unlisted pairs have IoU 0, outside the gate (< 1): they stay at cost 1
+                    emb, valid = pair_embedding_distance(bank.embeddings[track_rows[i]],
+                                                         dets.embeddings[det_rows[j]])
+                    c = fuse_appearance(c, iou_c, emb, valid, cfg.appearance_fusion, cfg.appearance_weight,
+                                        cfg.appearance_max_distance, cfg.appearance_iou_gate)
+                    keep = np.isfinite(c)
+                    i, j, c = i[keep], j[keep], c[keep]
                 if cfg.class_aware:
                     same = bank.classes[track_rows[i]] == dets.classes[det_rows[j]]
                     i, j, c = i[same], j[same], c[same]
@@ -213,12 +262,14 @@ class LMOT(BoxTracker):
             prev_boxes = bank.boxes(self.model) if len(bank) else np.zeros((0, 4))
         predicted = self.predict_tracks()
         dets, predicted = self.pre_association(dets, predicted, frame)
+        if cfg.appearance_fusion != "none" and dets.embeddings is not None:
+            bank.ensure_embeddings(dets.embeddings.shape[1])
         high = dets.scores >= cfg.high_thresh
         low = ~high & (dets.scores >= cfg.low_thresh)
         if use_disp and dets.previous_boxes is not None:
             if len(ids_before) != len(bank):  # predict_tracks dropped non-finite tracks
                 prev_boxes = prev_boxes[np.isin(ids_before, bank.ids)]
-            moved = Detections(dets.previous_boxes, dets.scores, dets.classes, validate=False)
+            moved = Detections(dets.previous_boxes, dets.scores, dets.classes, dets.embeddings, validate=False)
             first, second = self.associate(prev_boxes, moved, high.nonzero()[0], low.nonzero()[0])
         else:
             first, second = self.associate(predicted, dets, high.nonzero()[0], low.nonzero()[0])
@@ -233,11 +284,15 @@ class LMOT(BoxTracker):
         """After prediction, before association: may add embeddings or warp the states (CMC)."""
         return dets, predicted
 
+    def prune_tracks(self) -> None:
+        """After this frame's births and life-cycle step, before reporting: may delete tracks
+        (ByteTrack's duplicate removal: :mod:`.presets`)."""
+
     def associate(self, predicted: np.ndarray, dets: Detections, high_rows: np.ndarray, low_rows: np.ndarray):
         """LMOT's two-stage cascade; returns ``(first, second)`` :class:`~..association.cascade.Association`."""
         cfg = self.config
         return two_stage(
-            self.cost_function(predicted, dets, cfg.fuse_score), np.arange(len(self.bank)),
+            self.cost_function(predicted, dets, cfg.fuse_score, appearance=True), np.arange(len(self.bank)),
             high_rows, low_rows, cfg.match_thresh_high, cfg.match_thresh_low,
             cfg.matcher, cost_fn_low=self.cost_function(predicted, dets, False))
 
@@ -251,6 +306,7 @@ class LMOT(BoxTracker):
         if self.frame_count <= cfg.min_hits:  # as SORT: no warm-up delay at the sequence start
             bank.state[first_new:] = _CONFIRMED
         bank.step_states(self.lifecycle)
+        self.prune_tracks()
         report = (bank.state == _CONFIRMED) & (bank.time_since_update == 0)
         if self.frame_count > streak:
             report &= bank.hit_streak >= streak

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import lap
 import numpy as np
 
+from ..association.costs import check_appearance_settings, embedding_distance, fuse_appearance
 from ..association.matching import _distinct
 from ..association.sparse import match_sparse, sparse_iou_distance
 from ..core import Detections, Tracks
@@ -31,12 +32,26 @@ class SORTConfig:
             ``min_hits`` frames of a sequence (SORT: 3).
         iou_threshold: matches with IoU below are rejected (SORT: 0.3).
         class_aware: only associate tracks and detections of the same class (not in SORT).
+        appearance_fusion: "none" (SORT, default) | "min" | "weighted": fuse the IoU distance
+            with the embedding distance of ``Detections.embeddings`` and the tracks' moving-average
+            embeddings, as :class:`~trackkit.trackers.lmot.LMOTConfig` does (not in SORT; frames
+            with embeddings then always take the dense path).
+        appearance_weight / appearance_max_distance / appearance_iou_gate / embedding_momentum:
+            as in :class:`~trackkit.trackers.lmot.LMOTConfig`.
     """
 
     max_age: int = 1
     min_hits: int = 3
     iou_threshold: float = 0.3
     class_aware: bool = False
+    appearance_fusion: str = "none"
+    appearance_weight: float = 0.5
+    appearance_max_distance: float = 0.25
+    appearance_iou_gate: float = 0.5
+    embedding_momentum: float = 0.9
+
+    def __post_init__(self) -> None:
+        check_appearance_settings(self)
 
 
 def sort_assignment(iou: np.ndarray, threshold: float) -> tuple[np.ndarray, np.ndarray]:
@@ -97,14 +112,24 @@ class SORT(BoxTracker):
     def _step(self, dets: Detections, frame: np.ndarray | None) -> Tracks:
         cfg, bank = self.config, self.bank
         predicted = self.predict_tracks()
-        if len(dets) * len(predicted) >= SPARSE_MIN_PAIRS and not cfg.class_aware:
+        appearance = cfg.appearance_fusion != "none" and dets.embeddings is not None
+        if appearance:
+            bank.ensure_embeddings(dets.embeddings.shape[1])
+        if len(dets) * len(predicted) >= SPARSE_MIN_PAIRS and not cfg.class_aware and not appearance:
             pairs, unmatched = sort_assignment_sparse(dets.boxes, predicted, cfg.iou_threshold)
         else:
             iou = iou_matrix(dets.boxes, predicted)
+            if appearance and iou.size:  # as a similarity: 1 - the fused distance (forbidden: -1)
+                emb, valid = embedding_distance(dets.embeddings, bank.embeddings)
+                fused = fuse_appearance(1.0 - iou, 1.0 - iou, emb, valid, cfg.appearance_fusion,
+                                        cfg.appearance_weight, cfg.appearance_max_distance,
+                                        cfg.appearance_iou_gate)
+                iou = np.where(np.isfinite(fused), 1.0 - fused, -1.0)
             if cfg.class_aware:
                 iou = np.where(dets.classes[:, None] == bank.classes[None, :], iou, 0.0)
             pairs, unmatched = sort_assignment(iou, cfg.iou_threshold)
-        bank.update(pairs[:, 1], dets, pairs[:, 0], self.model)
+        bank.update(pairs[:, 1], dets, pairs[:, 0], self.model,
+                    embedding_momentum=cfg.embedding_momentum if appearance else None)
         bank.spawn(dets, unmatched, self.model)
         report = (bank.time_since_update < 1) & (
             (bank.hit_streak >= cfg.min_hits) | (self.frame_count <= cfg.min_hits))
