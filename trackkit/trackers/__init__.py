@@ -29,7 +29,7 @@ def register_tracker(name: str, cls: Callable[..., Any], config_cls: type) -> No
 def _load_optional() -> None:
     import importlib
 
-    for mod in ("amf", "ab3d", "lmot3d"):
+    for mod in ("amf", "ab3d", "lmot3d", "pctrack", "presets"):
         try:
             importlib.import_module(f"{__name__}.{mod}")
         except ModuleNotFoundError as exc:
@@ -50,10 +50,92 @@ def config_presets(config_cls: type) -> list[str]:
     return [p for p in PRESETS if isinstance(vars(config_cls).get(p), classmethod)]
 
 
-def preset_config(config_cls: type, preset: str | None, tracker: str = "") -> Any:
-    """``config_cls()`` (``preset`` None or "default") or ``config_cls.<preset>()``."""
+PRESET_FILE_FORMAT = "trackkit-preset/1"
+
+
+def is_preset_file(preset: Any) -> bool:
+    """Whether ``preset`` names a preset file (a path, or a string ending in ``.json``) rather than
+    a named preset."""
+    import os
+
+    if isinstance(preset, os.PathLike):
+        return True
+    return isinstance(preset, str) and (preset.lower().endswith(".json") or os.sep in preset)
+
+
+def read_preset_file(path: Any, tracker: str = "") -> dict:
+    """A preset file written by ``trackkit sweep``: JSON ``{"format": "trackkit-preset/1",
+    "tracker": NAME, "base": "default"|"paper", "settings": {field: value}, ...}``.
+
+    Bad files raise :class:`~trackkit.errors.InputError` naming the file (and the field); a file
+    for another tracker than ``tracker`` (when given) is an error too.
+    """
+    import json
+    from pathlib import Path
+
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError("preset file not found", path=path, field="preset") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read the preset file: {getattr(exc, 'strerror', None) or exc}",
+                         path=path, field="preset") from None
+    try:
+        spec = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InputError(f"not JSON: {exc.msg} (column {exc.colno})", path=path, line=exc.lineno,
+                         field="preset") from None
+    if not isinstance(spec, dict):
+        raise InputError("a preset file holds a JSON object", path=path, field="preset")
+    if spec.get("format") != PRESET_FILE_FORMAT:
+        raise InputError(f"not a trackkit preset file (format must be {PRESET_FILE_FORMAT!r}, "
+                         f"got {spec.get('format')!r})", path=path, field="format")
+    settings = spec.get("settings", {})
+    if not isinstance(settings, dict):
+        raise InputError("settings must be an object {field: value}", path=path, field="settings")
+    base = spec.get("base", "default")
+    if base is not None and (not isinstance(base, str) or is_preset_file(base)):
+        raise InputError("base must be a named preset (default, paper)", path=path, field="base")
+    name = spec.get("tracker")
+    if not isinstance(name, str) or not name:
+        raise InputError("tracker must be a tracker name", path=path, field="tracker")
+    if tracker and name.partition(":")[0] != tracker.partition(":")[0]:
+        raise InputError(f"preset is for tracker {name!r}, not {tracker!r}", path=path, field="tracker")
+    return {**spec, "settings": settings, "base": base}
+
+
+def _preset_file_config(config_cls: type, path: Any, tracker: str) -> Any:
+    from dataclasses import fields
+
+    spec = read_preset_file(path, tracker)
+    if spec["base"] == "kitti" or any("." in k for k in spec["settings"]):
+        raise InputError("a per-class KITTI preset (Class.key settings): load it with "
+                         "`trackkit batch --format kitti --preset FILE`", path=path, field="base")
+    base = preset_config(config_cls, spec["base"], tracker)
+    known = {f.name for f in fields(base)}
+    values = {}
+    for key, value in spec["settings"].items():
+        if key not in known:
+            raise InputError(f"unknown setting {key!r} for {config_cls.__name__}", path=path,
+                             field=f"settings.{key}")
+        current = getattr(base, key)
+        if isinstance(current, tuple) and isinstance(value, list):
+            value = tuple(value)
+        values[key] = value
+    try:
+        return apply_overrides(base, values)
+    except InputError as exc:
+        raise InputError(exc.message, path=path, field=f"settings.{exc.field}" if exc.field else None) from None
+
+
+def preset_config(config_cls: type, preset: Any, tracker: str = "") -> Any:
+    """``config_cls()`` (``preset`` None or "default"), ``config_cls.<preset>()``, or the config a
+    preset file (a path; see :func:`read_preset_file`) describes."""
     if preset is None or preset == "default":
         return config_cls()
+    if is_preset_file(preset):
+        return _preset_file_config(config_cls, preset, tracker)
     available = config_presets(config_cls)
     if preset not in available:
         what = f"tracker {tracker!r}" if tracker else config_cls.__name__
@@ -67,10 +149,31 @@ def make_tracker(name: str, preset: str | None = None, **overrides: Any):
 
     ``name`` may carry the preset after a colon (``"lmot:paper"``); an explicit ``preset``
     must then agree. Unknown presets raise :class:`~trackkit.errors.InputError` listing the
-    available ones.
+    available ones. ``preset`` may also be a preset file (a path, e.g. the ``preset.json``
+    ``trackkit sweep`` writes; :func:`read_preset_file`): its base preset and settings, then
+    ``overrides``.
+
+    Trackers (``available_trackers()``; ``trackkit trackers`` lists every setting):
+
+    ========== ==========================================================================
+    sort       SORT as published (Bewley et al. 2016), frame-by-frame equal to the reference
+    lmot       LMOT's two-stage score cascade (seed 002); ``preset="paper"`` as written
+    amf        LMOT + UAVMOT's adaptive motion filter (seed 004); ``preset="paper"``
+    lmot+cmc   LMOT with camera-motion compensation every frame
+    bytetrack  ByteTrack composed from trackkit's pieces (differences in its docstring)
+    botsort    BoT-SORT composed from trackkit's pieces, camera-motion compensated
+    ab3d       AB3DMOT's 3D tracker (3D Kalman, 3D IoU / GIoU / distance, one assignment)
+    lmot3d     LMOT's cascade in 3D (KITTI presets via ``make_tracker_3d(name, "Car")``)
+    pctrack    lmot3d conditioned on external object lists (seed 000, ``set_priors``)
+    ========== ==========================================================================
+
+    Overrides are config fields (strings are parsed, as for ``--set key=value``).
     """
     _load_optional()
     name, sep, suffix = name.partition(":")
+    if sep and is_preset_file(suffix):  # "lmot:path/to/preset.json"
+        sep = ""
+        preset = preset if preset is not None else suffix
     if sep:
         if preset is not None and preset != suffix:
             raise InputError(f"tracker {name + sep + suffix!r} names preset {suffix!r} but preset={preset!r}",
@@ -100,6 +203,7 @@ __all__ = [
     "config_presets",
     "make_tracker",
     "preset_config",
+    "read_preset_file",
     "register_tracker",
 ]
 
