@@ -14,7 +14,7 @@ import sys
 from ..errors import TrackkitError
 
 # subcommand modules, in help order; each file is trackkit/cli/<name>.py
-COMMANDS = ("track", "eval", "demo", "sot", "priors", "fuse", "fp_train", "viz", "trackers")
+COMMANDS = ("track", "batch", "sweep", "eval", "demo", "sot", "priors", "fuse", "fp_train", "viz", "trackers")
 
 
 def build_parser() -> argparse.ArgumentParser:

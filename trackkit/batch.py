@@ -1,0 +1,747 @@
+"""Dataset-scale runs: one task per sequence (per sequence x class for KITTI), run serially, on a
+local process pool, or on a Dask distributed cluster; the engine of ``trackkit batch`` and
+``trackkit sweep``.
+
+Guarantees, whatever runs the tasks:
+
+* the outputs are the ones ``trackkit track`` writes serially (same functions, called per task);
+* every output file is written atomically (:func:`trackkit._atomic.atomic_write`): a worker that
+  dies mid-task leaves no partial file, and its task is run again (a process pool is rebuilt and
+  the unfinished tasks resubmitted; Dask reschedules them by itself). A task run twice writes the
+  same bytes to the same name, and results are kept by task key: nothing is duplicated;
+* a task that fails (bad input, a bug) is reported with its key (the sequence) and does not stop
+  or lose the others: :func:`run_tasks` returns every result, failures included.
+"""
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+import time
+import traceback
+import uuid
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ._progress import progress_bar
+from .errors import InputError
+
+log = logging.getLogger(__name__)
+
+__all__ = [
+    "Task",
+    "TaskResult",
+    "execute",
+    "kitti_class_task",
+    "kitti_root_tasks",
+    "merge_kitti_classes",
+    "mot_task",
+    "mot_tasks",
+    "run_tasks",
+    "write_kitti_sequence",
+]
+
+
+@dataclass(frozen=True)
+class Task:
+    """One unit of work: ``fn(**kwargs)`` (``fn`` a module-level function, so it pickles)."""
+
+    key: str
+    fn: Callable[..., Any]
+    kwargs: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class TaskResult:
+    key: str
+    value: Any = None
+    error: str | None = None
+    seconds: float = 0.0
+    attempts: int = 1
+    worker: str = ""
+
+    @property
+    def ok(self) -> bool:
+        return self.error is None
+
+
+def execute(task: Task) -> TaskResult:
+    """Run one task where it lands; an exception becomes ``TaskResult.error`` (a deterministic
+    failure is reported, not retried). Only a dead worker makes the scheduler run a task again."""
+    t0 = time.perf_counter()
+    worker = f"pid {os.getpid()}"
+    try:
+        value = task.fn(**dict(task.kwargs))
+    except Exception as exc:  # noqa: BLE001 - reported per task, with its key
+        msg = str(exc) or type(exc).__name__
+        if not isinstance(exc, (InputError, OSError)):
+            msg = f"{type(exc).__name__}: {msg}"
+            log.debug("task %s failed:\n%s", task.key, traceback.format_exc())
+        return TaskResult(task.key, None, msg, time.perf_counter() - t0, worker=worker)
+    return TaskResult(task.key, value, None, time.perf_counter() - t0, worker=worker)
+
+
+# ---------------------------------------------------------------------------------------- runners
+
+def run_tasks(tasks: Sequence[Task], workers: int | None = None, scheduler: str | None = None,
+              client: Any = None, progress: bool | None = None, desc: str = "tasks",
+              on_result: Callable[[TaskResult], None] | None = None, retries: int = 2) -> dict[str, TaskResult]:
+    """Run ``tasks``; return ``{key: TaskResult}`` in task order, failures included.
+
+    ``client`` (a ``distributed.Client``) or ``scheduler`` (``tcp://HOST:PORT``): Dask distributed.
+    Else ``workers`` processes (None: one per core, at most one per task); ``workers=1`` runs in
+    this process. ``retries``: how many times a task whose worker died is run again (process pool;
+    Dask uses its own ``allowed-failures``). ``on_result`` is called as each result arrives.
+    """
+    keys = [t.key for t in tasks]
+    if len(set(keys)) != len(keys):
+        raise InputError("task keys must be unique", field="tasks")
+    if not tasks:
+        return {}
+    if client is not None or scheduler:
+        done = _run_dask(tasks, client, scheduler, progress, desc, on_result)
+    else:
+        n = workers if workers is not None else min(len(tasks), os.cpu_count() or 1)
+        if n < 1:
+            raise InputError(f"--workers must be >= 1, got {n}", field="--workers")
+        if n == 1:
+            done = {}
+            for t in progress_bar(tasks, progress, total=len(tasks), desc=desc, unit="task"):
+                done[t.key] = r = execute(t)
+                if on_result:
+                    on_result(r)
+        else:
+            done = _run_pool(tasks, min(n, len(tasks)), progress, desc, on_result, retries)
+    return {k: done[k] for k in keys}
+
+
+def _run_pool(tasks, n, progress, desc, on_result, retries) -> dict[str, TaskResult]:
+    import multiprocessing as mp
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
+
+    ctx = mp.get_context("forkserver")
+    with contextlib.suppress(Exception):
+        ctx.set_forkserver_preload(["trackkit.batch", "trackkit.trackers"])
+    done: dict[str, TaskResult] = {}
+    attempts = {t.key: 0 for t in tasks}
+    todo = list(tasks)
+    bar = _Bar(progress, len(tasks), desc)
+    try:
+        while todo:
+            broken = []
+            with ProcessPoolExecutor(max_workers=min(n, len(todo)), mp_context=ctx) as pool:
+                futs = {}
+                for t in todo:
+                    attempts[t.key] += 1
+                    futs[pool.submit(execute, t)] = t
+                pending = set(futs)
+                while pending:
+                    finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                    for fut in finished:
+                        t = futs[fut]
+                        try:
+                            r = fut.result()
+                        except BrokenProcessPool:
+                            broken.append(t)
+                            continue
+                        except Exception as exc:  # noqa: BLE001 - e.g. a result that does not pickle
+                            r = TaskResult(t.key, None, f"{type(exc).__name__}: {exc}")
+                        r.attempts = attempts[t.key]
+                        done[t.key] = r
+                        bar.update()
+                        if on_result:
+                            on_result(r)
+            todo = []
+            for t in broken:
+                if attempts[t.key] > retries:
+                    r = TaskResult(t.key, None, f"worker died {attempts[t.key]} times running it",
+                                   attempts=attempts[t.key])
+                    done[t.key] = r
+                    bar.update()
+                    if on_result:
+                        on_result(r)
+                else:
+                    todo.append(t)
+            if todo:
+                log.warning("a worker died; running %d unfinished task(s) again", len(todo))
+    finally:
+        bar.close()
+    return done
+
+
+def _run_dask(tasks, client, scheduler, progress, desc, on_result) -> dict[str, TaskResult]:
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        raise InputError("--scheduler needs Dask distributed: pip install 'trackkit[dist]'",
+                         field="--scheduler") from None
+    own = client is None
+    if own:
+        _probe_scheduler(scheduler)
+        try:
+            client = Client(scheduler, timeout="20s")
+        except OSError as exc:
+            raise InputError(f"cannot reach the Dask scheduler {scheduler}: {exc}", field="--scheduler") from None
+    run = uuid.uuid4().hex[:8]
+    done: dict[str, TaskResult] = {}
+    bar = _Bar(progress, len(tasks), desc)
+    try:
+        futs = [client.submit(execute, t, key=f"trackkit-{run}-{i}", pure=False) for i, t in enumerate(tasks)]
+        by_key = {f.key: t for f, t in zip(futs, tasks)}
+        for fut in as_completed(futs):
+            t = by_key[fut.key]
+            try:
+                r = fut.result()
+            except Exception as exc:  # noqa: BLE001 - KilledWorker (died too often), lost scheduler
+                r = TaskResult(t.key, None, f"{type(exc).__name__}: {exc}")
+            if t.key in done:  # as_completed never repeats a future; belt and braces
+                continue
+            done[t.key] = r
+            bar.update()
+            if on_result:
+                on_result(r)
+    finally:
+        bar.close()
+        if own:
+            client.close()
+    return done
+
+
+def _probe_scheduler(address: str, timeout: float = 5.0) -> None:
+    """Fail fast, with one line, when nothing listens at a ``tcp://HOST:PORT`` address."""
+    import socket
+    from urllib.parse import urlsplit
+
+    if "://" not in address:
+        address = f"tcp://{address}"
+    parts = urlsplit(address)
+    if parts.scheme != "tcp":
+        return  # other comms (tls://, ucx://): let distributed handle them
+    try:
+        host, port = parts.hostname, parts.port
+    except ValueError:
+        host = port = None
+    if not host or not port:
+        raise InputError(f"expected tcp://HOST:PORT, got {address!r}", field="--scheduler")
+    try:
+        socket.create_connection((host, port), timeout=timeout).close()
+    except OSError as exc:
+        raise InputError(f"cannot reach the Dask scheduler {address}: {exc.strerror or exc}",
+                         field="--scheduler") from None
+
+
+class _Bar:
+    def __init__(self, progress, total, desc):
+        from ._progress import show_progress
+
+        self._bar = None
+        if show_progress(progress):
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=total, desc=desc, unit="task", leave=False)
+
+    def update(self) -> None:
+        if self._bar is not None:
+            self._bar.update(1)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+
+
+def clean_stale_temps(paths: Iterable[str | Path]) -> int:
+    """Remove temp files ``.NAME.*.tmp`` that :func:`atomic_write` left for ``paths`` when its
+    process was killed (SIGKILL cannot be caught); returns how many were removed."""
+    n = 0
+    for p in paths:
+        p = Path(p)
+        if p.parent.is_dir():
+            for tmp in p.parent.glob(f".{p.name}.*.tmp"):
+                with contextlib.suppress(OSError):
+                    tmp.unlink()
+                    n += 1
+    return n
+
+
+# ------------------------------------------------------------------------------------- MOT tasks
+
+def mot_task(tracker: str, det: str, out: str, last_frame: int | None = None, settings: Mapping[str, Any] | None = None,
+             preset: str | None = None, allow_empty: bool = False, gt: str | None = None,
+             gt_length: int | None = None, seq: str = "") -> dict:
+    """Track one MOT detection file as ``trackkit track`` does (written atomically to ``out``);
+    with ``gt``, also evaluate it (raw per-family results, to combine across sequences)."""
+    from .io.mot import read_mot
+    from .trackers import make_tracker, track_mot_file
+
+    tr = make_tracker(tracker, preset=preset, **dict(settings or {}))
+    if not allow_empty and not len(read_mot(det, "det")):
+        raise InputError("no detection rows (empty file); pass --allow-empty to track it anyway", path=det)
+    res = track_mot_file(tr, det, out, progress=False, last_frame=last_frame)
+    value = {"rows": len(res), "tracks": len(set(res.ids.tolist())), "out": str(out)}
+    if gt is not None:
+        from .eval.mot import evaluate_sequence
+
+        value["raw"] = evaluate_sequence(Path(gt), Path(out), num_frames=gt_length, raw=True, name=seq)
+    return value
+
+
+def mot_tasks(root: str | Path, out_dir: str | Path, tracker: str, settings: Mapping[str, Any] | None = None,
+              preset: str | None = None, seqs: Sequence[str] | None = None, allow_empty: bool = False,
+              key_prefix: str = "") -> list[Task]:
+    """One task per sequence with detections under a MOT dataset root (``<OUT>/<SEQ>.txt``)."""
+    from .io.mot import find_sequences
+
+    root = Path(root)
+    found = {k: v for k, v in find_sequences(root).items() if v.det is not None}
+    if seqs:
+        missing = [s for s in seqs if s not in found]
+        if missing:
+            raise InputError(f"no detections for sequence(s) {', '.join(missing)}", path=root)
+        found = {k: found[k] for k in seqs}
+    if not found:
+        raise InputError("no sequences with det.txt or det/det.txt found", path=root)
+    return [Task(f"{key_prefix}{seq}", mot_task,
+                 {"tracker": tracker, "det": str(sf.det), "out": str(Path(out_dir) / f"{seq}.txt"),
+                      "last_frame": sf.length, "settings": dict(settings or {}), "preset": preset,
+                      "allow_empty": allow_empty, "seq": seq})
+            for seq, sf in found.items()]
+
+
+# ----------------------------------------------------------------------------------- KITTI tasks
+
+def kitti_file_task(tracker: str, det: str, out: str, classes: Sequence[str],
+                    settings: Mapping[str, str] | None = None) -> dict:
+    """One multi-class KITTI detection file, as ``trackkit track --format kitti FOLDER`` tracks it."""
+    from .trackers.kitti_run import track_kitti_detections
+
+    return {"rows": track_kitti_detections(det, out, tracker, list(classes), settings), "out": out}
+
+
+def kitti_class_task(tracker: str, root: str, seq: str, cls: str, settings: Mapping[str, str] | None = None) -> list:
+    """One class of one KITTI sequence, tracked as :func:`~trackkit.trackers.run3d.track_kitti_root`
+    tracks it (same factory, same frame count): ``[Tracks]`` per frame, ids from 1."""
+    from .io.kitti import pointrcnn_path, read_pointrcnn
+    from .trackers.kitti_run import _factory
+    from .trackers.run3d import _sequence_length, track_kitti_file
+
+    table = read_pointrcnn(pointrcnn_path(root, cls, seq))
+    res = track_kitti_file(_factory(tracker, settings)(cls), table, _sequence_length(Path(root), seq, table))
+    return [t for _, t in res]
+
+
+def kitti_root_tasks(root: str | Path, tracker: str, classes: Sequence[str], settings: Mapping[str, str] | None = None,
+                     seqs: Sequence[str] | None = None, key_prefix: str = "") -> tuple[list[Task], list[str], list[str]]:
+    """Tasks ``SEQ/Class`` of a KITTI root; returns ``(tasks, sequences, classes present)``."""
+    from .io.kitti import KITTI_CLASSES, kitti_sequences
+
+    root = Path(root)
+    for c in classes:
+        if c not in KITTI_CLASSES:
+            raise InputError(f"unknown KITTI class {c!r}; choose from {', '.join(KITTI_CLASSES)}", field="--classes")
+    present = [c for c in classes if (root / f"pointrcnn_{c}").is_dir()]
+    if not present:
+        raise InputError("no pointrcnn_<Class>/ folders for the classes asked for", path=root)
+    seqs = list(seqs) if seqs else kitti_sequences(root)
+    if not seqs:
+        raise InputError("no sequences found", path=root)
+    tasks = [Task(f"{key_prefix}{seq}/{c}", kitti_class_task,
+                  {"tracker": tracker, "root": str(root), "seq": seq, "cls": c, "settings": dict(settings or {})})
+             for seq in seqs for c in present]
+    return tasks, seqs, present
+
+
+def merge_kitti_classes(per_class: Sequence[list]) -> list:
+    """The per-class results of one sequence (in class order) as one ``[(frame, Tracks)]``, ids
+    made unique across classes exactly as :func:`~trackkit.trackers.run3d.track_kitti_root` does."""
+    from .core import Tracks
+    from .trackers.run3d import _concat
+
+    merged: dict[int, list] = {}
+    id_offset = 0
+    for frames in per_class:
+        top = 0
+        for f, t in enumerate(frames):
+            if len(t):
+                top = max(top, int(t.ids.max()))
+                t = Tracks(t.ids + id_offset, t.boxes, t.scores, t.classes, t.states, t.det_index,
+                           t.boxes3d, t.velocities)
+            merged.setdefault(f, []).append(t)
+        id_offset += top
+    return [(f, _concat(ts)) for f, ts in sorted(merged.items())]
+
+
+def write_kitti_sequence(path: str | Path, per_class: Sequence[list]) -> int:
+    """Merge and write one sequence's result file atomically; returns the rows written."""
+    from .io.kitti import write_kitti_results
+
+    return write_kitti_results(path, merge_kitti_classes(per_class))
+
+
+# ----------------------------------------------------------------------------------------- sweeps
+
+MOT_METRICS = ("HOTA", "MOTA", "IDF1")
+KITTI_METRICS = ("sAMOTA", "MOTA", "AMOTA")
+
+
+def parse_grid(items: Sequence[str] | None) -> list[tuple[str, list[str]]]:
+    """``["key=v1,v2", ...]`` -> ``[(key, [v1, v2]), ...]`` (values stay strings, typed by the config)."""
+    grid: list[tuple[str, list[str]]] = []
+    for item in items or []:
+        key, sep, values = item.partition("=")
+        key = key.strip()
+        vals = [v.strip() for v in values.split(",") if v.strip()]
+        if not sep or not key or not vals:
+            raise InputError(f"expected key=v1,v2,..., got {item!r}", field="--grid")
+        if key in {k for k, _ in grid}:
+            raise InputError(f"key {key!r} given twice", field="--grid")
+        if len(set(vals)) != len(vals):
+            raise InputError(f"repeated value in {item!r}", field="--grid")
+        grid.append((key, vals))
+    if not grid:
+        raise InputError("give at least one --grid key=v1,v2,...", field="--grid")
+    return grid
+
+
+def grid_points(grid: Sequence[tuple[str, Sequence[str]]]) -> list[dict[str, str]]:
+    """The cartesian product, first key slowest, in the order given."""
+    import itertools
+
+    keys = [k for k, _ in grid]
+    return [dict(zip(keys, combo)) for combo in itertools.product(*(v for _, v in grid))]
+
+
+def point_label(point: Mapping[str, str]) -> str:
+    return ",".join(f"{k}={v}" for k, v in point.items())
+
+
+@dataclass
+class SweepResult:
+    """Scores of every grid point, the leave-one-sequence-out selection and the chosen point."""
+
+    tracker: str
+    metric: str
+    points: list[dict[str, str]]
+    sequences: list[str]
+    scores: dict[tuple[int, str], float]           # (point, sequence) -> in-sample value
+    combined: list[float]                          # point -> value over all sequences
+    heldout: dict[str, tuple[int, float]]          # sequence -> (point chosen on the others, value on it)
+    cv_estimate: float                             # held-out results combined over the sequences
+    best: int                                      # chosen on all sequences (the preset)
+    failures: dict[str, str] = field(default_factory=dict)
+    seconds: float = 0.0
+    classes: dict[str, SweepResult] = field(default_factory=dict)  # KITTI: one selection per class
+
+    @property
+    def in_sample(self) -> float:
+        return self.combined[self.best]
+
+    def records(self) -> list[dict]:
+        """JSON records ``{tracker, point, sequence, metric, value, split}``: ``fit`` for every
+        point x sequence (and ``sequence: "ALL"`` over all of them), ``heldout`` for every sequence
+        scored with the point chosen on the others (and ``"ALL"``: the cross-validated estimate)."""
+        if self.classes:
+            out = []
+            for cls, res in self.classes.items():
+                out += [{**r, "class": cls} for r in res.records()]
+            return out
+        out = []
+        for i, p in enumerate(self.points):
+            for s in self.sequences:
+                out.append({"tracker": self.tracker, "point": p, "sequence": s, "metric": self.metric,
+                                "value": self.scores[(i, s)], "split": "fit"})
+            out.append({"tracker": self.tracker, "point": p, "sequence": "ALL", "metric": self.metric,
+                            "value": self.combined[i], "split": "fit", "chosen": i == self.best})
+        for s in self.sequences:
+            i, v = self.heldout[s]
+            out.append({"tracker": self.tracker, "point": self.points[i], "sequence": s, "metric": self.metric,
+                            "value": v, "split": "heldout", "chosen_on": [o for o in self.sequences if o != s]})
+        out.append({"tracker": self.tracker, "point": None, "sequence": "ALL", "metric": self.metric,
+                        "value": self.cv_estimate, "split": "heldout"})
+        return out
+
+
+def _argmax(values: Sequence[float]) -> int:
+    """Index of the largest value, the first on ties (grid order); NaN never wins."""
+    import math
+
+    best, top = 0, -math.inf
+    for i, v in enumerate(values):
+        if v is not None and not math.isnan(v) and v > top:
+            best, top = i, v
+    return best
+
+
+def loso_select(points: Sequence[Mapping[str, str]], sequences: Sequence[str],
+                score: Callable[[int, Sequence[str]], float],
+                score_heldout: Callable[[Mapping[str, int]], float]) -> tuple[dict, float, list[float], int]:
+    """Leave-one-sequence-out: for each sequence, the point with the best ``score(point, others)``
+    is scored on it. Returns ``(heldout {seq: (point, value)}, cv estimate, combined, best)``;
+    ``score_heldout({seq: point})`` combines the held-out sequences into the estimate."""
+    if len(sequences) < 2:
+        raise InputError(f"leave-one-sequence-out needs at least 2 sequences with ground truth, got "
+                         f"{len(sequences)}", field="--cv")
+    heldout: dict[str, tuple[int, float]] = {}
+    for s in sequences:
+        others = [o for o in sequences if o != s]
+        chosen = _argmax([score(i, others) for i in range(len(points))])
+        heldout[s] = (chosen, score(chosen, [s]))
+    combined = [score(i, list(sequences)) for i in range(len(points))]
+    estimate = score_heldout({s: heldout[s][0] for s in sequences})
+    return heldout, estimate, combined, _argmax(combined)
+
+
+def sweep_mot(root: str | Path, gt_root: str | Path | None, out_dir: str | Path, tracker: str,
+              grid: Sequence[tuple[str, Sequence[str]]], metric: str = "HOTA",
+              settings: Mapping[str, str] | None = None, preset: str | None = None,
+              seqs: Sequence[str] | None = None, workers: int | None = None, scheduler: str | None = None,
+              client: Any = None, progress: bool | None = None,
+              on_result: Callable[[TaskResult], None] | None = None) -> SweepResult:
+    """Track every grid point on every sequence that has ground truth (``<OUT>/pNNN/<SEQ>.txt``),
+    evaluate each with :func:`trackkit.eval.mot.evaluate_sequence` inside its task, and select by
+    leave-one-sequence-out. Sequence-level results are combined the way ``trackkit eval`` combines
+    a dataset (TrackEval sums), so every score is a dataset-level score of the sequences it covers."""
+    from .eval import engine
+    from .io.mot import find_sequences
+
+    if metric not in MOT_METRICS:
+        raise InputError(f"metric for MOT must be one of {', '.join(MOT_METRICS)}, got {metric!r}",
+                         field="--metric")
+    root, out_dir = Path(root), Path(out_dir)
+    gt_root = Path(gt_root) if gt_root is not None else root
+    if not gt_root.is_dir():
+        raise InputError("ground-truth root is not a folder", path=gt_root)
+    gts = {k: v for k, v in find_sequences(gt_root).items() if v.gt is not None}
+    dets = {k: v for k, v in find_sequences(root).items() if v.det is not None}
+    names = list(seqs) if seqs else [s for s in dets if s in gts]
+    for s in names:
+        if s not in dets:
+            raise InputError(f"no detections for sequence {s!r}", path=root)
+        if s not in gts:
+            raise InputError(f"no ground truth for sequence {s!r}", path=gt_root)
+    if not names:
+        raise InputError("no sequence has both detections (ROOT) and ground truth (--gt)", path=gt_root)
+    points = grid_points(grid)
+    base = dict(settings or {})
+    for p in points:  # every point builds (unknown keys, unparsable values) before any work
+        _check_point(tracker, preset, {**base, **p})
+    tasks = []
+    for i, p in enumerate(points):
+        for s in names:
+            tasks.append(Task(f"p{i:03d}/{s}", mot_task, {
+                "tracker": tracker, "det": str(dets[s].det), "out": str(out_dir / f"p{i:03d}" / f"{s}.txt"),
+                "last_frame": dets[s].length, "settings": {**base, **p}, "preset": preset,
+                "gt": str(gts[s].gt), "gt_length": gts[s].length, "seq": s}))
+    t0 = time.perf_counter()
+    results = run_tasks(tasks, workers=workers, scheduler=scheduler, client=client, progress=progress,
+                        desc="sweep", on_result=on_result)
+    seconds = time.perf_counter() - t0
+    clean_stale_temps(t.kwargs["out"] for t in tasks)
+    failures = {k: r.error for k, r in results.items() if not r.ok}
+    if failures:
+        raise SweepFailed(failures)
+    raw = {(i, s): results[f"p{i:03d}/{s}"].value["raw"] for i in range(len(points)) for s in names}
+
+    cache: dict[tuple, float] = {}
+
+    def score(i: int, over: Sequence[str]) -> float:
+        key = (i, tuple(over))
+        if key not in cache:
+            cache[key] = float(engine.summary(engine.combine([raw[(i, s)] for s in over]))[metric])
+        return cache[key]
+
+    def score_heldout(chosen: Mapping[str, int]) -> float:
+        return float(engine.summary(engine.combine([raw[(chosen[s], s)] for s in names]))[metric])
+
+    heldout, estimate, combined, best = loso_select(points, names, score, score_heldout)
+    return SweepResult(tracker, metric, points, names, {(i, s): score(i, [s]) for i in range(len(points)) for s in names},
+                       combined, heldout, estimate, best, seconds=seconds)
+
+
+class SweepFailed(InputError):
+    """Some sweep tasks failed: no selection is made on an incomplete grid."""
+
+    def __init__(self, failures: Mapping[str, str]):
+        self.failures = dict(failures)
+        first = next(iter(self.failures.items()))
+        super().__init__(f"{len(self.failures)} sweep task(s) failed, e.g. {first[0]}: {first[1]}")
+
+
+def _check_point(tracker: str, preset: str | None, settings: Mapping[str, str]) -> None:
+    from .trackers import make_tracker
+
+    try:
+        make_tracker(tracker, preset=preset, **settings)
+    except InputError as exc:
+        raise InputError(f"grid point {point_label(settings)}: {exc}", field="--grid") from None
+
+
+def typed_settings(tracker: str, preset: str | None, settings: Mapping[str, str]) -> tuple[str, dict]:
+    """``(base preset name, {field: typed value})`` for a preset file: the config's own values of
+    the keys set (a preset file given as ``preset`` contributes its base and settings)."""
+    from .trackers import TRACKERS, _load_optional, is_preset_file, preset_config, read_preset_file
+    from .trackers.base import apply_overrides
+
+    _load_optional()
+    name = tracker.partition(":")[0]
+    base_name, merged = (preset or "default"), dict(settings)
+    if preset is not None and is_preset_file(preset):
+        spec = read_preset_file(preset, tracker)
+        base_name, merged = spec["base"] or "default", {**spec["settings"], **merged}
+    cfg = apply_overrides(preset_config(TRACKERS[name][1], base_name, name), merged)
+    return base_name, {k: _jsonable(getattr(cfg, k)) for k in merged}
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, tuple):
+        return [_jsonable(x) for x in v]
+    if hasattr(v, "item") and not isinstance(v, (str, bytes)):
+        return v.item()
+    return v
+
+
+def write_preset(path: str | Path, result: SweepResult, base: str, settings: Mapping[str, Any],
+                 extra: Mapping[str, Any] | None = None) -> None:
+    """Write the chosen settings as a preset file (:func:`trackkit.trackers.read_preset_file`)."""
+    from ._atomic import write_json
+    from .trackers import PRESET_FILE_FORMAT
+
+    write_json(path, {
+        "format": PRESET_FILE_FORMAT, "tracker": result.tracker, "base": base, "settings": dict(settings),
+        "selected_by": {"metric": result.metric, "cv": "loso", "cv_estimate": result.cv_estimate,
+                        "in_sample": result.in_sample, "sequences": result.sequences,
+                        "point": result.points[result.best], **dict(extra or {})}})
+
+
+# ----------------------------------------------------------------------------------- KITTI sweep
+
+def kitti_sequence_task(tracker: str, root: str, seq: str, classes: Sequence[str], out: str,
+                        settings: Mapping[str, str] | None = None) -> dict:
+    """All classes of one KITTI sequence, merged and written atomically (as ``trackkit track``)."""
+    per_class = [kitti_class_task(tracker, root, seq, c, settings) for c in classes]
+    return {"rows": write_kitti_sequence(out, per_class), "out": out}
+
+
+def kitti_eval_task(gt_dir: str, pred_dir: str, cls: str, seqs: Sequence[str], metric: str,
+                    per_sequence: bool = False) -> dict:
+    """``metric`` of class ``cls`` over ``seqs`` (and, with ``per_sequence``, on each alone)."""
+    from .eval.kitti import evaluate_kitti
+
+    res = evaluate_kitti(gt_dir, pred_dir, classes=cls, seqs=list(seqs), per_sequence=per_sequence)
+    out = {"ALL": float(res["combined"][cls][metric])}
+    if per_sequence:
+        out.update({s: float(v[cls][metric]) for s, v in res["sequences"].items()})
+    return out
+
+
+def _kitti_settings_for(settings: Mapping[str, str], cls: str) -> dict[str, str]:
+    """The keys of ``settings`` that apply to ``cls``: plain keys and ``cls.key``."""
+    return {k: v for k, v in settings.items() if "." not in k or k.rpartition(".")[0] == cls}
+
+
+def sweep_kitti(root: str | Path, gt_dir: str | Path | None, out_dir: str | Path, tracker: str,
+                grid: Sequence[tuple[str, Sequence[str]]], metric: str = "sAMOTA",
+                settings: Mapping[str, str] | None = None, preset: str | None = None,
+                seqs: Sequence[str] | None = None, classes: Sequence[str] = ("Car", "Pedestrian", "Cyclist"),
+                workers: int | None = None, scheduler: str | None = None, client: Any = None,
+                progress: bool | None = None, on_result: Callable[[TaskResult], None] | None = None) -> SweepResult:
+    """KITTI: one task per grid point x sequence (all classes, written like ``trackkit track``),
+    then the evaluations (:func:`trackkit.eval.kitti.evaluate_kitti`, per class) as tasks too.
+    Selection is per class (KITTI presets are per class): ``result.classes[cls]``. sAMOTA does not
+    decompose over sequences, so every "others" set is evaluated as a dataset of its own, and the
+    cross-validated estimate evaluates a folder holding each sequence's held-out choice."""
+    import shutil
+
+    from .io.kitti import KITTI_CLASSES, kitti_sequences
+
+    if metric not in KITTI_METRICS:
+        raise InputError(f"metric for KITTI must be one of {', '.join(KITTI_METRICS)}, got {metric!r}",
+                         field="--metric")
+    root, out_dir = Path(root), Path(out_dir)
+    gt_dir = Path(gt_dir) if gt_dir is not None else root / "label"
+    if not gt_dir.is_dir():
+        raise InputError("KITTI label folder not found (--gt)", path=gt_dir)
+    for c in classes:
+        if c not in KITTI_CLASSES:
+            raise InputError(f"unknown KITTI class {c!r}; choose from {', '.join(KITTI_CLASSES)}", field="--classes")
+    present = [c for c in classes if (root / f"pointrcnn_{c}").is_dir()]
+    if not present:
+        raise InputError("no pointrcnn_<Class>/ folders for the classes asked for", path=root)
+    labelled = {p.stem for p in gt_dir.glob("*.txt")}
+    names = list(seqs) if seqs else [s for s in kitti_sequences(root) if s in labelled]
+    for s in names:
+        if s not in labelled:
+            raise InputError(f"no label file for sequence {s!r}", path=gt_dir)
+    if len(names) < 2:
+        raise InputError(f"leave-one-sequence-out needs at least 2 labelled sequences, got {len(names)}", path=gt_dir)
+    base = dict(settings or {})
+    if preset:
+        from .trackers import read_preset_file
+
+        base = {**{k: str(v) for k, v in read_preset_file(preset, tracker)["settings"].items()}, **base}
+    points = grid_points(grid)
+    from .trackers.kitti_run import _factory
+
+    for p in points:
+        try:
+            make = _factory(tracker, {**base, **p})
+            for c in present:
+                make(c)
+        except InputError as exc:
+            raise InputError(f"grid point {point_label(p)}: {exc}", field="--grid") from None
+    pdir = [out_dir / f"p{i:03d}" for i in range(len(points))]
+    tasks = [Task(f"p{i:03d}/{s}", kitti_sequence_task,
+                  {"tracker": tracker, "root": str(root), "seq": s, "classes": present, "out": str(pdir[i] / f"{s}.txt"),
+                       "settings": {**base, **p}})
+             for i, p in enumerate(points) for s in names]
+    engine = {"workers": workers, "scheduler": scheduler, "client": client, "progress": progress}
+    t0 = time.perf_counter()
+    results = run_tasks(tasks, desc="sweep", on_result=on_result, **engine)
+    clean_stale_temps(t.kwargs["out"] for t in tasks)
+    failures = {k: r.error for k, r in results.items() if not r.ok}
+    if failures:
+        raise SweepFailed(failures)
+    # evaluations: every point, class and "others" set; the all-sequences one also gives each alone
+    evals = []
+    for i in range(len(points)):
+        for c in present:
+            evals.append(Task(f"eval/p{i:03d}/{c}/ALL", kitti_eval_task,
+                              {"gt_dir": str(gt_dir), "pred_dir": str(pdir[i]), "cls": c, "seqs": names, "metric": metric,
+                                   "per_sequence": True}))
+            for s in names:
+                evals.append(Task(f"eval/p{i:03d}/{c}/-{s}", kitti_eval_task,
+                                  {"gt_dir": str(gt_dir), "pred_dir": str(pdir[i]), "cls": c,
+                                       "seqs": [o for o in names if o != s], "metric": metric}))
+    ev = run_tasks(evals, desc="evaluate", **engine)
+    failures = {k: r.error for k, r in ev.items() if not r.ok}
+    if failures:
+        raise SweepFailed(failures)
+    per_class: dict[str, SweepResult] = {}
+    for c in present:
+        def score(i: int, over: Sequence[str], c=c) -> float:
+            if len(over) == len(names):
+                return ev[f"eval/p{i:03d}/{c}/ALL"].value["ALL"]
+            if len(over) == 1:
+                return ev[f"eval/p{i:03d}/{c}/ALL"].value[over[0]]
+            (left,) = [s for s in names if s not in over]
+            return ev[f"eval/p{i:03d}/{c}/-{left}"].value["ALL"]
+
+        def score_heldout(chosen: Mapping[str, int], c=c) -> float:
+            cv = out_dir / f"cv_{c}"
+            cv.mkdir(parents=True, exist_ok=True)
+            for s in names:
+                shutil.copyfile(pdir[chosen[s]] / f"{s}.txt", cv / f"{s}.txt")
+            return kitti_eval_task(str(gt_dir), str(cv), c, names, metric)["ALL"]
+
+        heldout, estimate, combined, best = loso_select(points, names, score, score_heldout)
+        per_class[c] = SweepResult(tracker, metric, points, names,
+                                   {(i, s): score(i, [s]) for i in range(len(points)) for s in names},
+                                   combined, heldout, estimate, best)
+    seconds = time.perf_counter() - t0
+    for r in per_class.values():
+        r.seconds = seconds
+    first = per_class[present[0]]
+    return SweepResult(tracker, metric, points, names, first.scores, first.combined, first.heldout,
+                       first.cv_estimate, first.best, seconds=seconds, classes=per_class)

@@ -1,0 +1,119 @@
+"""``trackkit sweep``: a parameter grid on the batch engine, selected by leave-one-sequence-out.
+
+Every grid point is tracked on every sequence with ground truth and evaluated with
+``trackkit.eval``; for each sequence the point chosen on the *other* sequences is scored on it,
+and those held-out results, combined, are the cross-validated estimate reported next to the best
+in-sample score (the in-sample maximum over the grid is optimistic by construction). The point
+chosen on all sequences is written as a preset file that ``--preset FILE`` loads.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+from ..errors import InputError
+from .batch import add_engine_arguments
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "sweep", help="grid-search tracker settings, select by leave-one-sequence-out, write a preset",
+        description="Run a grid of tracker settings over a dataset root (on the batch engine: process pool "
+                    "or Dask), evaluate every point on every sequence, and select by leave-one-sequence-out "
+                    "cross-validation. Reports the cross-validated estimate next to the best in-sample score; "
+                    "writes the chosen settings as a preset file: `trackkit batch --preset FILE`, `trackkit track "
+                    "--set preset=FILE`, `make_tracker(name, preset=FILE)`.")
+    p.add_argument("root", help="dataset root with detections (MOT or KITTI --format kitti)")
+    p.add_argument("--gt", default=None,
+                   help="ground-truth root (MOT: <SEQ>/gt/gt.txt or <SEQ>/gt.txt; KITTI: label folder); "
+                        "default: ROOT (MOT) or ROOT/label (KITTI)")
+    p.add_argument("-o", "--output", required=True,
+                   help="output folder: pNNN/<SEQ>.txt per grid point, preset.json, sweep.json")
+    p.add_argument("--tracker", default=None, help="tracker name (default lmot; lmot3d for kitti)")
+    p.add_argument("--format", choices=("mot", "kitti"), default="mot", help="input format (default mot)")
+    p.add_argument("--grid", action="append", metavar="KEY=V1,V2,...", required=True,
+                   help="a setting and its values (repeatable; the grid is the product). KITTI: Class.key "
+                        "for one class")
+    p.add_argument("--set", dest="settings", action="append", metavar="KEY=VALUE",
+                   help="fixed overrides under every grid point (repeatable)")
+    p.add_argument("--preset", default=None, metavar="NAME|FILE", help="starting preset (named or file)")
+    p.add_argument("--metric", default=None, choices=("HOTA", "MOTA", "IDF1", "sAMOTA"),
+                   help="selection metric (default HOTA for MOT, sAMOTA for KITTI)")
+    p.add_argument("--cv", default="loso", choices=("loso",), help="cross-validation scheme (leave one sequence out)")
+    p.add_argument("--seqs", help="comma-separated sequences (default: all with detections and ground truth)")
+    p.add_argument("--classes", default=None, help="KITTI classes (default Car,Pedestrian,Cyclist)")
+    p.add_argument("--preset-out", default=None, metavar="FILE", help="preset file to write (default OUTDIR/preset.json)")
+    p.add_argument("--json", default=None, metavar="OUT",
+                   help="records {tracker, point, sequence, metric, value, split: fit|heldout} (default OUTDIR/sweep.json)")
+    add_engine_arguments(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from .._atomic import write_json
+    from ..batch import _kitti_settings_for, parse_grid, sweep_kitti, sweep_mot, typed_settings, write_preset
+    from .track import parse_settings
+
+    settings = parse_settings(args.settings)
+    grid = parse_grid(args.grid)
+    out = Path(args.output)
+    if out.is_file():
+        raise InputError("-o must be a folder", path=out)
+    seqs = [s.strip() for s in args.seqs.split(",") if s.strip()] if args.seqs else None
+    kitti = args.format == "kitti"
+    tracker = args.tracker or ("lmot3d" if kitti else "lmot")
+    metric = args.metric or ("sAMOTA" if kitti else "HOTA")
+    engine = {"workers": args.workers, "scheduler": args.scheduler, "progress": args.progress}
+    if kitti:
+        classes = [c.strip() for c in (args.classes or "Car,Pedestrian,Cyclist").split(",") if c.strip()]
+        res = sweep_kitti(args.root, args.gt, out, tracker, grid, metric, settings, args.preset, seqs, classes,
+                          **engine)
+        preset_settings = dict(settings)
+        for cls, r in res.classes.items():
+            chosen = _kitti_settings_for(r.points[r.best], cls)
+            preset_settings.update({(k if "." in k else f"{cls}.{k}"): v for k, v in chosen.items()})
+        base = "kitti"
+        if args.preset:
+            from ..trackers import read_preset_file
+
+            spec = read_preset_file(args.preset, tracker)
+            preset_settings = {**spec["settings"], **preset_settings}
+        extra = {"classes": {c: {"cv_estimate": r.cv_estimate, "in_sample": r.in_sample,
+                                 "point": r.points[r.best]} for c, r in res.classes.items()}}
+    else:
+        res = sweep_mot(args.root, args.gt, out, tracker, grid, metric, settings, args.preset, seqs, **engine)
+        base, preset_settings = typed_settings(tracker, args.preset, {**settings, **res.points[res.best]})
+        extra = {}
+    preset_path = Path(args.preset_out) if args.preset_out else out / "preset.json"
+    json_path = Path(args.json) if args.json else out / "sweep.json"
+    _print_report(res)
+    write_preset(preset_path, res, base, preset_settings, {"grid": [list(g) for g in grid], **extra})
+    write_json(json_path, res.records())
+    print(f"preset -> {preset_path}; records -> {json_path}")
+    print(f"use it: trackkit batch ROOT -o OUT{' --format kitti' if kitti else ''} --tracker {tracker} "
+          f"--preset {preset_path}" + ("" if kitti else f"  (or trackkit track ... --set preset={preset_path})"))
+    return 0
+
+
+def _fmt(v: float) -> str:
+    return "  nan" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:6.2f}"
+
+
+def _print_report(res) -> None:
+    from ..batch import point_label
+
+    parts = res.classes.items() if res.classes else [("", res)]
+    for cls, r in parts:
+        head = f" [{cls}]" if cls else ""
+        print(f"sweep {r.tracker}{head}: {len(r.points)} points x {len(r.sequences)} sequences, "
+              f"metric {r.metric}, {res.seconds:.1f} s")
+        for i, p in enumerate(r.points):
+            mark = "*" if i == r.best else " "
+            print(f" {mark} p{i:03d} {_fmt(r.combined[i])}  {point_label(p)}")
+        print("  leave-one-sequence-out (point chosen on the other sequences, scored on this one):")
+        for s in r.sequences:
+            i, v = r.heldout[s]
+            print(f"    {s:<20} p{i:03d} {_fmt(v)}  (in-sample best on it {_fmt(max(r.scores[(j, s)] for j in range(len(r.points))))})")
+        print(f"  {r.metric}: cross-validated estimate {_fmt(r.cv_estimate).strip()}  vs  best in-sample "
+              f"{_fmt(r.in_sample).strip()} (p{r.best:03d} {point_label(r.points[r.best])})")
