@@ -17,7 +17,7 @@ def test_conversions_stay_finite_and_keep_the_centre():
 
 
 @pytest.mark.parametrize("name,settings", [("sort", {}), ("lmot", {"min_hits": 1}),
-                                           ("lmot", {"min_hits": 1, "motion": "xyah", "output_lost": True}),
+                                           ("lmot", {"min_hits": 1, "motion": "xyah", "report_lost": True}),
                                            ("amf", {"min_hits": 1})])
 def test_trackers_report_finite_boxes(name, settings):
     tracker = trackkit.make_tracker(name, **settings)

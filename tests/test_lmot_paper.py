@@ -18,7 +18,7 @@ def test_paper_values_follow_the_seed():
     assert (cfg.high_thresh, cfg.match_thresh_high, cfg.match_thresh_low, cfg.max_age) == (0.3, 0.8, 0.7, 30)
     assert cfg.low_thresh == -math.inf  # all lower-score detections go to stage 2
     assert (cfg.cost, cfg.matcher, cfg.motion_cue) == ("iou", "jv", "kalman")
-    assert cfg.output_lost is True
+    assert cfg.report_lost is True
     # interpretations
     assert (cfg.min_hits, cfg.report_streak, cfg.reporting_streak) == (0, None, 0)
     assert LMOTConfig.paper(min_hits=3).reporting_streak == 3  # the delay follows min_hits
@@ -26,12 +26,12 @@ def test_paper_values_follow_the_seed():
     assert cfg.freeze_lost_scale is False and cfg.fuse_score is False
     # the defaults keep trackkit's measured choices
     default = LMOTConfig()
-    assert (default.low_thresh, default.min_hits, default.output_lost) == (0.1, 3, False)
+    assert (default.low_thresh, default.min_hits, default.report_lost) == (0.1, 3, False)
 
 
 def test_make_tracker_preset_and_overrides_on_top():
-    t = make_tracker("lmot", preset="paper", max_age="12", output_lost=False)
-    assert t.config == LMOTConfig.paper(max_age=12, output_lost=False)
+    t = make_tracker("lmot", preset="paper", max_age="12", report_lost=False)
+    assert t.config == LMOTConfig.paper(max_age=12, report_lost=False)
     assert make_tracker("lmot:paper").config == LMOTConfig.paper()
     # the CLI's generic --set reaches the preset without a new flag
     assert make_tracker("lmot", **parse_settings(["preset=paper", "min_hits=2"])).config == \
@@ -55,13 +55,13 @@ def _frames() -> list[np.ndarray]:
 
 
 def test_score_below_the_floor_is_used_in_stage_two_only_under_paper():
-    paper, default = make_tracker("lmot", preset="paper"), make_tracker("lmot", output_lost=True)
+    paper, default = make_tracker("lmot", preset="paper"), make_tracker("lmot", report_lost=True)
     for f in _frames():
         out_p, out_d = paper.update_array(f), default.update_array(f)
     # paper: the 0.05 detection extends track 1 in stage 2 (det_index 0, matched this frame)
     assert out_p.shape == (1, 8) and out_p[0, 4] == 1 and out_p[0, 7] == 0
     assert paper.bank.time_since_update[0] == 0
-    # default: floored at 0.1, the track coasts (reported as predicted only because output_lost)
+    # default: floored at 0.1, the track coasts (reported as predicted only because report_lost)
     assert out_d.shape == (1, 8) and out_d[0, 4] == 1 and out_d[0, 7] == -1
     assert default.bank.time_since_update[0] == 1
 

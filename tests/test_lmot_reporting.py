@@ -1,9 +1,9 @@
-"""One reporting rule for LMOT (issue 16, point 1): ``min_hits``, ``report_streak`` and ``output_lost``.
+"""One reporting rule for LMOT (issue 16, point 1): ``min_hits``, ``report_streak`` and ``report_lost``.
 
 The oracle below restates SORT's counters independently of the tracker: ``hit_streak`` counts
 matched frames after birth and restarts after a miss; a track is reported in a matched frame once
 confirmed and (frame <= streak or hit_streak >= streak), with streak = ``report_streak`` or, when
-unset, ``min_hits``; ``output_lost`` adds the lost frames of confirmed tracks.
+unset, ``min_hits``; ``report_lost`` adds the lost frames of confirmed tracks.
 """
 from __future__ import annotations
 
@@ -30,7 +30,7 @@ def _frame_array(t: int) -> np.ndarray:
     return np.array(rows, dtype=float).reshape(-1, 6)
 
 
-def _expected(min_hits: int, report_streak: int | None, output_lost: bool) -> dict[int, list[int]]:
+def _expected(min_hits: int, report_streak: int | None, report_lost: bool) -> dict[int, list[int]]:
     streak = min_hits if report_streak is None else report_streak
     out: dict[int, list[int]] = {t: [] for t in range(1, N_FRAMES + 1)}
     for birth, gaps in ((1, GAP), (B_BIRTH, ())):
@@ -45,17 +45,17 @@ def _expected(min_hits: int, report_streak: int | None, output_lost: bool) -> di
                 else:
                     hs = 0
             confirmed = confirmed or hits >= min_hits
-            if matched and confirmed and (t <= streak or hs >= streak) or not matched and confirmed and output_lost:
+            if matched and confirmed and (t <= streak or hs >= streak) or not matched and confirmed and report_lost:
                 out[t].append(birth)
     return out
 
 
-@pytest.mark.parametrize("min_hits,report_streak,output_lost",
+@pytest.mark.parametrize("min_hits,report_streak,report_lost",
                          list(itertools.product([0, 1, 2, 3, 4], [None, 0, 1, 3], [False, True])))
-def test_reported_frames_follow_one_rule(min_hits, report_streak, output_lost):
+def test_reported_frames_follow_one_rule(min_hits, report_streak, report_lost):
     tracker = trackkit.make_tracker("lmot", min_hits=min_hits, report_streak=report_streak,
-                                    output_lost=output_lost)
-    expected = _expected(min_hits, report_streak, output_lost)
+                                    report_lost=report_lost)
+    expected = _expected(min_hits, report_streak, report_lost)
     ids_by_birth: dict[int, int] = {}
     for t in range(1, N_FRAMES + 1):
         out = tracker.update_array(_frame_array(t))

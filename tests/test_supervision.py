@@ -59,7 +59,7 @@ def test_update_with_detections_matches_the_typed_api():
 
 
 def test_to_supervision_includes_lost_tracks_with_state():
-    tracker = trackkit.make_tracker("lmot", output_lost=True, min_hits=1)
+    tracker = trackkit.make_tracker("lmot", report_lost=True, min_hits=1)
     for t in range(1, 4):
         tracker.update(from_supervision(_frame(t)))
     tracks = tracker.update(from_supervision(_frame(4)[np.array([0])]))   # person b missed

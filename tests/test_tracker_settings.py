@@ -78,3 +78,23 @@ def test_track_help_settings_and_preset(capsys, tmp_path):
     assert main(["track", str(det), "-o", str(tmp_path / "a.txt"), "--preset", "paper"]) == 0
     assert main(["track", str(det), "-o", str(tmp_path / "b.txt"), "--set", "preset=paper"]) == 0
     assert (tmp_path / "a.txt").read_text() == (tmp_path / "b.txt").read_text() != ""
+
+
+def test_one_name_for_reporting_lost_tracks_and_the_old_one_still_works():
+    """2D and 3D call it ``report_lost``; ``output_lost`` is a deprecated alias for one release."""
+    from trackkit.trackers.amf import AMFConfig
+    from trackkit.trackers.lmot import LMOTConfig
+
+    for name in ("lmot", "amf", "bytetrack", "ab3d", "lmot3d"):
+        assert "report_lost" in {s.name for s in tracker_settings(name)}
+        assert "output_lost" not in {s.name for s in tracker_settings(name)}
+    with pytest.warns(DeprecationWarning, match="now called 'report_lost'"):
+        t = make_tracker("lmot", output_lost="true")
+    assert t.config.report_lost is True
+    with pytest.warns(DeprecationWarning):
+        cfg = AMFConfig(output_lost=True)
+    assert cfg.report_lost and cfg.output_lost
+    with pytest.warns(DeprecationWarning):
+        assert LMOTConfig.paper(output_lost=False).report_lost is False
+    with pytest.raises(InputError, match="not both"):
+        LMOTConfig(report_lost=True, output_lost=False)

@@ -138,8 +138,8 @@ def test_class_aware_never_mixes_classes():
     assert len(out) == 0 and len(t.bank) == 2 and sorted(t.bank.classes.tolist()) == [1, 2]
 
 
-def test_output_lost_reports_predictions():
-    t = make_tracker("lmot", output_lost=True, min_hits=1, report_streak=1)
+def test_report_lost_reports_predictions():
+    t = make_tracker("lmot", report_lost=True, min_hits=1, report_streak=1)
     for k in range(4):
         t.update_array(np.array([[10 + 5 * k, 10, 50 + 5 * k, 90, 0.9, 0]]))
     out = t.update(None)

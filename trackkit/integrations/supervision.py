@@ -11,7 +11,7 @@ Install with the extra: ``pip install "trackkit[supervision]"``. Three entry poi
 * :func:`update_with_detections` (also ``tracker.update_with_detections``) — the shape supervision's
   own ``ByteTrack.update_with_detections`` has: the input detections that belong to a reported track,
   in the order of the tracks, each with its ``tracker_id``; masks and ``data`` of those rows are kept
-  (``sv.Detections`` indexing). Tracks reported from prediction only (``output_lost``) have no input
+  (``sv.Detections`` indexing). Tracks reported from prediction only (``report_lost``) have no input
   row and are left out, as in supervision; ask :func:`to_supervision` for them.
 """
 from __future__ import annotations

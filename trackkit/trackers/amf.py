@@ -45,11 +45,13 @@ from ..errors import InputError
 from ..lifecycle import TrackBank
 from ..motion.cmc import IDENTITY, CameraMotionCompensator, CMCConfig, compose
 from . import register_tracker
+from .base import renamed_overrides, renamed_settings
 from .lmot import LMOT, LMOTConfig
 
 __all__ = ["AMF", "AMFConfig"]
 
 
+@renamed_settings(output_lost="report_lost")
 @dataclass
 class AMFConfig(LMOTConfig):
     """LMOT's settings plus the adaptive motion filter's.
@@ -159,7 +161,7 @@ class AMFConfig(LMOTConfig):
         kw = {"detection_thresh": 0.4, "mode_threshold": 0.6, "appearance_first": True, "appearance_gate": 2.0,
               "consistency": False, "refine_motion": False, "cmc": "none", "relation_center": False,
               "relation_normalize": False}
-        kw.update(overrides)
+        kw.update(renamed_overrides(cls, overrides))
         return cls(**kw)
 
 
@@ -423,6 +425,7 @@ class AMF(LMOT):
         return first, second
 
 
+@renamed_settings(output_lost="report_lost")
 @dataclass
 class LMOTCMCConfig(AMFConfig):
     """``lmot+cmc``: LMOT with every-frame camera-motion compensation (ECC), no relation filter."""

@@ -5,6 +5,8 @@ A concrete tracker is a short composition: a motion model, a cost, a matcher (or
 """
 from __future__ import annotations
 
+import functools
+import warnings
 from dataclasses import fields, replace
 from typing import Any
 
@@ -34,9 +36,53 @@ def as_detections(dets: Detections | np.ndarray | None) -> Detections:
     return Detections.from_array(dets)
 
 
+def renamed_settings(**renamed: str):
+    """Class decorator (put it above ``@dataclass``): old setting names as deprecated aliases.
+
+    ``Config(old=v)``, ``apply_overrides(cfg, {"old": v})`` (so ``make_tracker`` and ``--set``)
+    and reading ``cfg.old`` keep working for one release, with a :class:`DeprecationWarning`
+    naming the new setting. Subclass configs need the decorator too (dataclasses write their own
+    ``__init__``).
+    """
+    def wrap(cls):
+        init = cls.__init__
+        table = {**getattr(cls, "_renamed_settings", {}), **renamed}
+
+        @functools.wraps(init)
+        def __init__(self, *args, **kwargs):
+            init(self, *args, **_rename(type(self).__name__, table, kwargs))
+
+        cls.__init__ = __init__
+        cls._renamed_settings = table
+        for old, new in renamed.items():
+            setattr(cls, old, property(lambda self, _new=new: getattr(self, _new),
+                                       doc=f"Deprecated name of ``{new}``."))
+        return cls
+
+    return wrap
+
+
+def _rename(owner: str, table: dict[str, str], kwargs: dict[str, Any]) -> dict[str, Any]:
+    for old, new in table.items():
+        if old in kwargs:
+            if new in kwargs:
+                raise InputError(f"give {new!r} or its old name {old!r}, not both", field=old)
+            warnings.warn(f"{owner}: setting {old!r} is now called {new!r}; the old name goes in the next release",
+                          DeprecationWarning, stacklevel=3)
+            kwargs = {**kwargs, new: kwargs[old]}
+            del kwargs[old]
+    return kwargs
+
+
+def renamed_overrides(config_cls: type, overrides: dict[str, Any]) -> dict[str, Any]:
+    """``overrides`` with deprecated setting names of ``config_cls`` replaced (for preset builders)."""
+    return _rename(config_cls.__name__, getattr(config_cls, "_renamed_settings", {}), dict(overrides))
+
+
 def apply_overrides(config: Any, overrides: dict[str, Any]) -> Any:
     """``dataclasses.replace`` with type coercion of string values (for ``--set key=value``)."""
     known = {f.name: f for f in fields(config)}
+    overrides = renamed_overrides(type(config), overrides)
     typed: dict[str, Any] = {}
     for key, value in overrides.items():
         if key not in known:

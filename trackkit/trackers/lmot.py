@@ -33,9 +33,10 @@ from ..association.sparse import sparse_iou_distance
 from ..core import Detections, Tracks
 from ..errors import InputError
 from ..lifecycle import _CONFIRMED, _LOST, LifecycleConfig
-from .base import BoxTracker, make_motion_model
+from .base import BoxTracker, make_motion_model, renamed_overrides, renamed_settings
 
 
+@renamed_settings(output_lost="report_lost")
 @dataclass
 class LMOTConfig:
     """LMOT association settings; defaults from seed ``002_…`` §IV-C unless noted.
@@ -59,7 +60,8 @@ class LMOTConfig:
         motion: Kalman model, "sort" (SORT's xysr) or "xyah" (height-proportional noise).
         matcher: "jv" | "hungarian" | "greedy".
         class_aware: only associate tracks and detections of the same class.
-        output_lost: also report lost tracks with their predicted boxes (det_index -1).
+        report_lost: also report lost tracks with their predicted boxes (det_index -1), as the 3D
+            trackers' ``report_lost`` (the old name ``output_lost`` is a deprecated alias).
         freeze_lost_scale: zero the scale velocity of lost tracks before predicting, so a box
             coasting through an occlusion does not grow or shrink without evidence (ByteTrack's
             practice; measured on MOT15: +0.2 MOTA, +0.5 IDF1).
@@ -100,7 +102,7 @@ class LMOTConfig:
     motion: str = "sort"
     matcher: str = "jv"
     class_aware: bool = False
-    output_lost: bool = False
+    report_lost: bool = False
     output_detection_boxes: bool = False
     report_streak: int | None = None
     freeze_lost_scale: bool = True
@@ -129,7 +131,7 @@ class LMOTConfig:
         A track is reported in frame ``t`` when it is confirmed, matched in ``t`` and its hit
         streak is at least this value; during the first ``reporting_streak`` frames of a sequence
         every matched track is reported (SORT's start-up rule, no warm-up delay).
-        ``output_lost`` adds the lost tracks on top and never removes a reported one.
+        ``report_lost`` adds the lost tracks on top and never removes a reported one.
         """
         return self.min_hits if self.report_streak is None else self.report_streak
 
@@ -146,7 +148,7 @@ class LMOTConfig:
           matching thresholds 0.8 / 0.7 (§III-E, §IV-C);
         - unmatched tracklets kept 30 frames (``max_age=30``, §IV-C);
         - Fig. 1 / §I: LMOT "infer[s] their location even when they are fully occluded", i.e.
-          the Kalman-predicted boxes of lost tracklets are output (``output_lost=True``; for
+          the Kalman-predicted boxes of lost tracklets are output (``report_lost=True``; for
           every frame they are kept, the seed giving no shorter horizon).
 
         Where it is silent (interpretations, each named):
@@ -166,16 +168,16 @@ class LMOTConfig:
 
         Measured on MOT15 (``benchmarks/RESULTS.md``): combined MOTA -89.7 against the defaults'
         48.2, nearly all of it from reporting every lost tracklet's prediction for 30 frames
-        (41.1 with ``output_lost=False``); the 0.1 floor never binds there (all scores >= 0.5).
+        (41.1 with ``report_lost=False``); the 0.1 floor never binds there (all scores >= 0.5).
 
         ``overrides`` replace fields afterwards (validated by ``__post_init__``).
         """
         base = {"high_thresh": 0.3, "low_thresh": float("-inf"), "new_track_thresh": 0.3,
                 "match_thresh_high": 0.8, "match_thresh_low": 0.7, "max_age": 30,
                 "min_hits": 0, "report_streak": None, "cost": "iou", "fuse_score": False,
-                "motion": "sort", "matcher": "jv", "class_aware": False, "output_lost": True,
+                "motion": "sort", "matcher": "jv", "class_aware": False, "report_lost": True,
                 "output_detection_boxes": False, "freeze_lost_scale": False, "motion_cue": "kalman"}
-        return cls(**{**base, **overrides})
+        return cls(**{**base, **renamed_overrides(cls, overrides)})
 
 
 class LMOT(BoxTracker):
@@ -310,6 +312,6 @@ class LMOT(BoxTracker):
         report = (bank.state == _CONFIRMED) & (bank.time_since_update == 0)
         if self.frame_count > streak:
             report &= bank.hit_streak >= streak
-        if cfg.output_lost:
+        if cfg.report_lost:
             report |= bank.state == _LOST
         return bank.report(self.model, report, cfg.output_detection_boxes)

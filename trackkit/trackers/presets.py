@@ -32,11 +32,13 @@ from ..geometry.boxes2d import iou_matrix
 from ..lifecycle import _CONFIRMED, _LOST, _TENTATIVE
 from ..motion.cmc import IDENTITY, CameraMotionCompensator, CMCConfig
 from . import register_tracker
+from .base import renamed_settings
 from .lmot import LMOT, LMOTConfig
 
 __all__ = ["BoTSORT", "BoTSORTConfig", "ByteTrack", "ByteTrackConfig"]
 
 
+@renamed_settings(output_lost="report_lost")
 @dataclass
 class ByteTrackConfig(LMOTConfig):
     """ByteTrack (Zhang et al., ECCV 2022) defaults: the reference ``BYTETracker`` on MOT17.
@@ -128,6 +130,7 @@ class ByteTrack(LMOT):
         bank.remove(dead)
 
 
+@renamed_settings(output_lost="report_lost")
 @dataclass
 class BoTSORTConfig(ByteTrackConfig):
     """BoT-SORT (Aharon et al., 2022) defaults: the reference ``BoTSORT`` on MOT17 (``tools/track.py``).
