@@ -114,7 +114,7 @@ def iter_kitti_tracklets(root: str | Path, seqs: Iterable[str], classes: Iterabl
 
 def run_kitti_sot(root: str | Path, seqs: Iterable[str], classes: Iterable[str], shake: str = "none",
                   config: SOTConfig | None = None, selector: ProposalSelector | dict | None = None,
-                  seed: int = 0, progress: bool | None = False) -> list[dict]:
+                  seed: int = 0, progress: bool | None = None) -> list[dict]:
     """One-pass runs of every ground-truth tracklet; one dict per tracklet::
 
         {seq, class, track_id, frames (T,), gt (T, 7), pred (T, 7), responses (T,), states (T,), seconds}

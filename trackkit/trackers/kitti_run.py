@@ -16,6 +16,7 @@ import logging
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
+from .._progress import progress_bar
 from ..core import Tracks
 from ..errors import InputError
 from ..io.kitti import KITTI_CLASSES, iter_kitti_detections, read_pointrcnn, write_kitti_results
@@ -76,9 +77,10 @@ def track_kitti_detections(det_path: str | Path, out_path: str | Path, tracker: 
 
 def track_kitti_path(dets: str | Path, output: str | Path, tracker: str = "lmot3d",
                      classes: Sequence[str] = ("Car", "Pedestrian", "Cyclist"), seqs: Sequence[str] | None = None,
-                     settings: Mapping[str, str] | None = None, progress: bool = False, batch: bool = False,
+                     settings: Mapping[str, str] | None = None, progress: bool | None = None, batch: bool = False,
                      priors: str | Path | None = None) -> int:
-    """CLI entry: see the module docstring. Prints one line per output file; returns 0. ``batch``
+    """CLI entry: see the module docstring. Logs one line per output file; returns 0. ``progress``:
+    a bar over detection files (None: only on a terminal). ``batch``
     (KITTI roots only) tracks each class's sequences side by side: the same results, faster.
     ``priors``: a folder of object lists ``SEQ.csv`` / ``SEQ.json`` (sequence = detection file stem),
     all read (and validated) before anything is written."""
@@ -116,7 +118,7 @@ def track_kitti_path(dets: str | Path, output: str | Path, tracker: str = "lmot3
     if not files:
         raise InputError("no detection files (*.txt) or pointrcnn_<Class>/ folders", path=src)
     streams = {f.stem: None if priors is None else read_priors_root(priors, f.stem) for f in files}
-    for f in files:
+    for f in progress_bar(files, progress, total=len(files), desc="files", unit="file"):
         n = track_kitti_detections(f, out / f.name, tracker, classes, settings, streams[f.stem])
         log.info("%s -> %s: %d track boxes", f, out / f.name, n)
     return 0
