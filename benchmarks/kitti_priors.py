@@ -1,7 +1,8 @@
 """KITTI 3D MOT with external object lists as priors (PC-Track, seed 000 §III, §IV-B; issue 12).
 
     python benchmarks/kitti_priors.py --data ../shared/data/kitti/train --seqs 0000,0002 \
-        --classes Car,Pedestrian,Cyclist --json out.json [--detectors pointrcnn,weak] [--sweeps noise,drop,delay]
+        --classes Car,Pedestrian,Cyclist --json out.json [--detectors pointrcnn,weak] [--sweeps noise,drop,delay] \
+        [--head default|loso] [--switches preset|loso] [--fps-only --fps-repeats 3]
 
 Per class and detector, one record per run ``{class, detector, priors, mode, noise, drop, delay,
 sAMOTA, AMOTA, MOTA, IDS, FP, FN, fps}`` (3D IoU 0.25, :func:`trackkit.eval.kitti.evaluate_kitti`):
@@ -18,9 +19,14 @@ seeded by ``SEQ/Class``: depth error growing with range, recall drop, score nois
 detector-noise constants for fusion come from the detector's noise model, never from the
 evaluated sequences: PointRCNN ``det_sigma 0.1 m + 0.5% of range`` (the KITTI preset), weak:
 ``depth_std0 + lateral_std`` and ``depth_std_rel`` of its :class:`WeakDetectorConfig`. The
-association head is the hand-set default (:func:`trackkit.association.prior.default_head`);
-nothing is fitted, so nothing can be tuned on the evaluated sequences. Lists are generated with
-``key = SEQ`` (reproducible).
+association head is the hand-set default (:func:`trackkit.association.prior.default_head`) or, with
+``--head loso``, a logistic head per mode fitted leave-one-sequence-out: each evaluated sequence
+is tracked with a head fitted (:func:`~trackkit.trackers.pctrack.training_pairs` +
+:func:`~trackkit.association.prior.fit_head`) on the other sequences' pairs (same detector, POLG
+default lists); the sweeps and the uninformative lists use those same heads. ``--switches loso``
+chooses the prior-only-candidates switch per class the same way (``switch_candidates`` records
+list the per-fold choice and the two sAMOTAs on the other sequences). Nothing is chosen on all
+sequences at once or per sequence. Lists are generated with ``key = SEQ`` (reproducible).
 
 ``fps`` is tracker-only (frames / seconds inside ``update``, including the prior look-up and
 fusion). The machine may be shared, so a separate ``fps_check`` record per class and detector times
@@ -36,11 +42,15 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 from trackkit._atomic import write_json
+from trackkit.association.prior import FEATURES, fit_head
 from trackkit.core import Tracks
 from trackkit.datasets.weak_detector import WeakDetectorConfig, weaken_detections
 from trackkit.eval.kitti import KittiConfig, evaluate_kitti
 from trackkit.io.kitti import (
+    KITTI_CLASSES,
     iter_kitti_detections,
     kitti_sequences,
     label_path,
@@ -52,7 +62,7 @@ from trackkit.io.kitti import (
 from trackkit.paths import data_root
 from trackkit.priors.polg import POLGConfig, generate_object_lists, uninformative_object_lists
 from trackkit.trackers.lmot3d import LMOT3D, LMOT3DConfig
-from trackkit.trackers.pctrack import PCTrack, PCTrackConfig
+from trackkit.trackers.pctrack import PCTrack, PCTrackConfig, detection_gt_ids, training_pairs
 from trackkit.trackers.run3d import _concat, track_kitti_file
 
 METRICS = ("sAMOTA", "AMOTA", "MOTA", "IDS", "FP", "FN")
@@ -73,20 +83,87 @@ def _tables(root: Path, seqs, classes, detector: str) -> dict:
     return out
 
 
-def _factory(priors: str, mode: str, detector: str):
+def _config(c: str, mode: str, detector: str) -> PCTrackConfig:
     weak = WeakDetectorConfig()
+    cfg = PCTrackConfig.kitti(c)
+    cfg.prior_mode = mode
+    if detector == "weak":
+        cfg.fusion = dataclasses.replace(cfg.fusion, det_sigma=weak.depth_std0 + weak.lateral_std,
+                                         det_sigma_rel=weak.depth_std_rel)
+    return cfg
 
-    def make(c: str):
+
+def _factory(priors: str, mode: str, detector: str, heads: dict | None = None, switches: dict | None = None,
+             candidates: bool | None = None):
+    """``make(class, seq)``; ``heads[(class, seq)]``: path of the head fitted without ``seq`` (LOSO);
+    ``switches[(class, seq)]``: the candidates switch chosen without ``seq``; ``candidates``: force it."""
+
+    def make(c: str, seq: str | None = None):
         if priors == "none":
             return LMOT3D(LMOT3DConfig.kitti(c))
-        cfg = PCTrackConfig.kitti(c)
-        cfg.prior_mode = mode
-        if detector == "weak":
-            cfg.fusion = dataclasses.replace(cfg.fusion, det_sigma=weak.depth_std0 + weak.lateral_std,
-                                             det_sigma_rel=weak.depth_std_rel)
+        cfg = _config(c, mode, detector)
+        if heads is not None:
+            cfg.head_path = str(heads[(c, seq)])
+        cand = switches[(c, seq)] if switches is not None else candidates
+        if cand is not None:
+            cfg.fusion = dataclasses.replace(cfg.fusion, candidates=bool(cand))
         return PCTrack(cfg)
 
     return make
+
+
+def loso_switches(root: Path, seqs, classes, tables, streams, detector: str, out_dir: Path, log=None) -> dict:
+    """Leave-one-sequence-out choice of the prior-only-candidates switch: per class and evaluated
+    sequence ``s``, candidates on or off, whichever gives the higher combined sAMOTA on the other
+    sequences (POLG default lists, unified mode, hand-set head). Returns ``{(class, seq): bool}``."""
+    scores = {}
+    for on in (True, False):
+        out = out_dir / f"switch_{detector}_{int(on)}"
+        out.mkdir()
+        run_one(root, seqs, classes, tables, streams, _factory("polg", "unified", detector, candidates=on), out)
+        for s in seqs:
+            others = [o for o in seqs if o != s]
+            for c, m in evaluate(root, out, others, classes).items():
+                scores[(c, s, on)] = m["sAMOTA"]
+    choice = {}
+    for c in classes:
+        for s in seqs:
+            choice[(c, s)] = scores[(c, s, True)] > scores[(c, s, False)]
+        if log is not None:
+            log({"class": c, "detector": detector, "mode": "switch_candidates",
+                 "per_fold": {s: choice[(c, s)] for s in seqs},
+                 "sAMOTA_others": {s: [round(scores[(c, s, True)], 2), round(scores[(c, s, False)], 2)] for s in seqs}})
+    return choice
+
+
+def loso_heads(root: Path, seqs, classes, tables, labels, streams, mode: str, detector: str, out_dir: Path,
+               log=None) -> dict:
+    """Leave-one-sequence-out association heads: per class and evaluated sequence ``s``, the logistic head
+    of ``mode`` fitted on the training pairs of every other sequence (:func:`training_pairs`, collected
+    once per sequence with the hand-set head and the same detector and POLG default lists). Returns
+    ``{(class, seq): path}``; ``log`` receives one summary record per fold."""
+    heads = {}
+    for c in classes:
+        pairs = {}
+        for s in seqs:
+            cfg = _config(c, mode, detector)
+            frames = iter_list(tables[(s, c)])
+            gt = detection_gt_ids(frames, labels[s], KITTI_CLASSES[c], frame=cfg.frame)
+            pairs[s] = training_pairs(cfg, frames, gt, streams[s])
+        for s in seqs:
+            others = [o for o in seqs if o != s]
+            x = np.concatenate([pairs[o][0] for o in others])
+            y = np.concatenate([pairs[o][1] for o in others])
+            head = fit_head(x, y, mode, info={"class": c, "detector": detector, "seqs": others})
+            path = out_dir / f"head_{detector}_{mode}_{c}_{s}.npz"
+            head.save(path)
+            heads[(c, s)] = path
+            if log is not None:
+                log({"class": c, "detector": detector, "mode": f"head_{mode}", "held_out": s, "pairs": len(y),
+                     "positives": int(y.sum()), "coef": {k: round(float(v), 3) for k, v in
+                                                          zip(FEATURES, head.coef) if v != 0},
+                     "intercept": round(head.intercept, 3)})
+    return heads
 
 
 def run_one(root: Path, seqs, classes, tables, streams, make, out_dir: Path):
@@ -99,7 +176,7 @@ def run_one(root: Path, seqs, classes, tables, streams, make, out_dir: Path):
         for c in classes:
             table, n = tables[(seq, c)]
             timer: list[float] = []
-            res = track_kitti_file(make(c), table, n, timer=timer, priors=None if streams is None else streams[seq])
+            res = track_kitti_file(make(c, seq), table, n, timer=timer, priors=None if streams is None else streams[seq])
             seconds[c] += timer[0]
             frames[c] += len(res)
             top = 0
@@ -120,15 +197,15 @@ def evaluate(root: Path, pred: Path, seqs, classes) -> dict:
     return {c: {k: res["combined"][c].get(_KEYS.get(k, k)) for k in METRICS} for c in classes}
 
 
-def fps_check(tables, seqs, c, streams, detector, repeats: int) -> dict:
-    data = [(iter_list(tables[(s, c)]), streams[s]) for s in seqs]
+def fps_check(tables, seqs, c, streams, detector, repeats: int, heads=None) -> dict:
+    data = [(iter_list(tables[(s, c)]), streams[s], s) for s in seqs]
     best = {"none": 0.0, "polg": 0.0}
     for _ in range(repeats):
         for kind in ("none", "polg"):
-            make = _factory(kind, "unified", detector)
+            make = _factory(kind, "unified", detector, heads)
             n, t0 = 0, time.perf_counter()
-            for frames, stream in data:
-                tr = make(c)
+            for frames, stream, seq in data:
+                tr = make(c, seq)
                 if kind == "polg":
                     tr.set_priors(stream)
                 for d in frames:
@@ -155,6 +232,12 @@ def main(argv=None) -> int:
     ap.add_argument("--sweeps", default="noise,drop,delay", help="subset of noise,drop,delay ('' for none)")
     ap.add_argument("--fps-repeats", type=int, default=3)
     ap.add_argument("--fps-only", action="store_true", help="only the fps_check records")
+    ap.add_argument("--head", choices=("default", "loso"), default="default",
+                    help="association head: the hand-set default, or fitted leave-one-sequence-out per mode "
+                         "(each evaluated sequence's head fitted on the other sequences)")
+    ap.add_argument("--switches", choices=("preset", "loso"), default="preset",
+                    help="prior-only candidates per class: the PCTrackConfig.kitti preset, or chosen "
+                         "leave-one-sequence-out per evaluated sequence")
     ap.add_argument("--json", default=None)
     args = ap.parse_args(argv)
     root = Path(args.data) if args.data else data_root() / "kitti" / "train"
@@ -177,7 +260,18 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         for detector in [d for d in args.detectors.split(",") if d]:
             tables = _tables(root, seqs, classes, detector)
-            cache: dict = {}
+            cache: dict = {(None, default): polg(default)}
+            heads: dict = {}
+            switches = None
+            if args.switches == "loso" and not args.fps_only:
+                switches = loso_switches(root, seqs, classes, tables, cache[(None, default)], detector, Path(tmp),
+                                         records.append)
+                print({k: sum(v for (c, _), v in switches.items() if c == k) for k in classes}, "folds with candidates",
+                      flush=True)
+            if args.head == "loso":
+                for mode in modes if not args.fps_only else ["unified"]:
+                    heads[mode] = loso_heads(root, seqs, classes, tables, labels, cache[(None, default)], mode,
+                                             detector, Path(tmp), records.append)
             for k, (priors, mode, cfg, kind) in enumerate([] if args.fps_only else runs):
                 key = (kind, cfg)
                 if priors != "none" and key not in cache:
@@ -186,7 +280,8 @@ def main(argv=None) -> int:
                 streams = None if priors == "none" else cache[key]
                 out = Path(tmp) / f"{detector}_{k}"
                 out.mkdir()
-                fps = run_one(root, seqs, classes, tables, streams, _factory(priors, mode, detector), out)
+                fps = run_one(root, seqs, classes, tables, streams,
+                              _factory(priors, mode, detector, heads.get(mode), switches), out)
                 for c, m in evaluate(root, out, seqs, classes).items():
                     rec = {"class": c, "detector": detector, "priors": priors,
                            "mode": None if priors == "none" else mode,
@@ -198,10 +293,9 @@ def main(argv=None) -> int:
                     print(" | ".join(str(rec[x]) for x in ("class", "detector", "priors", "mode", "noise", "drop",
                                                              "delay", *METRICS, "fps")), flush=True)
             if args.fps_repeats > 0:
-                if (None, default) not in cache:
-                    cache[(None, default)] = polg(default)
                 for c in classes:
-                    rec = fps_check(tables, seqs, c, cache[(None, default)], detector, args.fps_repeats)
+                    rec = fps_check(tables, seqs, c, cache[(None, default)], detector, args.fps_repeats,
+                                    heads.get("unified"))
                     records.append(rec)
                     print(rec, flush=True)
     if args.json:

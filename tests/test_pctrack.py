@@ -200,3 +200,37 @@ def test_benchmark_script_records(kitti_root, tmp_path):
             "FP", "FN", "fps"}
     assert all(keys <= set(x) for x in runs)
     assert any(x["mode"] == "fps_check" and x["ratio"] > 0 for x in recs)
+
+
+def test_stale_candidates_do_not_extend_tracks():
+    """A delayed list (measured before the track's last detection) gives no prior-only updates; the same
+    lists undelayed do (seed 000: robustness to delayed priors)."""
+    dets, stream = _scene()
+    late = ObjectListStream([ObjectList(lst.stamp, lst.stamp + 2, lst.boxes3d, lst.velocities, lst.classes,
+                                        lst.sigma, lst.ids) for lst in stream])
+    counts = {}
+    for name, s in (("fresh", stream), ("late", late)):
+        pc = PCTrack(PCTrackConfig.kitti("Car"))
+        pc.set_priors(s)
+        counts[name] = []
+        for d in dets:
+            t = pc.update(d)
+            counts[name].append(int((t.det_index <= -2).sum()))
+    assert sum(counts["fresh"]) == 6
+    # delay 2: at the gap's first two frames the list predates the last detection; later frames of
+    # the gap (track lost >= 2 frames) may use it
+    assert counts["late"][10] == counts["late"][11] == 0
+
+
+def test_aligned_giou_feature():
+    from trackkit.association.prior import aligned_giou_pairs
+    from trackkit.geometry.boxes3d import giou3d_pairs
+
+    rng = np.random.default_rng(0)
+    t = np.c_[rng.normal(0, 3, (50, 3)), rng.uniform(0.5, 4, (50, 3)), rng.uniform(-3, 3, 50)]
+    d = t + np.c_[rng.normal(0, 0.3, (50, 3)), np.zeros((50, 4))]  # same size and yaw, shifted
+    i = np.arange(50)
+    for frame in ("camera", "lidar"):
+        np.testing.assert_allclose(aligned_giou_pairs(t, t, i, i, frame), 1.0)
+        a, b = aligned_giou_pairs(t, d, i, i, frame), giou3d_pairs(t, d, i, i, frame)
+        assert np.corrcoef(a, b)[0, 1] > 0.99 and (a <= b + 1e-9).all()  # aligned enclosure >= hull

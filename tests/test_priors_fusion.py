@@ -165,3 +165,47 @@ def test_history_gates_fresh_ids():
     for _ in range(5):  # id 1 keeps agreeing: it gains weight
         f = fuse_priors(d, plist([CAR + [0.4, 0, 0, 0, 0, 0, 0]], [2], ids=[1]), history=h)
     assert f.dets.boxes3d[0, 0] > 0.1 and f.agreement[0] > 0.9
+
+
+def test_agreement_history_dense_and_sorted_ids_agree():
+    from trackkit.priors.fusion import AgreementHistory
+
+    big = AgreementHistory.DENSE_MAX
+    h = AgreementHistory()
+    h.add([3, big + 7, 3])
+    h.add([big + 7, 5, -2])
+    np.testing.assert_array_equal(h.lookup([3, 5, big + 7, big + 8, -2, 0]), [1, 1, 2, 0, 0, 0])
+    np.testing.assert_array_equal(h.ids, [3, 5, big + 7])
+    np.testing.assert_array_equal(h.hits, [1, 1, 2])
+
+
+def test_pregated_fusion_matches_dense_similarity():
+    """The pre-gated similarity gives the dense one's pairs, weights and candidates."""
+    rng = np.random.default_rng(3)
+    boxes = np.c_[rng.uniform(-20, 20, 30), np.full(30, 1.6), rng.uniform(5, 40, 30), np.tile([4.0, 1.7, 1.5], (30, 1)),
+                  rng.uniform(-3, 3, 30)]
+    priors = plist(boxes[:20] + np.c_[rng.normal(0, 0.5, (20, 1)), np.zeros((20, 1)), rng.normal(0, 0.5, (20, 1)),
+                                      np.zeros((20, 4))], [2] * 20, sigma=0.4)
+    d = dets_of(boxes[5:], [2] * 25)
+    f = fuse_priors(d, priors)
+    sim = prior_similarity(d.boxes3d, d.classes, priors)
+    paired = f.prior_index[:len(d)] >= 0
+    np.testing.assert_allclose(f.similarity[:len(d)][paired], sim[paired.nonzero()[0], f.prior_index[:len(d)][paired]])
+    expl = sim.max(axis=0) >= PriorFusionConfig().explain
+    cand = f.prior_index[len(d):]
+    assert not expl[cand].any() and set(cand.tolist()) == set((~expl).nonzero()[0].tolist()) - set(
+        f.prior_index[:len(d)][paired].tolist())
+
+
+def test_calibration_downweights_understated_sigma():
+    from trackkit.priors.fusion import AgreementHistory
+
+    h = AgreementHistory()
+    d = dets_of([CAR], [2])
+    cfg = PriorFusionConfig(calib_prior=1.0)
+    for _ in range(10):  # stated sigma 0.05 m, actual offset 1 m: kappa grows
+        f = fuse_priors(d, plist([CAR + [1.0, 0, 0, 0, 0, 0, 0]], [2], sigma=0.05, ids=[1]), cfg, history=h)
+    assert h.calibration(cfg.calib_prior) > 2.0
+    g = fuse_priors(d, plist([CAR + [1.0, 0, 0, 0, 0, 0, 0]], [2], sigma=0.05, ids=[1]),
+                    PriorFusionConfig(calibrate=False), history=h)
+    assert f.dets.boxes3d[0, 0] < g.dets.boxes3d[0, 0]  # less pull towards the miscalibrated prior

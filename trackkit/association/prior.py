@@ -42,7 +42,7 @@ from .._atomic import atomic_write
 from ..errors import InputError
 
 __all__ = ["APPEARANCE_FEATURES", "FEATURES", "MODES", "MOTION_FEATURES", "RBF_CENTRES", "AssociationHead",
-           "PairInputs", "default_head", "fit_head", "pair_features", "row_softmax"]
+           "PairInputs", "aligned_giou_pairs", "default_head", "fit_head", "pair_features", "row_softmax"]
 
 MODES = ("motion", "appearance", "unified")
 RBF_CENTRES = (0.0, 0.5, 1.0, 2.0, 4.0)
@@ -93,6 +93,43 @@ class PairInputs:
     giou: np.ndarray
     track_emb: np.ndarray | None = None
     det_emb: np.ndarray | None = None
+
+
+def aligned_giou_pairs(tracks: np.ndarray, dets: np.ndarray, rows: np.ndarray, cols: np.ndarray,
+                       frame: str = "camera") -> np.ndarray:
+    """``(K,)`` closed-form GIoU of the pairs ``(tracks[rows], dets[cols])`` (``(., 7)`` boxes) with the
+    detection box turned to the track's heading: the offset of the centres is expressed in the track's
+    frame and both boxes are axis-aligned there (length along the heading, width across, the vertical
+    extent from the bottom centre); the enclosing volume is the aligned bounding box. It ignores the yaw
+    difference (the ``dyaw`` feature carries it) and costs a few array operations, where the exact
+    rotated GIoU (:func:`trackkit.geometry.boxes3d.giou3d_pairs`) clips polygons: PC-Track uses it as
+    the geometric-consistency feature when the base metric is not ``giou3d`` (no GIoU to reuse)."""
+    if len(rows) == 0:
+        return np.zeros(0)
+    t, d = tracks[rows], dets[cols]
+    if frame == "camera":
+        dx, dz, sgn = d[:, 0] - t[:, 0], d[:, 2] - t[:, 2], -1.0
+        lo_t, hi_t, lo_d, hi_d = t[:, 1] - t[:, 5], t[:, 1], d[:, 1] - d[:, 5], d[:, 1]
+    else:
+        dx, dz, sgn = d[:, 0] - t[:, 0], d[:, 1] - t[:, 1], 1.0
+        lo_t, hi_t, lo_d, hi_d = t[:, 2], t[:, 2] + t[:, 5], d[:, 2], d[:, 2] + d[:, 5]
+    co, si = np.cos(t[:, 6]), np.sin(t[:, 6])
+    u = np.abs(dx * co + sgn * dz * si)
+    v = np.abs(dz * co - sgn * dx * si)
+
+    def span(c, ht, hd):  # overlap and enclosing length of [-ht, ht] and [c - hd, c + hd], c >= 0
+        return np.maximum(0.0, np.minimum(c + hd, ht) - np.maximum(c - hd, -ht)), np.maximum(c + hd, ht) + np.maximum(
+            ht, hd - c)
+
+    ou, eu = span(u, 0.5 * t[:, 3], 0.5 * d[:, 3])
+    ov, ev = span(v, 0.5 * t[:, 4], 0.5 * d[:, 4])
+    oh = np.maximum(0.0, np.minimum(hi_t, hi_d) - np.maximum(lo_t, lo_d))
+    eh = np.maximum(hi_t, hi_d) - np.minimum(lo_t, lo_d)
+    inter = ou * ov * oh
+    union = t[:, 3] * t[:, 4] * t[:, 5] + d[:, 3] * d[:, 4] * d[:, 5] - inter
+    enc = np.maximum(eu * ev * eh, 1e-12)
+    union = np.maximum(union, 1e-12)
+    return inter / union - (enc - union) / enc
 
 
 def pair_features(rows: np.ndarray, cols: np.ndarray, inp: PairInputs, motion_scale: float = 1.0,

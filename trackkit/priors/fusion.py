@@ -37,6 +37,19 @@ in the fusion weight. Candidates get the low score ``prior_score``: in a
 score-cascade tracker (LMOT3D/PC-Track, ``high_score`` 0 on PointRCNN logits) they can extend an
 existing track the detector lost this frame but never start one, so the priors' false
 positives are not adopted. Nothing is ever dropped: output row ``k < N`` is input detection ``k``.
+
+*Calibration* (``calibrate``, with a history): the source's ``kappa`` is the decayed mean of the
+paired priors' normalised residuals ``d^2 / (2 (sigma_det^2 + max(sigma_j, sigma_floor)^2))`` (1 for
+a source whose stated sigma is right), with ``calib_prior`` pseudo-pairs at 1. When ``kappa > 1``
+(the source under-states its error) the prior variance in the fusion weight is multiplied by
+``kappa`` and the candidate reliability uses ``sqrt(kappa) * sigma``. On the KITTI training runs
+``kappa`` stayed below 1 (the detector sigmas are conservative and the gate truncates large
+residuals), so it has not changed a result there; it guards against sources that lie about sigma.
+
+Speed: the similarity is computed densely only for the centre distance and the scale; class and
+size agreement only for the pairs that pass the pre-gate ``d^2 <= -2 ln(min(gate, explain)) s^2``
+(every other factor is <= 1, so no pair outside it can reach either threshold: outputs equal the
+dense computation's). JV runs on the exact dense block of the conflicting rows and columns.
 """
 from __future__ import annotations
 
@@ -82,6 +95,15 @@ class PriorFusionConfig:
         candidates: emit candidates from unexplained priors.
         reliability_sigma, reliability_age, min_reliability: candidate gate (module docstring).
         agree_tau: hits of a source id for an agreement factor of ``1 - 1/e``.
+        fuse_stale: move detections towards priors measured before this frame (``age > 0``: delayed
+            lists propagated by their velocities). True (default); False pairs a stale prior (its id,
+            velocity and agreement still inform the association) without fusion weight. Off cost
+            12 sAMOTA on weak-detector Car at delay 2 (the propagated list is still far better than
+            a weak depth estimate), so it stays on.
+        calibrate: scale the priors' stated variance by the source's calibration ``kappa``
+            (module docstring; needs a history).
+        calib_prior, calib_decay, calib_clip: pseudo-pairs at ``kappa = 1``, per-frame decay of
+            the residual sums, and the largest normalised residual one pair contributes.
         prior_score: score of a candidate (below the tracker's ``high_score``: extend, never start).
         frame: "camera" (KITTI) or "lidar".
     """
@@ -103,48 +125,103 @@ class PriorFusionConfig:
     min_reliability: float = 0.3
     prior_score: float = -1.0
     agree_tau: float = 2.0
+    calibrate: bool = True
+    fuse_stale: bool = True
+    calib_prior: float = 5.0
+    calib_decay: float = 0.95
+    calib_clip: float = 50.0
     frame: str = "camera"
 
 
 class AgreementHistory:
     """Per source id, the number of frames a prior with that id was paired with a detection.
 
-    Sorted id / count arrays (``np.searchsorted`` look-ups, one merge per frame); ids < 0 never
+    Ids ``0 <= id < DENSE_MAX`` (sources number their objects densely: track ids, POLG's fresh
+    false-positive ids) are counted in a dense array (one fancy-index per frame); larger ids in
+    sorted id / count arrays (``np.searchsorted`` look-ups, one merge per frame); ids < 0 never
     accumulate. :meth:`factor` gives ``1 - exp(-hits / tau)`` per prior.
     """
 
+    DENSE_MAX = 1 << 20
+
     def __init__(self) -> None:
-        self.ids = np.zeros(0, dtype=np.int64)
-        self.hits = np.zeros(0, dtype=np.int64)
+        self._dense = np.zeros(0, dtype=np.int64)
+        self._ids = np.zeros(0, dtype=np.int64)
+        self._hits = np.zeros(0, dtype=np.int64)
+        self.res_sum = 0.0  # decayed sum of the normalised residuals of paired priors
+        self.res_n = 0.0  # decayed number of pairs
+
+    def calibration(self, prior_pairs: float) -> float:
+        """``kappa``: observed / stated variance of the source's paired priors, ``(n0 + S) / (n0 + N)``
+        (1 without evidence; ``n0 = prior_pairs`` pseudo-pairs at 1)."""
+        return (prior_pairs + self.res_sum) / (prior_pairs + self.res_n)
+
+    def add_residuals(self, e: np.ndarray, decay: float) -> None:
+        """Decay the residual sums by ``decay`` (one frame) and add this frame's normalised residuals."""
+        self.res_sum = decay * self.res_sum + float(np.sum(e))
+        self.res_n = decay * self.res_n + len(e)
 
     def reset(self) -> None:
         self.__init__()
 
+    @property
+    def ids(self) -> np.ndarray:
+        """Sorted ids with at least one hit."""
+        dense = self._dense.nonzero()[0].astype(np.int64)
+        return np.concatenate([dense, self._ids]) if len(self._ids) else dense
+
+    @property
+    def hits(self) -> np.ndarray:
+        """Hits of :attr:`ids`."""
+        dense = self._dense[self._dense > 0]
+        return np.concatenate([dense, self._hits]) if len(self._hits) else dense
+
     def lookup(self, ids: np.ndarray) -> np.ndarray:
         ids = np.asarray(ids, dtype=np.int64)
-        if len(self.ids) == 0 or len(ids) == 0:
+        nd = len(self._dense)
+        if len(ids) == 0 or (nd == 0 and len(self._ids) == 0):
             return np.zeros(len(ids), dtype=np.int64)
-        k = np.minimum(np.searchsorted(self.ids, ids), len(self.ids) - 1)
-        return np.where((self.ids[k] == ids) & (ids >= 0), self.hits[k], 0)
+        inside = (ids >= 0) & (ids < nd)
+        out = np.where(inside, self._dense[np.where(inside, ids, 0)], 0) if nd else np.zeros(len(ids), dtype=np.int64)
+        if len(self._ids):
+            k = np.minimum(np.searchsorted(self._ids, ids), len(self._ids) - 1)
+            out = np.where(self._ids[k] == ids, self._hits[k], out)
+        return out
 
     def factor(self, ids: np.ndarray, tau: float) -> np.ndarray:
         return 1.0 - np.exp(-self.lookup(ids) / tau)
 
     def add(self, ids: np.ndarray) -> None:
         """One more hit for each (distinct, >= 0) id in ``ids``."""
-        ids = np.unique(np.asarray(ids, dtype=np.int64))
-        ids = ids[ids >= 0]
+        ids = np.asarray(ids, dtype=np.int64)
         if len(ids) == 0:
             return
-        k = np.minimum(np.searchsorted(self.ids, ids), max(len(self.ids) - 1, 0))
-        known = (self.ids[k] == ids) if len(self.ids) else np.zeros(len(ids), dtype=bool)
-        self.hits[k[known]] += 1
+        lo, hi = ids.min(), ids.max()
+        if lo >= 0 and hi < self.DENSE_MAX:
+            if hi >= len(self._dense):
+                grown = np.zeros(max(int(hi) + 1, 2 * len(self._dense)), dtype=np.int64)
+                grown[:len(self._dense)] = self._dense
+                self._dense = grown
+            self._dense[ids] += 1  # buffered: a repeated id counts once
+            return
+        ids = ids[ids >= 0]
+        small = ids < self.DENSE_MAX
+        if small.any():
+            self.add(ids[small])
+        self._add_sorted(np.unique(ids[~small]))
+
+    def _add_sorted(self, ids: np.ndarray) -> None:
+        if len(ids) == 0:
+            return
+        k = np.minimum(np.searchsorted(self._ids, ids), max(len(self._ids) - 1, 0))
+        known = (self._ids[k] == ids) if len(self._ids) else np.zeros(len(ids), dtype=bool)
+        self._hits[k[known]] += 1
         new = ids[~known]
         if len(new):
-            all_ids = np.concatenate([self.ids, new])
+            all_ids = np.concatenate([self._ids, new])
             order = np.argsort(all_ids, kind="stable")
-            self.ids = all_ids[order]
-            self.hits = np.concatenate([self.hits, np.ones(len(new), dtype=np.int64)])[order]
+            self._ids = all_ids[order]
+            self._hits = np.concatenate([self._hits, np.ones(len(new), dtype=np.int64)])[order]
 
 
 @dataclass(frozen=True)
@@ -198,6 +275,24 @@ def _det_sigma(boxes: np.ndarray, cfg: PriorFusionConfig) -> np.ndarray:
     return cfg.det_sigma + cfg.det_sigma_rel * rng
 
 
+def _scales(d: np.ndarray, p: np.ndarray, psigma: np.ndarray, cfg: PriorFusionConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Per-detection (sigma_det^2) and per-prior (sigma^2 + (size_tol * r)^2) terms of ``s^2``."""
+    half_diag = 0.5 * np.hypot(p[:, 3], p[:, 4])
+    return _det_sigma(d, cfg) ** 2, psigma ** 2 + (cfg.size_tol * half_diag) ** 2
+
+
+def _pair_sim(d2: np.ndarray, s2: np.ndarray, dcls: np.ndarray, pcls: np.ndarray, dsize: np.ndarray,
+              psize: np.ndarray, cfg: PriorFusionConfig) -> np.ndarray:
+    """Similarity of pairs (elementwise over broadcast operands; sizes ``(..., 3)``), module docstring."""
+    sim = np.exp(-0.5 * d2 / np.maximum(s2, 1e-12))
+    if cfg.class_mismatch != 1.0:
+        sim *= np.where(dcls == pcls, 1.0, cfg.class_mismatch)
+    ld, lp = np.log(np.maximum(dsize, 1e-6)), np.log(np.maximum(psize, 1e-6))
+    logr = np.abs(ld[..., 0] - lp[..., 0]) + np.abs(ld[..., 1] - lp[..., 1]) + np.abs(ld[..., 2] - lp[..., 2])
+    sim *= np.exp(-logr / cfg.size_scale)
+    return sim
+
+
 def prior_similarity(dets_boxes: np.ndarray, dets_classes: np.ndarray, priors: ObjectList,
                      cfg: PriorFusionConfig | None = None) -> np.ndarray:
     """``(N, M)`` similarity in ``[0, 1]`` of detections ``(N, 7)`` and priors (module docstring)."""
@@ -210,23 +305,39 @@ def prior_similarity(dets_boxes: np.ndarray, dets_classes: np.ndarray, priors: O
     p = priors.boxes3d
     a, b = ground_axes(cfg.frame)
     d2 = (d[:, None, a] - p[None, :, a]) ** 2 + (d[:, None, b] - p[None, :, b]) ** 2
-    half_diag = 0.5 * np.hypot(p[:, 3], p[:, 4])
-    s2 = (priors.sigma ** 2 + (cfg.size_tol * half_diag) ** 2)[None, :] + (_det_sigma(d, cfg) ** 2)[:, None]
-    sim = np.exp(-0.5 * d2 / np.maximum(s2, 1e-12))
-    if cfg.class_mismatch != 1.0:
-        sim *= np.where(dc[:, None] == priors.classes[None, :], 1.0, cfg.class_mismatch)
-    ld, lp = np.log(np.maximum(d[:, 3:6], 1e-6)), np.log(np.maximum(p[:, 3:6], 1e-6))
-    logr = (np.abs(ld[:, None, 0] - lp[None, :, 0]) + np.abs(ld[:, None, 1] - lp[None, :, 1])
-            + np.abs(ld[:, None, 2] - lp[None, :, 2]))
-    sim *= np.exp(-logr / cfg.size_scale)
-    return sim
+    sd, sp = _scales(d, p, priors.sigma, cfg)
+    return _pair_sim(d2, sp[None, :] + sd[:, None], dc[:, None], priors.classes[None, :], d[:, None, 3:6],
+                     p[None, :, 3:6], cfg)
 
 
-def prior_reliability(priors: ObjectList, cfg: PriorFusionConfig | None = None) -> np.ndarray:
-    """``(M,)`` detection-independent reliability ``exp(-sigma / reliability_sigma) * exp(-age / reliability_age)``
-    (without the agreement history)."""
+def _gated_similarity(d: np.ndarray, dc: np.ndarray, priors: ObjectList, cfg: PriorFusionConfig, floor: float):
+    """The pairs whose similarity can reach ``floor`` and their exact similarity.
+
+    Pre-gate: every factor of ``sim`` but the Gaussian is <= 1, so ``sim >= floor`` needs
+    ``d^2 <= -2 ln(floor) s^2`` (one dense distance test, with a margin against rounding); class and
+    size agreement are computed for the gated pairs only. Returns ``(rows, cols, sim, d2, s2)``
+    (``d2``/``s2`` dense, for :func:`_block_similarity`).
+    """
+    p = priors.boxes3d
+    a, b = ground_axes(cfg.frame)
+    dx = d[:, a, None] - p[:, a]
+    dz = d[:, b, None] - p[:, b]
+    d2 = dx * dx + dz * dz
+    sd, sp = _scales(d, p, priors.sigma, cfg)
+    s2 = sd[:, None] + sp
+    if floor > 0:
+        r, c = (d2 <= (-2.0 * np.log(floor) * (1.0 + 1e-9)) * np.maximum(s2, 1e-12)).nonzero()
+    else:
+        r, c = np.indices(d2.shape).reshape(2, -1)
+    sim = _pair_sim(d2[r, c], s2[r, c], dc[r], priors.classes[c], d[r, 3:6], p[c, 3:6], cfg)
+    return r, c, sim, d2, s2, sd
+
+
+def prior_reliability(priors: ObjectList, cfg: PriorFusionConfig | None = None, kappa: float = 1.0) -> np.ndarray:
+    """``(M,)`` detection-independent reliability ``exp(-sqrt(kappa) sigma / reliability_sigma) *
+    exp(-age / reliability_age)`` (without the agreement history; ``kappa``: the source's calibration)."""
     cfg = cfg or PriorFusionConfig()
-    r = np.exp(-priors.sigma / cfg.reliability_sigma)
+    r = np.exp(-(priors.sigma if kappa == 1.0 else np.sqrt(kappa) * priors.sigma) / cfg.reliability_sigma)
     if priors.age and cfg.reliability_age > 0:
         r = r * np.exp(-abs(priors.age) / cfg.reliability_age)
     return r
@@ -240,17 +351,18 @@ def _new_detections(boxes, scores, classes, embeddings, boxes3d, index, has_2d) 
     return det
 
 
-def _assign(sim: np.ndarray, gate: float) -> tuple[np.ndarray, np.ndarray]:
-    """One-to-one pairs with ``sim >= gate`` maximising the total similarity (JV; skipped when the
-    admissible pairs do not conflict, the common case)."""
-    ok = sim >= gate
-    r, c = ok.nonzero()
-    if len(r) == 0:
+def _assign(r: np.ndarray, c: np.ndarray, s: np.ndarray, gate: float, block) -> tuple[np.ndarray, np.ndarray]:
+    """One-to-one pairs with ``sim >= gate`` maximising the total similarity (JV on the dense block of the
+    rows and columns of the admissible pairs, ``block(rows, cols)``; skipped when the admissible pairs
+    do not conflict, the common case)."""
+    ok = s >= gate
+    r, c = r[ok], c[ok]
+    if len(r) < 2:
         return r, c
-    if len(np.unique(r)) == len(r) and len(np.unique(c)) == len(c):
+    if np.bincount(r).max() == 1 and np.bincount(c).max() == 1:
         return r, c
     rows, cols = np.unique(r), np.unique(c)
-    sub = sim[np.ix_(rows, cols)]
+    sub = block(rows, cols)
     a, b = linear_sum_assignment(1.0 - sub)
     keep = sub[a, b] >= gate
     return rows[a[keep]], cols[b[keep]]
@@ -272,26 +384,43 @@ def fuse_priors(dets: Detections, priors: ObjectList | None, cfg: PriorFusionCon
     if priors.frame != cfg.frame:
         raise InputError(f"priors are in frame {priors.frame!r}, fusion config in {cfg.frame!r}", field="frame")
     n, m = len(dets), len(priors)
-    sim = prior_similarity(dets.boxes3d, dets.classes, priors, cfg)
-    rel = prior_reliability(priors, cfg)
+    d, dc = dets.boxes3d, dets.classes
+    floor = min(cfg.gate, cfg.explain) if cfg.candidates else cfg.gate
+    e = np.zeros(0, dtype=np.int64)
+    if n:
+        gr, gc, gs, d2, s2, sdet2 = _gated_similarity(d, dc, priors, cfg, floor)
+    else:
+        gr, gc, gs = e, e, np.zeros(0)
+    p = priors.boxes3d
+
+    def block(rows, cols):  # exact dense similarity of a block (JV on conflicting pairs)
+        ix = np.ix_(rows, cols)
+        return _pair_sim(d2[ix], s2[ix], dc[rows][:, None], priors.classes[cols][None, :], d[rows][:, None, 3:6],
+                         p[cols][None, :, 3:6], cfg)
+
+    kappa = max(1.0, history.calibration(cfg.calib_prior)) if history is not None and cfg.calibrate else 1.0
+    rel = prior_reliability(priors, cfg, kappa)
     agree = None if history is None else history.factor(priors.ids, cfg.agree_tau)
     if agree is not None:
         rel = rel * agree
     p_idx = np.full(n, -1, dtype=np.int64)
-    boxes = dets.boxes3d
+    boxes = d
     scores = dets.scores
     simil = np.zeros(n)
     reli = np.zeros(n)
     agr = np.zeros(n)
     agree_all = np.ones(m) if agree is None else agree
-    r, c = _assign(sim, cfg.gate) if n else (np.zeros(0, dtype=np.int64),) * 2
+    r, c = _assign(gr, gc, gs, cfg.gate, block) if len(gr) else (e, e)
     if len(r):
         boxes = boxes.copy()
-        s = sim[r, c]
-        pb = priors.boxes3d[c]
+        s = _pair_sim(d2[r, c], s2[r, c], dc[r], priors.classes[c], d[r, 3:6], p[c, 3:6], cfg)
+        pb = p[c]
         db = boxes[r]
-        wd = cfg.alpha / _det_sigma(db, cfg) ** 2
-        wp = cfg.beta * s / np.maximum(priors.sigma[c], cfg.sigma_floor) ** 2
+        wd = cfg.alpha / sdet2[r]
+        var_p = np.maximum(priors.sigma[c], cfg.sigma_floor) ** 2
+        wp = cfg.beta * s / (var_p * kappa) if kappa != 1.0 else cfg.beta * s / var_p
+        if priors.age and not cfg.fuse_stale:
+            wp = wp * 0.0
         if agree is not None:
             wp = wp * agree[c]
         w = (wp / (wd + wp))[:, None]
@@ -310,12 +439,15 @@ def fuse_priors(dets: Detections, priors: ObjectList | None, cfg: PriorFusionCon
         agr[r] = agree_all[c]
     if history is not None and len(r):
         history.add(priors.ids[c])
+        if cfg.calibrate:
+            history.add_residuals(np.minimum(d2[r, c] / (2.0 * (sdet2[r] + var_p)), cfg.calib_clip), cfg.calib_decay)
+    elif history is not None and cfg.calibrate:
+        history.add_residuals(np.zeros(0), cfg.calib_decay)
     source = np.where(p_idx >= 0, SOURCE_BOTH, SOURCE_DETECTION).astype(np.int8)
     cand = np.zeros(0, dtype=np.int64)
     if cfg.candidates:
         keep = rel >= cfg.min_reliability
-        if n:
-            keep &= sim.max(axis=0) < cfg.explain
+        keep[gc[gs >= cfg.explain]] = False  # explained: some detection has sim >= explain
         keep[c] = False
         if classes is not None:
             cl = np.asarray(classes, dtype=np.int64).reshape(-1)

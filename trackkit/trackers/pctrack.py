@@ -19,6 +19,12 @@ Seed ``/work/shared/seeds/000_cfec5edbbe82154e.txt``: §III-A1 eq. 4 (prior/dete
    softmax is a per-detection normalisation: comparing ``P`` across detections, as greedy
    matching does, would rank a detection with one candidate above a better pair in a crowded
    row);
+   A pair of a track and a prior-only candidate is admitted only if the prior was measured
+   after the track's last *detection* (``priors.age < frame - det_frame``): a delayed list that is
+   older than the detector's own last sighting carries no new evidence that the object still
+   exists (without this rule, delay-2 lists kept Car tracks alive two frames past their end:
+   +600 FP on the PointRCNN training sequences). With undelayed lists (age 0) the rule never
+   binds;
 4. update / birth / deletion / reporting are LMOT3D's. A track updated from a prior candidate
    keeps its previous 2D box and score (as a coasting track reports them) and
    ``Tracks.det_index = -2 - prior_row``.
@@ -37,6 +43,7 @@ import numpy as np
 from ..association.prior import (
     AssociationHead,
     PairInputs,
+    aligned_giou_pairs,
     default_head,
     pair_features,
     row_softmax,
@@ -68,6 +75,10 @@ class PCTrackConfig(LMOT3DConfig):
         sigma_growth: prior sigma growth per frame of propagation (None: the lists' own).
         keep_score: a track updated from a prior candidate keeps its last detection score (True)
             or takes the candidate's low score ``fusion.prior_score`` (False).
+        exact_giou: when the base ``metric`` is not ``giou3d`` (no GIoU to reuse), the ``giou``
+            feature is the exact rotated 3D GIoU (True) or the closed-form heading-aligned one of
+            :func:`~trackkit.association.prior.aligned_giou_pairs` (False, default: the exact one
+            costs as much as the rest of a Cyclist frame).
         fusion: :class:`~trackkit.priors.fusion.PriorFusionConfig`.
     """
 
@@ -78,16 +89,27 @@ class PCTrackConfig(LMOT3DConfig):
     motion_scale: float = 1.0
     sigma_growth: float | None = None
     keep_score: bool = True
+    exact_giou: bool = False
     fusion: PriorFusionConfig = field(default_factory=PriorFusionConfig)
 
     @classmethod
     def kitti(cls, class_name: str) -> PCTrackConfig:
-        """LMOT3D's KITTI preset of ``class_name`` with the default prior settings."""
+        """LMOT3D's KITTI preset of ``class_name`` with the default prior settings.
+
+        The one per-class switch is ``fusion.candidates`` (prior-only candidates): on for Car and
+        Pedestrian, off for Cyclist. It is *not* a choice made on the sequences it is scored on:
+        ``benchmarks/kitti_priors.py --switches loso`` re-derives it leave-one-sequence-out (per
+        evaluated sequence, the setting with the higher combined sAMOTA on the other nine training
+        sequences, POLG default lists, unified mode, hand-set head) and reports the per-fold
+        choice. On the 10 KITTI training sequences: Car on in 10/10 folds with both detectors,
+        Pedestrian on in 9/10 with both, Cyclist on in 0/10 folds with the weak detector and 5/10
+        with PointRCNN (a tie in effect: few cyclists, differences of a few tenths). The preset
+        takes the majority / the weak detector's unanimous choice; the held-out split should be
+        run with ``--switches loso`` (or this preset, never a per-sequence choice). Every other
+        constant is class-independent (or the detector's noise model).
+        """
         base = LMOT3DConfig.kitti(class_name)
         cfg = cls(**{f.name: getattr(base, f.name) for f in fields(LMOT3DConfig)})
-        # candidates from unexplained priors: Car and Pedestrian. For Cyclist (few, small boxes) they
-        # cost sAMOTA on the training sequences with both detectors (benchmarks/RESULTS.md), so the
-        # Cyclist preset uses the priors for fusion and association only
         cfg.fusion = PriorFusionConfig(frame=cfg.frame, prior_score=cfg.high_score - 1.0, det_sigma=0.1,
                                        det_sigma_rel=0.005, gate=0.3, candidates=class_name != "Cyclist")
         return cfg
@@ -107,9 +129,16 @@ class _PriorBank(TrackBank3D):
     def __init__(self, first_id: int = 1) -> None:
         TrackBank.__init__(self, Box3DModel.dim_x, embedding_dim=None, first_id=first_id,
                            cov_width=BlockBox3DModel.cov_width, det_dim=7,
-                           extra_fields={"det_boxes2d": 4, "prior_id": 1})
+                           extra_fields={"det_boxes2d": 4, "prior_id": 1, "det_frame": 1})
         self.current: FusedDetections | None = None
         self.keep_score = True
+        self.frame = 0  # the tracker's frame number of the current update (for det_frame)
+
+    @property
+    def det_frame(self) -> np.ndarray:
+        """Frame number of each track's last update from a detection (prior candidates excluded)."""
+        rows, _ = self._layout["det_frame"]
+        return self._f[rows][0]
 
     @property
     def prior_id(self) -> np.ndarray:
@@ -121,6 +150,7 @@ class _PriorBank(TrackBank3D):
         cur = self.current
         pid = (np.full(len(det_rows), -1.0) if cur is None else cur.prior_ids[det_rows].astype(np.float64))
         extra["prior_id"] = pid[:, None]
+        extra["det_frame"] = np.full((len(det_rows), 1), float(self.frame))
         return extra
 
     def update(self, rows, dets, det_rows, model, embedding_momentum=None) -> None:  # type: ignore[override]
@@ -132,8 +162,11 @@ class _PriorBank(TrackBank3D):
         keep_rows = rows[prior_only]
         b2 = self.det_boxes2d[keep_rows].copy()
         sc = self.scores[keep_rows].copy()
+        df = self.det_frame[keep_rows].copy()
         super().update(rows, dets, det_rows, model)
         self.det_boxes2d[keep_rows] = b2
+        rows_df, _ = self._layout["det_frame"]
+        self._f[rows_df, keep_rows] = df
         if self.keep_score:
             self.scores[keep_rows] = sc
 
@@ -153,6 +186,7 @@ class PCTrack(LMOT3D):
         self._fused: FusedDetections | None = None
         self._head_key: tuple | None = None
         self._head: AssociationHead | None = None
+        self._prior_age = 0
         self.history = AgreementHistory()
 
     config: PCTrackConfig  # type: ignore[assignment]
@@ -183,18 +217,23 @@ class PCTrack(LMOT3D):
         """One frame; ``priors`` (or ``stream.at(frame)``) conditions fusion and association."""
         if dets is None:
             dets = Detections.empty(with_3d=True)
+        self.bank.frame = self.frame_count + 1  # the frame LMOT3D's update is about to advance to
+        if not len(dets) and (not len(self.bank) or not self.config.fusion.candidates):
+            # no detections and no candidates (no tracks to extend, candidates never start one; or
+            # candidates off): fusion would change nothing, so the list is not even looked up
+            self._fused = self.bank.current = None
+            return super().update(dets)
         if priors is None and self.stream is not None:
             priors = self.stream.at(self.frame_count, self.config.sigma_growth)
-        if (priors is None or len(priors) == 0 or dets.boxes3d is None
-                or (not len(dets) and (not len(self.bank) or not self.config.fusion.candidates))):
-            # nothing to condition: no priors; or no detections and no candidates (no tracks to
-            # extend, candidates never start one; or candidates off): fusion would change nothing
+        if priors is None or len(priors) == 0 or dets.boxes3d is None:  # nothing to condition on
             self._fused = self.bank.current = None
             return super().update(dets)
         self.bank.keep_score = self.config.keep_score
-        tracked = np.unique(self.bank.classes)  # candidates can only extend existing tracks
+        tc = self.bank.classes  # candidates can only extend existing tracks
+        tracked = tc[:1] if len(tc) and tc.min() == tc.max() else np.unique(tc)
         fused = fuse_priors(dets, priors, self.config.fusion, classes=tracked, history=self.history)
         self._fused = self.bank.current = fused
+        self._prior_age = priors.age
         try:
             return super().update(fused.dets)
         finally:
@@ -211,7 +250,12 @@ class PCTrack(LMOT3D):
         i, j, c, _ = self._pairs(cfg.metric, self._loose, dets, keep.nonzero()[0], predicted)
         if len(i) == 0:
             return np.zeros((0, 2), dtype=np.int64), high.nonzero()[0]
-        giou = 1.0 - c if cfg.metric == "giou3d" else giou3d_pairs(predicted, dets.boxes3d, i, j, cfg.frame)
+        if cfg.metric == "giou3d":
+            giou = 1.0 - c
+        elif cfg.exact_giou:
+            giou = giou3d_pairs(predicted, dets.boxes3d, i, j, cfg.frame)
+        else:
+            giou = aligned_giou_pairs(predicted, dets.boxes3d, i, j, cfg.frame)
         a, b = ground_axes(cfg.frame)
         vel = self.model.velocities(self.bank.x)[:, [a, b]]
         # a prior's velocity is used only once its source id has a record of agreeing with detections
@@ -228,6 +272,11 @@ class PCTrack(LMOT3D):
         logit = head.logits(feats)
         prob = row_softmax(logit, j, n_d, cfg.null_logit)
         ok = prob >= cfg.match_threshold  # eq. 8's row-normalised affinity gates the pairs
+        if (fused.source == SOURCE_PRIOR).any():
+            # a candidate is evidence of existence only if it was measured after the track's last
+            # detection (a list older than the detector's own last sighting adds nothing: with a
+            # delay it would keep tracks alive after the object has gone)
+            ok &= (fused.source[j] != SOURCE_PRIOR) | (self._prior_age < self.frame_count - self.bank.det_frame[i])
         i, j, logit = i[ok], j[ok], logit[ok]
         cost = -logit  # ... and the assignment maximises the summed logits of the admitted pairs
         limit = np.inf
@@ -279,7 +328,8 @@ def training_pairs(config: PCTrackConfig, frames: Sequence[Detections], gt_ids: 
 
     def rec(feats, track_ids, det_rows, fused):
         g = cur_gt[0]
-        det_gt = np.where(fused.det_row[det_rows] >= 0, g[np.maximum(fused.det_row[det_rows], 0)], -1)
+        dr = fused.det_row[det_rows]
+        det_gt = np.append(g, -1)[np.where(dr >= 0, dr, len(g))]  # -1 for candidates (and frames without detections)
         prior_gt = fused.prior_ids[det_rows]  # POLG keeps the ground-truth ids of the objects
         det_gt = np.where((det_gt < 0) & (fused.source[det_rows] == SOURCE_PRIOR), prior_gt, det_gt)
         tg = np.array([track_gt.get(int(t), -2) for t in track_ids], dtype=np.int64)
