@@ -234,3 +234,46 @@ def test_aligned_giou_feature():
         np.testing.assert_allclose(aligned_giou_pairs(t, t, i, i, frame), 1.0)
         a, b = aligned_giou_pairs(t, d, i, i, frame), giou3d_pairs(t, d, i, i, frame)
         assert np.corrcoef(a, b)[0, 1] > 0.99 and (a <= b + 1e-9).all()  # aligned enclosure >= hull
+
+
+def _row_softmax_scatter(logits, det_rows, n_dets, null_logit):
+    top = np.full(n_dets, float(null_logit))
+    np.maximum.at(top, det_rows, logits)
+    e = np.exp(logits - top[det_rows])
+    z = np.exp(null_logit - top) + np.bincount(det_rows, weights=e, minlength=n_dets)
+    return e / z[det_rows]
+
+
+def test_row_softmax_unique_rows_fast_path_bit_identical():
+    rng = np.random.default_rng(5)
+    for k in (1, 2, 7):
+        logits = rng.normal(0, 4, k)
+        rows = rng.permutation(10)[:k]
+        for null in (-4.0, 0.0, 3.0):
+            assert np.array_equal(row_softmax(logits, rows, 10, null), _row_softmax_scatter(logits, rows, 10, null))
+    rows = np.array([0, 0, 1])  # a shared row: the general path
+    logits = np.array([1.0, 2.0, -1.0])
+    assert np.array_equal(row_softmax(logits, rows, 3, -4.0), _row_softmax_scatter(logits, rows, 3, -4.0))
+
+
+def test_pair_features_velocity_paths_agree():
+    """All pairs with a prior velocity (unmasked path) give the masked path's values."""
+    from trackkit.association.prior import FEATURES, PairInputs, pair_features
+
+    rng = np.random.default_rng(2)
+    t, n = 4, 5
+    rows, cols = np.array([0, 1, 2, 3, 1]), np.array([0, 1, 2, 3, 4])
+    def inp(det_vel):
+        return PairInputs(rng_c[0], rng_c[1], rng_c[2], rng_c[3], np.array([1, -1, 2, 3]), rng_c[4], det_vel,
+                          rng_c[5], rng_c[6], np.array([1, 2, -1, 3, 1]), np.ones(n) * 0.5, np.zeros(n), np.ones(n),
+                          np.zeros(len(rows)))
+    rng_c = (rng.normal(size=(t, 2)), rng.normal(size=(t, 2)), rng.uniform(1, 4, (t, 3)), rng.normal(size=t),
+             rng.normal(size=(n, 2)), rng.uniform(1, 4, (n, 3)), rng.normal(size=n))
+    vel = rng.normal(size=(n, 2))
+    full = pair_features(rows, cols, inp(vel))
+    part = vel.copy()
+    part[2] = np.nan
+    masked = pair_features(rows, cols, inp(part))
+    dv, hv = FEATURES.index("dvel"), FEATURES.index("has_vel")
+    keep = cols != 2
+    assert np.array_equal(full[keep], masked[keep]) and (full[:, hv] == 1).all() and masked[2, dv] == 0

@@ -10,6 +10,7 @@ from trackkit.priors.fusion import (
     SOURCE_BOTH,
     SOURCE_DETECTION,
     SOURCE_PRIOR,
+    AgreementHistory,
     FusedDetections,
     PriorFusionConfig,
     fuse_priors,
@@ -209,3 +210,37 @@ def test_calibration_downweights_understated_sigma():
     g = fuse_priors(d, plist([CAR + [1.0, 0, 0, 0, 0, 0, 0]], [2], sigma=0.05, ids=[1]),
                     PriorFusionConfig(calibrate=False), history=h)
     assert f.dets.boxes3d[0, 0] < g.dets.boxes3d[0, 0]  # less pull towards the miscalibrated prior
+
+
+@pytest.mark.parametrize("conflict", [False, True])
+def test_fused_similarity_bit_identical_to_dense(conflict):
+    """The fast paths (reused pre-gated similarity without JV; recomputed after JV) give exactly the
+    dense similarity of the chosen pairs, and the fused boxes match a direct eq. 4 evaluation."""
+    rng = np.random.default_rng(11)
+    m = 12
+    boxes = np.c_[np.arange(m) * 6.0 - 30.0, np.full(m, 1.6), rng.uniform(5, 40, m), np.tile([4.0, 1.7, 1.5], (m, 1)),
+                  rng.uniform(-3, 3, m)]  # 6 m apart: no conflicts unless added
+    pri = boxes + np.c_[rng.normal(0, 0.2, (m, 1)), np.zeros((m, 1)), rng.normal(0, 0.2, (m, 1)),
+                        rng.normal(0, 0.1, (m, 3)), rng.normal(0, 0.2, (m, 1))]
+    if conflict:  # two detections on one prior: JV runs
+        boxes = np.r_[boxes, boxes[:1] + [0.1, 0, 0.1, 0, 0, 0, 0]]
+    priors = plist(pri, [2] * m, sigma=0.3)
+    d = dets_of(boxes, [2] * len(boxes))
+    cfg = PriorFusionConfig(gate=0.05)
+    f = fuse_priors(d, priors, cfg)
+    sim = prior_similarity(d.boxes3d, d.classes, priors, cfg)
+    rows = (f.prior_index[:len(d)] >= 0).nonzero()[0]
+    cols = f.prior_index[rows]
+    assert len(rows) >= m - 1
+    assert np.array_equal(f.similarity[rows], sim[rows, cols])
+
+
+def test_agreement_lookup_dense_fast_path_equals_general():
+    h = AgreementHistory()
+    h.add(np.array([0, 3, 3, 7]))
+    h.add(np.array([3, 7]))
+    ids = np.array([7, 0, 3, 5, 1])
+    fast = h.lookup(ids)  # dense ids only
+    general = h.lookup(np.r_[ids, -1, 1 << 40])[:len(ids)]  # out-of-range ids: the general path
+    assert np.array_equal(fast, general) and fast.dtype == general.dtype
+    np.testing.assert_array_equal(fast, [2, 1, 2, 0, 0])

@@ -143,20 +143,25 @@ def pair_features(rows: np.ndarray, cols: np.ndarray, inp: PairInputs, motion_sc
     f = np.zeros((k, len(FEATURES)))
     if k == 0:
         return f
-    on = np.ones(len(FEATURES), dtype=bool) if active is None else np.asarray(active, dtype=bool)
+    on = [True] * len(FEATURES) if active is None else np.asarray(active, dtype=bool).tolist()
     nr = len(RBF_CENTRES)
-    if on[:1 + nr].any():
+    if any(on[:1 + nr]):
         dc = inp.det_centres[cols] - inp.track_centres[rows]
         d = np.sqrt(dc[:, 0] ** 2 + dc[:, 1] ** 2) / motion_scale
         f[:, 0] = d
-        if on[1:1 + nr].any():
+        if any(on[1:1 + nr]):
             f[:, 1:1 + nr] = np.exp(-2.0 * (d[:, None] - _RBF[None, :]) ** 2)
     o = 1 + nr
     if on[o]:
         f[:, o] = inp.giou
     if on[o + 1] or on[o + 2]:
         has_v = ~np.isnan(inp.det_vel[cols, 0])
-        if has_v.any():
+        nv = np.count_nonzero(has_v)
+        if nv == k:  # every pair has a prior velocity: no masking
+            dd = inp.det_vel[cols] - inp.track_vel[rows]
+            f[:, o + 1] = np.sqrt(dd[:, 0] ** 2 + dd[:, 1] ** 2)
+            f[:, o + 2] = 1.0
+        elif nv:
             dd = inp.det_vel[cols[has_v]] - inp.track_vel[rows[has_v]]
             f[has_v, o + 1] = np.sqrt(dd[:, 0] ** 2 + dd[:, 1] ** 2)
             f[:, o + 2] = has_v
@@ -286,6 +291,11 @@ def row_softmax(logits: np.ndarray, det_rows: np.ndarray, n_dets: int, null_logi
     """Eq. 8 on sparse pairs: ``P(i, j) = exp(l_ij) / (exp(null) + sum_j' exp(l_ij'))`` per detection ``i``."""
     if len(logits) == 0:
         return np.zeros(0)
+    if np.count_nonzero(np.bincount(det_rows)) == len(det_rows):
+        # every detection has one pair (the usual case): the same values without the scatter / gather
+        top1 = np.maximum(logits, float(null_logit))
+        e = np.exp(logits - top1)
+        return e / (np.exp(null_logit - top1) + e)
     top = np.full(n_dets, float(null_logit))
     np.maximum.at(top, det_rows, logits)
     e = np.exp(logits - top[det_rows])

@@ -49,11 +49,16 @@ residuals), so it has not changed a result there; it guards against sources that
 Speed: the similarity is computed densely only for the centre distance and the scale; class and
 size agreement only for the pairs that pass the pre-gate ``d^2 <= -2 ln(min(gate, explain)) s^2``
 (every other factor is <= 1, so no pair outside it can reach either threshold: outputs equal the
-dense computation's). JV runs on the exact dense block of the conflicting rows and columns.
+dense computation's). JV runs on the exact dense block of the conflicting rows and columns; without
+conflicts (the common case) the chosen pairs' similarity and distance are the pre-gated ones, not
+recomputed. At KITTI sizes (a handful of boxes) the cost is NumPy's fixed cost per call, so the hot
+path avoids reductions (``any``/``min``/``max``: ``np.count_nonzero`` instead), ``np.full`` and 2D fancy
+indexing; every such replacement is exact (the PC-Track outputs are bit-identical).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -158,7 +163,7 @@ class AgreementHistory:
 
     def add_residuals(self, e: np.ndarray, decay: float) -> None:
         """Decay the residual sums by ``decay`` (one frame) and add this frame's normalised residuals."""
-        self.res_sum = decay * self.res_sum + float(np.sum(e))
+        self.res_sum = decay * self.res_sum + float(np.add.reduce(e))  # np.sum's value without its wrapper
         self.res_n = decay * self.res_n + len(e)
 
     def reset(self) -> None:
@@ -181,8 +186,11 @@ class AgreementHistory:
         nd = len(self._dense)
         if len(ids) == 0 or (nd == 0 and len(self._ids) == 0):
             return np.zeros(len(ids), dtype=np.int64)
-        inside = (ids >= 0) & (ids < nd)
-        out = np.where(inside, self._dense[np.where(inside, ids, 0)], 0) if nd else np.zeros(len(ids), dtype=np.int64)
+        inside = ids.astype(np.uint64) < nd  # 0 <= id < nd (negative ids wrap to large unsigned values)
+        if np.count_nonzero(inside) == len(ids):  # the usual case: every id in the dense range
+            out = self._dense[ids]
+        else:
+            out = np.where(inside, self._dense[np.where(inside, ids, 0)], 0) if nd else np.zeros(len(ids), dtype=np.int64)
         if len(self._ids):
             k = np.minimum(np.searchsorted(self._ids, ids), len(self._ids) - 1)
             out = np.where(self._ids[k] == ids, self._hits[k], out)
@@ -195,6 +203,9 @@ class AgreementHistory:
         """One more hit for each (distinct, >= 0) id in ``ids``."""
         ids = np.asarray(ids, dtype=np.int64)
         if len(ids) == 0:
+            return
+        if np.count_nonzero(ids.astype(np.uint64) < min(len(self._dense), self.DENSE_MAX)) == len(ids):  # no growth
+            self._dense[ids] += 1  # buffered: a repeated id counts once
             return
         lo, hi = ids.min(), ids.max()
         if lo >= 0 and hi < self.DENSE_MAX:
@@ -287,8 +298,8 @@ def _pair_sim(d2: np.ndarray, s2: np.ndarray, dcls: np.ndarray, pcls: np.ndarray
     sim = np.exp(-0.5 * d2 / np.maximum(s2, 1e-12))
     if cfg.class_mismatch != 1.0:
         sim *= np.where(dcls == pcls, 1.0, cfg.class_mismatch)
-    ld, lp = np.log(np.maximum(dsize, 1e-6)), np.log(np.maximum(psize, 1e-6))
-    logr = np.abs(ld[..., 0] - lp[..., 0]) + np.abs(ld[..., 1] - lp[..., 1]) + np.abs(ld[..., 2] - lp[..., 2])
+    x = np.abs(np.log(np.maximum(dsize, 1e-6)) - np.log(np.maximum(psize, 1e-6)))
+    logr = x[..., 0] + x[..., 1] + x[..., 2]  # explicit left-to-right sum (a reduction may associate differently)
     sim *= np.exp(-logr / cfg.size_scale)
     return sim
 
@@ -315,8 +326,8 @@ def _gated_similarity(d: np.ndarray, dc: np.ndarray, priors: ObjectList, cfg: Pr
 
     Pre-gate: every factor of ``sim`` but the Gaussian is <= 1, so ``sim >= floor`` needs
     ``d^2 <= -2 ln(floor) s^2`` (one dense distance test, with a margin against rounding); class and
-    size agreement are computed for the gated pairs only. Returns ``(rows, cols, sim, d2, s2)``
-    (``d2``/``s2`` dense, for :func:`_block_similarity`).
+    size agreement are computed for the gated pairs only. Returns ``(rows, cols, sim, d2, s2, sigma_det^2,
+    d2 of the gated pairs)`` (``d2``/``s2`` dense, for the JV block).
     """
     p = priors.boxes3d
     a, b = ground_axes(cfg.frame)
@@ -325,12 +336,19 @@ def _gated_similarity(d: np.ndarray, dc: np.ndarray, priors: ObjectList, cfg: Pr
     d2 = dx * dx + dz * dz
     sd, sp = _scales(d, p, priors.sigma, cfg)
     s2 = sd[:, None] + sp
-    if floor > 0:
-        r, c = (d2 <= (-2.0 * np.log(floor) * (1.0 + 1e-9)) * np.maximum(s2, 1e-12)).nonzero()
-    else:
-        r, c = np.indices(d2.shape).reshape(2, -1)
-    sim = _pair_sim(d2[r, c], s2[r, c], dc[r], priors.classes[c], d[r, 3:6], p[c, 3:6], cfg)
-    return r, c, sim, d2, s2, sd
+    # flat indices (row-major, as nonzero) and 1D takes: cheaper than 2D fancy indexing at these sizes
+    k = (d2 <= _gate_factor(floor) * np.maximum(s2, 1e-12)).ravel().nonzero()[0] if floor > 0 else np.arange(d2.size)
+    r = k // d2.shape[1]
+    c = k - r * d2.shape[1]
+    d2k = d2.take(k)
+    sim = _pair_sim(d2k, s2.take(k), dc[r], priors.classes[c], d[r, 3:6], p[c, 3:6], cfg)
+    return r, c, sim, d2, s2, sd, d2k
+
+
+@lru_cache(maxsize=32)
+def _gate_factor(floor: float) -> float:
+    """``-2 ln(floor)`` with the pre-gate's rounding margin (cached: one value per config)."""
+    return -2.0 * np.log(floor) * (1.0 + 1e-9)
 
 
 def prior_reliability(priors: ObjectList, cfg: PriorFusionConfig | None = None, kappa: float = 1.0) -> np.ndarray:
@@ -343,6 +361,13 @@ def prior_reliability(priors: ObjectList, cfg: PriorFusionConfig | None = None, 
     return r
 
 
+def _filled(shape, value, dtype) -> np.ndarray:
+    """``np.full`` without its Python-level overhead (a measurable cost per call at these sizes)."""
+    a = np.empty(shape, dtype=dtype)
+    a.fill(value)
+    return a
+
+
 def _new_detections(boxes, scores, classes, embeddings, boxes3d, index, has_2d) -> Detections:
     """Detections from arrays already checked (fusion output of validated inputs), without re-validation."""
     det = object.__new__(Detections)
@@ -351,21 +376,23 @@ def _new_detections(boxes, scores, classes, embeddings, boxes3d, index, has_2d) 
     return det
 
 
-def _assign(r: np.ndarray, c: np.ndarray, s: np.ndarray, gate: float, block) -> tuple[np.ndarray, np.ndarray]:
+def _assign(r: np.ndarray, c: np.ndarray, s: np.ndarray, gate: float, block
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """One-to-one pairs with ``sim >= gate`` maximising the total similarity (JV on the dense block of the
     rows and columns of the admissible pairs, ``block(rows, cols)``; skipped when the admissible pairs
-    do not conflict, the common case)."""
+    do not conflict, the common case). Returns ``(rows, cols, sel)``: ``sel`` the mask of the chosen
+    pairs among the inputs when no JV ran, else None (the caller recomputes their similarity)."""
     ok = s >= gate
     r, c = r[ok], c[ok]
     if len(r) < 2:
-        return r, c
-    if np.bincount(r).max() == 1 and np.bincount(c).max() == 1:
-        return r, c
+        return r, c, ok
+    if np.count_nonzero(np.bincount(r)) == len(r) and np.count_nonzero(np.bincount(c)) == len(c):  # all distinct
+        return r, c, ok
     rows, cols = np.unique(r), np.unique(c)
     sub = block(rows, cols)
     a, b = linear_sum_assignment(1.0 - sub)
     keep = sub[a, b] >= gate
-    return rows[a[keep]], cols[b[keep]]
+    return rows[a[keep]], cols[b[keep]], None
 
 
 def fuse_priors(dets: Detections, priors: ObjectList | None, cfg: PriorFusionConfig | None = None,
@@ -388,7 +415,7 @@ def fuse_priors(dets: Detections, priors: ObjectList | None, cfg: PriorFusionCon
     floor = min(cfg.gate, cfg.explain) if cfg.candidates else cfg.gate
     e = np.zeros(0, dtype=np.int64)
     if n:
-        gr, gc, gs, d2, s2, sdet2 = _gated_similarity(d, dc, priors, cfg, floor)
+        gr, gc, gs, d2, s2, sdet2, gd2 = _gated_similarity(d, dc, priors, cfg, floor)
     else:
         gr, gc, gs = e, e, np.zeros(0)
     p = priors.boxes3d
@@ -403,17 +430,21 @@ def fuse_priors(dets: Detections, priors: ObjectList | None, cfg: PriorFusionCon
     agree = None if history is None else history.factor(priors.ids, cfg.agree_tau)
     if agree is not None:
         rel = rel * agree
-    p_idx = np.full(n, -1, dtype=np.int64)
+    p_idx = _filled(n, -1, np.int64)
     boxes = d
     scores = dets.scores
     simil = np.zeros(n)
     reli = np.zeros(n)
     agr = np.zeros(n)
     agree_all = np.ones(m) if agree is None else agree
-    r, c = _assign(gr, gc, gs, cfg.gate, block) if len(gr) else (e, e)
+    r, c, sel = _assign(gr, gc, gs, cfg.gate, block) if len(gr) else (e, e, None)
     if len(r):
         boxes = boxes.copy()
-        s = _pair_sim(d2[r, c], s2[r, c], dc[r], priors.classes[c], d[r, 3:6], p[c, 3:6], cfg)
+        if sel is None:  # JV ran: the exact similarity of the chosen pairs
+            s = _pair_sim(d2[r, c], s2[r, c], dc[r], priors.classes[c], d[r, 3:6], p[c, 3:6], cfg)
+            d2rc = d2[r, c]
+        else:  # no conflicts: the chosen pairs are gated pairs, their similarity is already known
+            s, d2rc = gs[sel], gd2[sel]
         pb = p[c]
         db = boxes[r]
         wd = cfg.alpha / sdet2[r]
@@ -440,37 +471,38 @@ def fuse_priors(dets: Detections, priors: ObjectList | None, cfg: PriorFusionCon
     if history is not None and len(r):
         history.add(priors.ids[c])
         if cfg.calibrate:
-            history.add_residuals(np.minimum(d2[r, c] / (2.0 * (sdet2[r] + var_p)), cfg.calib_clip), cfg.calib_decay)
+            history.add_residuals(np.minimum(d2rc / (2.0 * (sdet2[r] + var_p)), cfg.calib_clip), cfg.calib_decay)
     elif history is not None and cfg.calibrate:
         history.add_residuals(np.zeros(0), cfg.calib_decay)
-    source = np.where(p_idx >= 0, SOURCE_BOTH, SOURCE_DETECTION).astype(np.int8)
+    source = np.zeros(n, dtype=np.int8)  # SOURCE_DETECTION
+    source[r] = SOURCE_BOTH
     cand = np.zeros(0, dtype=np.int64)
     if cfg.candidates:
         keep = rel >= cfg.min_reliability
         keep[gc[gs >= cfg.explain]] = False  # explained: some detection has sim >= explain
         keep[c] = False
-        if classes is not None:
-            cl = np.asarray(classes, dtype=np.int64).reshape(-1)
-            keep &= (priors.classes[:, None] == cl[None, :]).any(axis=1)
         cand = keep.nonzero()[0]
+        if classes is not None and len(cand):  # the class filter on the (few) candidates only
+            cl = np.asarray(classes, dtype=np.int64).reshape(-1)
+            cand = cand[(priors.classes[cand][:, None] == cl[None, :]).any(axis=1)]
     k = len(cand)
-    vel = np.full((n + k, 2), np.nan)
+    vel = _filled((n + k, 2), np.nan, np.float64)
     vel[r] = priors.velocities[c]
     all_idx = np.concatenate([p_idx, cand])
-    pids = np.full(n + k, -1, dtype=np.int64)
+    pids = _filled(n + k, -1, np.int64)
     pids[r] = priors.ids[c]
     if k:
         vel[n:] = priors.velocities[cand]
         pids[n:] = priors.ids[cand]
         out = _new_detections(np.concatenate([dets.boxes, np.zeros((k, 4))]),
-                              np.concatenate([scores, np.full(k, cfg.prior_score)]),
+                              np.concatenate([scores, _filled(k, cfg.prior_score, np.float64)]),
                               np.concatenate([dets.classes, priors.classes[cand]]),
                               None if dets.embeddings is None else np.concatenate(
                                   [dets.embeddings, np.zeros((k, dets.embeddings.shape[1]))]),
                               np.concatenate([boxes, priors.boxes3d[cand]]),
                               np.concatenate([dets.index, -2 - cand]), dets.has_2d)
-        source = np.concatenate([source, np.full(k, SOURCE_PRIOR, dtype=np.int8)])
-        det_row = np.concatenate([np.arange(n, dtype=np.int64), np.full(k, -1, dtype=np.int64)])
+        source = np.concatenate([source, _filled(k, SOURCE_PRIOR, np.int8)])
+        det_row = np.concatenate([np.arange(n, dtype=np.int64), _filled(k, -1, np.int64)])
         simil = np.concatenate([simil, np.ones(k)])
         reli = np.concatenate([reli, rel[cand]])
         agr = np.concatenate([agr, agree_all[cand]])

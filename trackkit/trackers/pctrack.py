@@ -150,12 +150,14 @@ class _PriorBank(TrackBank3D):
         cur = self.current
         pid = (np.full(len(det_rows), -1.0) if cur is None else cur.prior_ids[det_rows].astype(np.float64))
         extra["prior_id"] = pid[:, None]
-        extra["det_frame"] = np.full((len(det_rows), 1), float(self.frame))
+        df = np.empty((len(det_rows), 1))
+        df.fill(float(self.frame))
+        extra["det_frame"] = df
         return extra
 
     def update(self, rows, dets, det_rows, model, embedding_momentum=None) -> None:  # type: ignore[override]
         cur = self.current
-        if cur is None or rows.size == 0 or not (cur.source[det_rows] == SOURCE_PRIOR).any():
+        if cur is None or rows.size == 0 or not np.count_nonzero(cur.source[det_rows] == SOURCE_PRIOR):
             super().update(rows, dets, det_rows, model)
             return
         prior_only = cur.source[det_rows] == SOURCE_PRIOR
@@ -229,9 +231,9 @@ class PCTrack(LMOT3D):
             self._fused = self.bank.current = None
             return super().update(dets)
         self.bank.keep_score = self.config.keep_score
-        tc = self.bank.classes  # candidates can only extend existing tracks
-        tracked = tc[:1] if len(tc) and tc.min() == tc.max() else np.unique(tc)
-        fused = fuse_priors(dets, priors, self.config.fusion, classes=tracked, history=self.history)
+        # candidates can only extend existing tracks: restricted to the tracked classes (the track
+        # classes themselves; repeats do not change the restriction)
+        fused = fuse_priors(dets, priors, self.config.fusion, classes=self.bank.classes, history=self.history)
         self._fused = self.bank.current = fused
         self._prior_age = priors.age
         try:
@@ -257,13 +259,15 @@ class PCTrack(LMOT3D):
         else:
             giou = aligned_giou_pairs(predicted, dets.boxes3d, i, j, cfg.frame)
         a, b = ground_axes(cfg.frame)
-        vel = self.model.velocities(self.bank.x)[:, [a, b]]
+        gp = slice(a, b + 1, b - a)  # the ground-plane columns as a view (a < b), not a fancy-index copy
+        vel = self.model.velocities(self.bank.x)[:, gp]
         # a prior's velocity is used only once its source id has a record of agreeing with detections
         det_vel = np.where((fused.agreement >= 0.5)[:, None], fused.velocities, np.nan)
-        inp = PairInputs(predicted[:, [a, b]], vel, predicted[:, 3:6], predicted[:, 6], self.bank.prior_id,
-                         dets.boxes3d[:, [a, b]], det_vel, dets.boxes3d[:, 3:6], dets.boxes3d[:, 6],
+        prior_only = fused.source == SOURCE_PRIOR
+        inp = PairInputs(predicted[:, gp], vel, predicted[:, 3:6], predicted[:, 6], self.bank.prior_id,
+                         dets.boxes3d[:, gp], det_vel, dets.boxes3d[:, 3:6], dets.boxes3d[:, 6],
                          fused.prior_ids, fused.similarity * (fused.source == 2),
-                         (fused.source == SOURCE_PRIOR).astype(np.float64), dets.scores, giou)
+                         prior_only.astype(np.float64), dets.scores, giou)
         head = self.head
         feats = pair_features(i, j, inp, head.motion_scale,
                               None if self.recorder is not None else head.active)
@@ -272,7 +276,7 @@ class PCTrack(LMOT3D):
         logit = head.logits(feats)
         prob = row_softmax(logit, j, n_d, cfg.null_logit)
         ok = prob >= cfg.match_threshold  # eq. 8's row-normalised affinity gates the pairs
-        if (fused.source == SOURCE_PRIOR).any():
+        if np.count_nonzero(prior_only):
             # a candidate is evidence of existence only if it was measured after the track's last
             # detection (a list older than the detector's own last sighting adds nothing: with a
             # delay it would keep tracks alive after the object has gone)
@@ -287,7 +291,7 @@ class PCTrack(LMOT3D):
         t_free[p1[:, 0]] = False
         d_free[p1[:, 1]] = False
         s2 = t_free[i] & d_free[j]
-        if not s2.any():
+        if not np.count_nonzero(s2):
             return p1, (d_free & high).nonzero()[0]
         p2, _, _ = match_pairs(i[s2], j[s2], cost[s2], n_t, n_d, limit, cfg.matcher)
         d_free[p2[:, 1]] = False
