@@ -108,6 +108,28 @@ class LMOT3DConfig:
                    matcher="greedy", min_hits=1, max_age=3, report_lost=0, frame=frame)
 
 
+def cascade_pairs(i: np.ndarray, j: np.ndarray, cost: np.ndarray, high: np.ndarray, keep: np.ndarray,
+                  n_t: int, n_d: int, limit_high: float, limit_low: float, matcher: str):
+    """LMOT's two stages on admissible ``(track i, detection j, cost)`` pairs (seed 002 §III-E).
+
+    Stage 1 matches the confident detections (``high``) against all tracks under ``limit_high``;
+    stage 2 the other kept detections and the confident leftovers against the tracks left over,
+    under ``limit_low``. Returns ``(pairs (K, 2), unmatched confident detection rows)``.
+    """
+    s1 = high[j]
+    p1, _, _ = match_pairs(i[s1], j[s1], cost[s1], n_t, n_d, limit_high, matcher)
+    t_free = np.ones(n_t, dtype=bool)
+    d_free = keep.copy()
+    t_free[p1[:, 0]] = False
+    d_free[p1[:, 1]] = False
+    s2 = t_free[i] & d_free[j]
+    if not np.count_nonzero(s2):  # cheaper than .any() on the few pairs of a frame
+        return p1, (d_free & high).nonzero()[0]
+    p2, _, _ = match_pairs(i[s2], j[s2], cost[s2], n_t, n_d, limit_low, matcher)
+    d_free[p2[:, 1]] = False
+    return np.concatenate([p1, p2]), (d_free & high).nonzero()[0]
+
+
 class LMOT3D(Tracker3D):
     """3D tracker with LMOT's two-stage score cascade, composed from the shared core."""
 
@@ -129,21 +151,8 @@ class LMOT3D(Tracker3D):
         high = keep & (dets.scores >= cfg.high_score)
         # the admissible pairs once, at the looser threshold; each stage applies its own limit
         i, j, c, _ = self._pairs(cfg.metric, self._loose, dets, keep.nonzero()[0], predicted)
-        # stage 1: confident detections against all tracks
-        s1 = high[j]
-        p1, _, _ = match_pairs(i[s1], j[s1], c[s1], n_t, n_d, self._limit(cfg.threshold_high), cfg.matcher)
-        # stage 2: the other detections and confident leftovers against the tracks left over
-        t_free = np.ones(n_t, dtype=bool)
-        d_free = keep.copy()
-        t_free[p1[:, 0]] = False
-        d_free[p1[:, 1]] = False
-        s2 = t_free[i] & d_free[j]
-        if not s2.any():
-            return p1, (d_free & high).nonzero()[0]
-        p2, _, _ = match_pairs(i[s2], j[s2], c[s2], n_t, n_d, self._limit(cfg.threshold_low), cfg.matcher)
-        d_free[p2[:, 1]] = False
-        pairs = np.concatenate([p1, p2])
-        return pairs, (d_free & high).nonzero()[0]
+        return cascade_pairs(i, j, c, high, keep, n_t, n_d, self._limit(cfg.threshold_high),
+                             self._limit(cfg.threshold_low), cfg.matcher)
 
     def _limit(self, threshold: float) -> float:
         return float(threshold) if self.config.metric == "dist3d" else 1.0 - float(threshold)

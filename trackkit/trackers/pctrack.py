@@ -55,8 +55,8 @@ from ..motion.kalman3d import BlockBox3DModel, Box3DModel
 from ..priors.fusion import SOURCE_PRIOR, AgreementHistory, FusedDetections, PriorFusionConfig, fuse_priors
 from ..priors.objects import ObjectList, ObjectListStream, ground_axes
 from . import register_tracker
-from .ab3d import TrackBank3D, match_pairs
-from .lmot3d import LMOT3D, LMOT3DConfig
+from .ab3d import TrackBank3D
+from .lmot3d import LMOT3D, LMOT3DConfig, cascade_pairs
 
 __all__ = ["PCTrack", "PCTrackConfig", "detection_gt_ids", "fit_pctrack_head", "training_pairs"]
 
@@ -283,19 +283,7 @@ class PCTrack(LMOT3D):
             ok &= (fused.source[j] != SOURCE_PRIOR) | (self._prior_age < self.frame_count - self.bank.det_frame[i])
         i, j, logit = i[ok], j[ok], logit[ok]
         cost = -logit  # ... and the assignment maximises the summed logits of the admitted pairs
-        limit = np.inf
-        s1 = high[j]
-        p1, _, _ = match_pairs(i[s1], j[s1], cost[s1], n_t, n_d, limit, cfg.matcher)
-        t_free = np.ones(n_t, dtype=bool)
-        d_free = keep.copy()
-        t_free[p1[:, 0]] = False
-        d_free[p1[:, 1]] = False
-        s2 = t_free[i] & d_free[j]
-        if not np.count_nonzero(s2):
-            return p1, (d_free & high).nonzero()[0]
-        p2, _, _ = match_pairs(i[s2], j[s2], cost[s2], n_t, n_d, limit, cfg.matcher)
-        d_free[p2[:, 1]] = False
-        return np.concatenate([p1, p2]), (d_free & high).nonzero()[0]
+        return cascade_pairs(i, j, cost, high, keep, n_t, n_d, np.inf, np.inf, cfg.matcher)
 
 
 def detection_gt_ids(frames: Sequence[Detections], labels, class_id: int, max_dist: float = 1.5,
