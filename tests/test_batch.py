@@ -71,9 +71,9 @@ def test_batch_failure_names_sequence_keeps_others(mot15_root, tmp_path, capsys)
 
 
 def test_batch_errors_before_work(mot15_root, tmp_path, capsys):
-    assert main(["batch", str(mot15_root), "-o", str(tmp_path / "o"), "--set", "nope=1"]) == 1
+    assert main(["batch", str(mot15_root), "-o", str(tmp_path / "o"), "--set", "nope=1"]) == 2
     assert "nope" in capsys.readouterr().err
-    assert main(["batch", str(tmp_path / "missing"), "-o", str(tmp_path / "o")]) == 1
+    assert main(["batch", str(tmp_path / "missing"), "-o", str(tmp_path / "o")]) == 2
     assert not (tmp_path / "o").exists()
 
 
@@ -138,7 +138,7 @@ def test_batch_scheduler_unreachable(tmp_path, capsys):
     (tmp_path / "root" / "A").mkdir(parents=True)
     (tmp_path / "root" / "A" / "det.txt").write_text("1,-1,10,10,20,20,0.9,-1,-1,-1\n")
     code = main(["batch", str(tmp_path / "root"), "-o", str(tmp_path / "o"), "--scheduler", "tcp://127.0.0.1:9"])
-    assert code == 1
+    assert code == 2
     assert "scheduler" in capsys.readouterr().err
 
 

@@ -36,13 +36,13 @@ def test_bad_setting_and_bad_file_give_clear_errors_and_no_output(tmp_path, caps
     det = tmp_path / "det.txt"
     det.write_text("1,-1,10,20,30,40,0.9\n2,-1,10,20,30\n")
     out = tmp_path / "out.txt"
-    assert main(["track", str(det), "-o", str(out)]) == 1
+    assert main(["track", str(det), "-o", str(out)]) == 2
     err = capsys.readouterr().err
     assert f"{det}:2: h:" in err and not out.exists()
     det.write_text("1,-1,10,20,30,40,0.9\n")
-    assert main(["track", str(det), "-o", str(out), "--set", "bogus=1"]) == 1
+    assert main(["track", str(det), "-o", str(out), "--set", "bogus=1"]) == 2
     assert "bogus" in capsys.readouterr().err and not out.exists()
-    assert main(["track", str(det), "-o", str(out), "--set", "max_age=ten"]) == 1
+    assert main(["track", str(det), "-o", str(out), "--set", "max_age=ten"]) == 2
     assert "max_age" in capsys.readouterr().err and not out.exists()
 
 
@@ -50,7 +50,7 @@ def test_empty_detection_file_is_an_error_unless_allowed(tmp_path, capsys):
     det = tmp_path / "det.txt"
     det.write_text("")
     out = tmp_path / "out.txt"
-    assert main(["track", str(det), "-o", str(out)]) == 1
+    assert main(["track", str(det), "-o", str(out)]) == 2
     assert "empty" in capsys.readouterr().err and not out.exists()
     assert main(["track", str(det), "-o", str(out), "--allow-empty"]) == 0
     assert out.read_text() == ""

@@ -19,7 +19,7 @@ def test_os_faults_are_one_line(monkeypatch, capsys, exc, expected):
 
     parser = cli.build_parser()
     monkeypatch.setattr(cli, "build_parser", lambda: _with_func(parser, boom))
-    assert main(["trackers"]) == 1
+    assert main(["trackers"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("trackkit trackers: error: ") and expected in err
     assert "Traceback" not in err and err.count("\n") == 1
@@ -47,5 +47,5 @@ def test_output_directory_given_for_a_file(tmp_path, capsys):
     det = tmp_path / "det.txt"
     det.write_text("1,-1,10,10,20,20,0.9\n")
     (tmp_path / "out.txt").mkdir()
-    assert main(["track", str(det), "-o", str(tmp_path / "out.txt")]) == 1
+    assert main(["track", str(det), "-o", str(tmp_path / "out.txt")]) == 2
     assert "output path is a directory" in capsys.readouterr().err

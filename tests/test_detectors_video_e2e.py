@@ -113,7 +113,7 @@ def test_trackkit_track_cli_on_frames_dir(scene, models, tmp_path):
     # a bad model path is reported as an error naming the file, and no output is written
     bad = tmp_path / "none.txt"
     assert main(["track", "--video", str(scene["video"]), "--model", str(tmp_path / "nope.onnx"),
-                 "-o", str(bad)]) == 1
+                 "-o", str(bad)]) == 2
     assert not bad.exists()
 
 

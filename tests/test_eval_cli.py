@@ -58,7 +58,7 @@ def test_seqmap_and_file_mode_agree(mot15_root, results, tmp_path):
 
 def test_missing_result_file_is_an_error(mot15_root, results, capsys):
     rc = main(["eval", "--gt", str(mot15_root), "--pred", str(results), "--seqs", "ETH-Bahnhof", "--quiet"])
-    assert rc == 1
+    assert rc == 2
     assert "ETH-Bahnhof" in capsys.readouterr().err
 
 

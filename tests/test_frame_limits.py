@@ -20,7 +20,7 @@ def test_mot_file_with_one_stray_frame(tmp_path, capsys):
     with pytest.raises(InputError, match=r"det.txt:3: frame: frame 5000000 is beyond the frame limit 1,000,000"):
         read_mot(det)
     t0 = time.perf_counter()
-    assert main(["track", str(det), "-o", str(tmp_path / "out.txt")]) == 1
+    assert main(["track", str(det), "-o", str(tmp_path / "out.txt")]) == 2
     assert time.perf_counter() - t0 < 30
     assert "beyond the frame limit" in capsys.readouterr().err
     assert not (tmp_path / "out.txt").exists()

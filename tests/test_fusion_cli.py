@@ -77,14 +77,14 @@ def test_union_and_intersection_cli(results, mot15_root):
 def test_cli_errors(results, tmp_path, capsys):
     _, paths = results
     a, b = str(paths["sort", SEQS[0]]), str(paths["lmot", SEQS[0]])
-    assert main(["fuse", a, b, "-o", str(tmp_path / "x.txt"), "--method", "svm-union"]) == 1
+    assert main(["fuse", a, b, "-o", str(tmp_path / "x.txt"), "--method", "svm-union"]) == 2
     assert "--model" in capsys.readouterr().err
     bad = tmp_path / "bad.txt"
     bad.write_text("1,1,10,10,5\n")
-    assert main(["fuse", a, str(bad), "-o", str(tmp_path / "y.txt"), "--method", "union"]) == 1
+    assert main(["fuse", a, str(bad), "-o", str(tmp_path / "y.txt"), "--method", "union"]) == 2
     assert "bad.txt:1" in capsys.readouterr().err
     assert not (tmp_path / "y.txt").exists()
-    assert main(["fp-train", "--pred", a, "--gt", a, b, "-o", str(tmp_path / "m.npz")]) == 1
+    assert main(["fp-train", "--pred", a, "--gt", a, b, "-o", str(tmp_path / "m.npz")]) == 2
 
 
 def test_track_feature_model_through_cli(results, mot15_root):

@@ -260,14 +260,14 @@ def test_cli_errors_leave_no_output(small_labels, tmp_path, capsys):
     bad = small_labels.parent / "0043.txt"
     bad.write_text(label_line(0, 0, "Car", 0.0, 1.6, 10.0) + "1 0 Car 0 0 0 10 10 50 50 1.5 1.8\n")
     out = tmp_path / "out"
-    assert main(["priors", "generate", "--gt", str(small_labels.parent), "-o", str(out)]) == 1
+    assert main(["priors", "generate", "--gt", str(small_labels.parent), "-o", str(out)]) == 2
     err = capsys.readouterr().err
     assert f"{bad}:2: l:" in err and not out.exists()  # 0042 was fine but nothing is written
     assert main(["priors", "generate", "--gt", str(small_labels), "-o", str(tmp_path / "x.csv"),
-                 "--drop", "1.5"]) == 1
+                 "--drop", "1.5"]) == 2
     assert "drop: " in capsys.readouterr().err and not (tmp_path / "x.csv").exists()
-    assert main(["priors", "generate", "--gt", str(small_labels), "-o", str(tmp_path / "x.txt")]) == 1
+    assert main(["priors", "generate", "--gt", str(small_labels), "-o", str(tmp_path / "x.txt")]) == 2
     assert "-o must be a .csv or .json file" in capsys.readouterr().err
     assert main(["priors", "generate", "--gt", str(small_labels.parent), "-o", str(out),
-                 "--seqs", "9999"]) == 1
+                 "--seqs", "9999"]) == 2
     assert "9999" in capsys.readouterr().err and not out.exists()

@@ -41,7 +41,7 @@ def test_kitti_track_then_eval_pair_runs_as_written(tmp_path, kitti_root, monkey
 def test_kitti_eval_without_seqs_names_the_missing_results(tmp_path, kitti_root, capsys):
     out = tmp_path / "res"
     assert main(["track", "--format", "kitti", str(kitti_root / "train"), "-o", str(out), "--seqs", "0000"]) == 0
-    assert main(["eval", "--format", "kitti", "--gt", str(kitti_root / "train" / "label"), "--pred", str(out)]) == 1
+    assert main(["eval", "--format", "kitti", "--gt", str(kitti_root / "train" / "label"), "--pred", str(out)]) == 2
     err = capsys.readouterr().err
     assert "no result file for 9 of the 10 labelled sequences" in err and "--seqs 0000" in err
 

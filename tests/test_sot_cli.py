@@ -94,11 +94,11 @@ def test_mini_root_tracks_perfectly(tmp_path, capsys):
 def test_bad_input_writes_nothing(tmp_path, capsys):
     root = _mini_root(tmp_path, short=True)
     out = tmp_path / "out"
-    assert main(["sot", str(root), "--classes", "Pedestrian", "-o", str(out), "--no-progress"]) == 1
+    assert main(["sot", str(root), "--classes", "Pedestrian", "-o", str(out), "--no-progress"]) == 2
     err = capsys.readouterr().err
     assert "pointrcnn_Pedestrian/0000.txt:4: frame: candidate file is shorter than the sequence" in err
     assert not out.exists()
-    assert main(["sot", str(root), "--seqs", "0009", "-o", str(out)]) == 1
+    assert main(["sot", str(root), "--seqs", "0009", "-o", str(out)]) == 2
     assert "0009.txt" in capsys.readouterr().err and not out.exists()
 
 
@@ -116,7 +116,7 @@ def test_failure_while_writing_leaves_out_untouched(tmp_path, monkeypatch, capsy
         return write_sot_file(path, *a, **kw)
 
     monkeypatch.setattr("trackkit.cli.sot.write_sot_file", flaky)
-    assert main(["sot", str(root), "--classes", "Pedestrian", "-o", str(out), "--no-progress"]) == 1
+    assert main(["sot", str(root), "--classes", "Pedestrian", "-o", str(out), "--no-progress"]) == 2
     assert "disk full" in capsys.readouterr().err                                 # one line, no traceback
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out", "root"]        # staging folder removed
     assert [p.name for p in out.iterdir()] == ["keep.txt"]
@@ -128,7 +128,7 @@ def test_eval_sot_missing_prediction_names_the_file(tmp_path, capsys):
     for name in ("0000_Pedestrian_1.txt", "0000_Cyclist_4.txt"):
         write_sot_file(gt / name, [0, 1, 2], boxes, states=["gt"] * 3)
     write_sot_file(pred / "0000_Pedestrian_1.txt", [0, 1], boxes[:2] + [0.3, 0, 0, 0, 0, 0, 0])
-    assert main(["eval", "--format", "sot", "--gt", str(gt), "--pred", str(pred)]) == 1
+    assert main(["eval", "--format", "sot", "--gt", str(gt), "--pred", str(pred)]) == 2
     err = capsys.readouterr().err
     assert f"{pred / '0000_Cyclist_4.txt'}: no prediction for ground-truth tracklet 0000_Cyclist_4.txt" in err
     # with the class filter the missing one is not needed; frame 2 has no prediction row: counted, scored as a miss
@@ -137,5 +137,5 @@ def test_eval_sot_missing_prediction_names_the_file(tmp_path, capsys):
                  "--score-first", "--json", str(js)]) == 0
     row = json.loads(js.read_text())["combined"]
     assert (row["frames"], row["tracklets"], row["missing"]) == (3, 1, 1)
-    assert main(["eval", "--format", "sot", "--gt", str(tmp_path / "nope"), "--pred", str(pred)]) == 1
+    assert main(["eval", "--format", "sot", "--gt", str(tmp_path / "nope"), "--pred", str(pred)]) == 2
     assert "not a folder" in capsys.readouterr().err

@@ -61,7 +61,7 @@ def test_cli_lists_all_and_json_round_trips(capsys):
 
 
 def test_cli_unknown_tracker_is_an_error(capsys):
-    assert main(["trackers", "nope"]) == 1
+    assert main(["trackers", "nope"]) == 2
     assert "unknown tracker 'nope'" in capsys.readouterr().err
 
 

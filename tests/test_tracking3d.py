@@ -169,7 +169,7 @@ def test_cli_track_kitti_file_and_root(kitti_root, tmp_path):
     bad.write_text("0,2,1,2,3\n")
     r = subprocess.run([sys.executable, "-m", "trackkit", "track", "--format", "kitti", str(bad), "-o",
                         str(tmp_path / "x.txt")], capture_output=True, text=True, check=False)
-    assert r.returncode == 1 and f"{bad}:1:" in r.stderr
+    assert r.returncode == 2 and f"{bad}:1:" in r.stderr
 
 
 _TRACK_FIELDS = ("ids", "boxes", "scores", "classes", "states", "det_index", "boxes3d", "velocities")
@@ -275,4 +275,4 @@ def test_cli_batch_writes_the_same_result_files(kitti_root, tmp_path):
     r = subprocess.run([sys.executable, "-m", "trackkit", "track", "--format", "kitti",
                         str(root / "pointrcnn_Car" / "0000.txt"), "-o", str(tmp_path / "x.txt"), "--batch"],
                        capture_output=True, text=True, check=False)
-    assert r.returncode == 1 and "--batch needs a KITTI root" in r.stderr
+    assert r.returncode == 2 and "--batch needs a KITTI root" in r.stderr

@@ -100,7 +100,7 @@ def test_viz_cli_frames_and_video(kitti_root, tmp_path):
     assert ok and first.shape == (drawn.shape[0] + drawn.shape[0] % 2, drawn.shape[1], 3)
     np.testing.assert_array_equal(first[:drawn.shape[0]], drawn)
     assert not first[drawn.shape[0]:].any()
-    assert main(["viz", str(result), "-o", str(tmp_path / "x.png")]) == 1  # no frames source
+    assert main(["viz", str(result), "-o", str(tmp_path / "x.png")]) == 2  # no frames source
 
 
 @pytest.mark.parametrize("frame", ["lidar", "camera"])

@@ -13,6 +13,10 @@ import sys
 
 from ..errors import TrackkitError
 
+#: exit status of an expected fault (bad input, unreadable / unwritable files, bad options), as
+#: argparse's own usage errors; 1 stays for "ran, but some work failed" (e.g. a batch task)
+EXIT_FAULT = 2
+
 # subcommand modules, in help order; each file is trackkit/cli/<name>.py
 COMMANDS = ("track", "batch", "sweep", "eval", "demo", "sot", "priors", "fuse", "fp_train", "viz", "trackers")
 
@@ -59,7 +63,7 @@ def main(argv: list[str] | None = None) -> int:
         if getattr(args, "debug", False):
             raise
         print(f"trackkit {args.command}: error: {_one_line(exc)}", file=sys.stderr)
-        return 1
+        return EXIT_FAULT
 
 
 class _StderrHandler(logging.StreamHandler):
