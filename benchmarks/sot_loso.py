@@ -28,7 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from trackkit.eval.sot import OPEResult, frame_scores
 from trackkit.sot import ProposalSelector, SingleObjectTracker3D, SOTConfig, track_tracklet
 from trackkit.sot.run import iter_kitti_tracklets
-from trackkit.sot.selector import label_proposals
+from trackkit.sot.selector import proposal_examples
 
 SEQS = ["0000", "0002", "0003", "0004", "0005", "0007", "0009", "0011", "0017", "0020"]
 GRID = {"w_score": [1.0, 2.0], "w_motion": [1.0, 2.0, 4.0], "motion_sigma": [0.25, 0.4, 0.6],
@@ -76,21 +76,8 @@ def objective(rec, seqs, classes):
 
 
 def fit_fold_selector(data, train_seqs, kw):
-    X, y = [], []
-    for items in data.values():
-        for tl, gt, cands in items:
-            if tl.seq not in train_seqs:
-                continue
-            trk = SingleObjectTracker3D(make_config(tl.class_name, kw))
-            trk.record_features = True
-            trk.init(gt[0], int(tl.frames[0]))
-            pos = {int(f): k for k, f in enumerate(tl.frames.tolist())}
-            for k in range(1, len(tl)):
-                trk.update(cands[k], int(tl.frames[k]))
-            for f, feats, boxes in trk.feature_log:
-                if len(boxes) >= 2:
-                    X.append(feats)
-                    y.append(label_proposals(boxes, gt[pos[f]]))
+    items = [it for items in data.values() for it in items if it[0].seq in train_seqs]
+    X, y = proposal_examples(items, lambda cls: make_config(cls, kw))
     return ProposalSelector.fit(np.concatenate(X), np.concatenate(y), seed=0)
 
 

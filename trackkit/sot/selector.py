@@ -164,6 +164,29 @@ def label_proposals(boxes: np.ndarray, gt_box: np.ndarray, max_dist: float = 0.5
     return y
 
 
+def proposal_examples(items, config_for, max_dist: float = 0.5) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Features and labels of every frame with two or more proposals, from running the tracker (no
+    selector) over ``items`` = ``(tracklet, gt (T, 7), candidates per frame)``; ``config_for(class)``
+    gives the tracker's config. The lists hold one ``(M, F)`` / ``(M,)`` block per frame."""
+    from .tracker import SingleObjectTracker3D
+
+    Xs, ys = [], []
+    for tl, gt, cands in items:
+        cfg = config_for(tl.class_name)
+        trk = SingleObjectTracker3D(cfg)
+        trk.record_features = True
+        trk.init(gt[0], int(tl.frames[0]))
+        pos = {int(f): k for k, f in enumerate(tl.frames.tolist())}
+        for k in range(1, len(tl)):
+            trk.update(cands[k], int(tl.frames[k]))
+        for f, feats, boxes in trk.feature_log:
+            if len(boxes) < 2:
+                continue
+            Xs.append(feats)
+            ys.append(label_proposals(boxes, gt[pos[f]], max_dist, cfg.frame))
+    return Xs, ys
+
+
 def selector_training_data(root, seqs, classes, config=None, shakes: Sequence[str] = ("none", "strong"),
                            seed: int = 0, max_dist: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
     """``(features (N, F), labels (N,))`` from running the tracker (no selector) on the ground-truth
@@ -173,23 +196,16 @@ def selector_training_data(root, seqs, classes, config=None, shakes: Sequence[st
     from dataclasses import replace
 
     from .run import iter_kitti_tracklets
-    from .tracker import SingleObjectTracker3D, SOTConfig
+    from .tracker import SOTConfig
+
+    def config_for(class_name: str):
+        return SOTConfig.kitti(class_name) if config is None else replace(config, class_name=class_name)
 
     Xs, ys = [], []
     for shake in shakes:
-        for tl, gt, cands in iter_kitti_tracklets(root, seqs, classes, shake, seed):
-            cfg = SOTConfig.kitti(tl.class_name) if config is None else replace(config, class_name=tl.class_name)
-            trk = SingleObjectTracker3D(cfg)
-            trk.record_features = True
-            trk.init(gt[0], int(tl.frames[0]))
-            pos = {int(f): k for k, f in enumerate(tl.frames.tolist())}
-            for k in range(1, len(tl)):
-                trk.update(cands[k], int(tl.frames[k]))
-            for f, feats, boxes in trk.feature_log:
-                if len(boxes) < 2:
-                    continue
-                Xs.append(feats)
-                ys.append(label_proposals(boxes, gt[pos[f]], max_dist, cfg.frame))
+        x, y = proposal_examples(iter_kitti_tracklets(root, seqs, classes, shake, seed), config_for, max_dist)
+        Xs += x
+        ys += y
     if not Xs:
         raise InputError("no training frames with two or more proposals", field="seqs")
     return np.concatenate(Xs), np.concatenate(ys)
