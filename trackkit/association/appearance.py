@@ -99,14 +99,7 @@ def color_histogram_embeddings(frame: np.ndarray, boxes: np.ndarray,
     # integral histogram: one (h+1, w+1) cumulative plane per bin (cv2.integral, C speed)
     integral = np.stack([cv2.integral((bins == k).view(np.uint8)) for k in range(config.dim)])
     # inner box in downscaled pixel coordinates, clipped; integer edges [x1, x2)
-    c = (boxes[:, :2] + boxes[:, 2:]) / 2.0
-    half = (boxes[:, 2:] - boxes[:, :2]) * (config.inner / 2.0)
-    lo = np.floor((c - half) * f).astype(np.int64)
-    hi = np.ceil((c + half) * f).astype(np.int64)
-    x1 = np.clip(lo[:, 0], 0, w)
-    y1 = np.clip(lo[:, 1], 0, h)
-    x2 = np.clip(np.maximum(hi[:, 0], lo[:, 0] + 1), 0, w)
-    y2 = np.clip(np.maximum(hi[:, 1], lo[:, 1] + 1), 0, h)
+    x1, y1, x2, y2 = _inner_edges(boxes, config.inner, f, w, h)
     hist = (integral[:, y2, x2] - integral[:, y1, x2] - integral[:, y2, x1]
             + integral[:, y1, x1]).T.astype(np.float64)  # (N, dim)
     total = hist.sum(axis=1, keepdims=True)
