@@ -110,7 +110,8 @@ def test_frame_images_refuse_a_planted_symlink(tmp_path):
     with pytest.raises(InputError, match="symbolic link"):
         write_frames(out, iter([(1, img), (2, img)]))
     assert victim.read_text() == "keep"
-    assert sorted(os.listdir(out)) == ["000001.png", "000002.png"]     # no temp file left
+    assert sorted(os.listdir(out)) == ["000002.png"]   # all or nothing: no frame moved in, no temp left
+    assert sorted(os.listdir(tmp_path)) == ["frames", "victim.txt"]
 
 
 def test_video_writer_temp_is_removed_on_failure(tmp_path):

@@ -1,6 +1,7 @@
 """Ordinary faults end in one line on stderr, not a traceback (issue 17 case 6); --debug shows it."""
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from trackkit import cli
@@ -49,3 +50,27 @@ def test_output_directory_given_for_a_file(tmp_path, capsys):
     (tmp_path / "out.txt").mkdir()
     assert main(["track", str(det), "-o", str(tmp_path / "out.txt")]) == 2
     assert "output path is a directory" in capsys.readouterr().err
+
+
+def test_opencv_errors_are_one_line(monkeypatch, capsys):
+    import cv2
+
+    def boom(args):
+        cv2.rectangle(np.zeros((4, 4, 3), np.uint8), (0, 0), (2, 2), (1, 2, 3), 10**6)
+
+    parser = cli.build_parser()
+    monkeypatch.setattr(cli, "build_parser", lambda: _with_func(parser, boom))
+    assert main(["trackers"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("trackkit trackers: error: OpenCV: ") and "thickness" in err
+    assert "Traceback" not in err and err.count("\n") == 1
+    with pytest.raises(cv2.error):
+        main(["--debug", "trackers"])
+
+
+def test_other_exceptions_still_raise(monkeypatch):
+    """Only expected faults are mapped: a bug (here a ZeroDivisionError) keeps its traceback."""
+    parser = cli.build_parser()
+    monkeypatch.setattr(cli, "build_parser", lambda: _with_func(parser, lambda args: 1 / 0))
+    with pytest.raises(ZeroDivisionError):
+        main(["trackers"])

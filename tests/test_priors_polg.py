@@ -263,8 +263,9 @@ def test_cli_errors_leave_no_output(small_labels, tmp_path, capsys):
     assert main(["priors", "generate", "--gt", str(small_labels.parent), "-o", str(out)]) == 2
     err = capsys.readouterr().err
     assert f"{bad}:2: l:" in err and not out.exists()  # 0042 was fine but nothing is written
-    assert main(["priors", "generate", "--gt", str(small_labels), "-o", str(tmp_path / "x.csv"),
-                 "--drop", "1.5"]) == 2
+    with pytest.raises(SystemExit) as usage:  # a range-checked option: an argparse usage error (issue 17)
+        main(["priors", "generate", "--gt", str(small_labels), "-o", str(tmp_path / "x.csv"), "--drop", "1.5"])
+    assert usage.value.code == 2
     assert "drop: " in capsys.readouterr().err and not (tmp_path / "x.csv").exists()
     assert main(["priors", "generate", "--gt", str(small_labels), "-o", str(tmp_path / "x.txt")]) == 2
     assert "-o must be a .csv or .json file" in capsys.readouterr().err

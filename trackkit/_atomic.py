@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import signal
 import stat
 import tempfile
@@ -34,7 +35,10 @@ _PREVIOUS: dict[int, object] = {}
 def _on_signal(signum, frame) -> None:  # pragma: no cover - exercised in a subprocess test
     for tmp in list(_LIVE):
         with contextlib.suppress(OSError):
-            os.unlink(tmp)
+            if os.path.isdir(tmp) and not os.path.islink(tmp):
+                shutil.rmtree(tmp, ignore_errors=True)  # a staging folder (new_temp_dir)
+            else:
+                os.unlink(tmp)
     _LIVE.clear()
     previous = _PREVIOUS.get(signum, signal.SIG_DFL)
     if callable(previous):
@@ -142,10 +146,28 @@ def commit_temp(tmp: Path, path: str | Path, keep_mode: int | None) -> None:
 
 
 def discard_temp(tmp: Path) -> None:
-    """Remove ``tmp`` (a failed or interrupted write)."""
-    with contextlib.suppress(FileNotFoundError):
-        os.unlink(tmp)
+    """Remove ``tmp`` (a failed or interrupted write; a staging folder of :func:`new_temp_dir` too)."""
+    if os.path.isdir(tmp) and not os.path.islink(tmp):
+        shutil.rmtree(tmp, ignore_errors=True)
+    else:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
     _LIVE.discard(str(tmp))
+
+
+def new_temp_dir(path: str | Path) -> Path:
+    """An exclusive empty staging folder beside ``path`` (mode 0700), tracked for signal cleanup;
+    for outputs of many files (one image per frame) that must appear all at once or not at all.
+    Finish with ``os.rename`` / ``os.replace`` of its contents and :func:`discard_temp`."""
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as exc:
+        raise InputError(f"cannot write here: {exc.strerror}", path=path) from None
+    _install_handlers()
+    _LIVE.add(tmp)
+    return Path(tmp)
 
 
 @contextlib.contextmanager

@@ -31,7 +31,16 @@ class TrackState(IntEnum):
     DELETED = 3
 
 
+def _refuse_masked(name: str, value) -> None:
+    """``numpy.ma`` input is refused, not silently unmasked (``np.asarray`` drops the mask, so the
+    masked-out values would be used): fill (``.filled()``) or drop (``.compressed()``) them first."""
+    if isinstance(value, np.ma.MaskedArray):
+        raise InputError("masked arrays are not accepted (the mask would be ignored): pass "
+                         "a.filled(value) or drop the masked rows", field=name)
+
+
 def _as_float(name: str, value, shape_tail: tuple[int, ...], n: int | None) -> np.ndarray:
+    _refuse_masked(name, value)
     arr = np.asarray(value, dtype=np.float64)
     if arr.ndim == 1 and shape_tail and arr.size == 0:
         arr = arr.reshape((0, *shape_tail))
@@ -39,6 +48,27 @@ def _as_float(name: str, value, shape_tail: tuple[int, ...], n: int | None) -> n
         raise InputError(f"expected shape (N, {', '.join(map(str, shape_tail))}), got {arr.shape}",
                          field=name)
     if n is not None and arr.shape[0] != n:
+        raise InputError(f"has {arr.shape[0]} rows, boxes have {n}", field=name)
+    return arr
+
+
+def _as_int(name: str, value, n: int) -> np.ndarray:
+    """``(n,)`` int64 from integer or integral float input; NaN, inf or a fraction is an error
+    (a NaN cast to int64 becomes -9223372036854775808)."""
+    _refuse_masked(name, value)
+    arr = np.asarray(value).reshape(-1)
+    if arr.dtype.kind == "f":
+        bad = ~np.isfinite(arr) | (arr != np.round(arr))
+        if bad.any():
+            row = int(np.nonzero(bad)[0][0])
+            raise InputError(f"expected integers, got {arr[row]!r} in row {row}", field=name)
+    elif arr.dtype.kind not in "iub":
+        try:
+            arr = arr.astype(np.int64)
+        except (TypeError, ValueError):
+            raise InputError(f"expected integers, got dtype {arr.dtype}", field=name) from None
+    arr = arr.astype(np.int64, copy=False)
+    if arr.shape[0] != n:
         raise InputError(f"has {arr.shape[0]} rows, boxes have {n}", field=name)
     return arr
 
@@ -80,20 +110,15 @@ class Detections:
         boxes = _as_float("boxes", boxes, (4,), None)
         n = boxes.shape[0]
         scores = np.ones(n) if scores is None else _as_float("scores", scores, (), n)
-        classes = (np.zeros(n, dtype=np.int64) if classes is None
-                   else np.asarray(classes).astype(np.int64, copy=False).reshape(-1))
-        if classes.shape[0] != n:
-            raise InputError(f"has {classes.shape[0]} rows, boxes have {n}", field="classes")
+        classes = np.zeros(n, dtype=np.int64) if classes is None else _as_int("classes", classes, n)
         if embeddings is not None:
+            _refuse_masked("embeddings", embeddings)
             embeddings = np.asarray(embeddings, dtype=np.float64)
             if embeddings.ndim != 2 or embeddings.shape[0] != n:
                 raise InputError(f"expected shape ({n}, C), got {embeddings.shape}", field="embeddings")
         if boxes3d is not None:
             boxes3d = _as_float("boxes3d", boxes3d, (7,), n)
-        index = (np.arange(n, dtype=np.int64) if index is None
-                 else np.asarray(index).astype(np.int64, copy=False).reshape(-1))
-        if index.shape[0] != n:
-            raise InputError(f"has {index.shape[0]} rows, boxes have {n}", field="index")
+        index = np.arange(n, dtype=np.int64) if index is None else _as_int("index", index, n)
         if previous_boxes is not None:
             previous_boxes = _as_float("previous_boxes", previous_boxes, (4,), n)
             if validate:
@@ -144,6 +169,7 @@ class Detections:
     @classmethod
     def from_array(cls, arr, index=None) -> Detections:
         """From the common ``(N, 6)`` ``x1, y1, x2, y2, score, class`` (or ``(N, 5)``) array."""
+        _refuse_masked("dets", arr)
         arr = np.asarray(arr, dtype=np.float64)
         if arr.size == 0:
             return cls.empty()
@@ -154,7 +180,8 @@ class Detections:
             # the common valid case in few calls (the per-field path below names errors): a NaN or
             # inf anywhere makes the sum non-finite, a NaN or negative width or height the minimum
             cols = np.ascontiguousarray(arr.T)
-            if math.isfinite(cols.sum()) and (cols[2:4] - cols[0:2]).min() >= 0:
+            if (math.isfinite(cols.sum()) and (cols[2:4] - cols[0:2]).min() >= 0
+                    and (cols[5] == np.floor(cols[5])).all()):
                 det = object.__new__(cls)
                 det.__dict__.update(boxes=arr[:, :4], scores=cols[4], classes=cols[5].astype(np.int64),
                                     embeddings=None, boxes3d=None,
@@ -162,8 +189,6 @@ class Detections:
                                     previous_boxes=None, _boxes_t=cols[:4])
                 return det
         classes = arr[:, 5] if arr.shape[1] == 6 else None
-        if classes is not None and not np.isfinite(classes).all():
-            raise InputError("non-finite class id", field="class")
         return cls(arr[:, :4], arr[:, 4], classes, index=index)
 
     @classmethod

@@ -64,6 +64,23 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"trackkit {args.command}: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_FAULT
+    except Exception as exc:
+        if not _is_cv2_error(exc) or getattr(args, "debug", False):
+            raise
+        # OpenCV refusing an image or video it was given (the options are range-checked before)
+        print(f"trackkit {args.command}: error: OpenCV: {_cv2_message(exc)}", file=sys.stderr)
+        return EXIT_FAULT
+
+
+def _is_cv2_error(exc: BaseException) -> bool:
+    cv2 = sys.modules.get("cv2")
+    return cv2 is not None and isinstance(exc, getattr(cv2, "error", ()))
+
+
+def _cv2_message(exc: BaseException) -> str:
+    """The useful part of a ``cv2.error`` (``(-215:Assertion failed) ... in function 'x'``) on one line."""
+    text = " ".join(str(exc).split())
+    return text.split("error: ", 1)[-1] if "error: " in text else text
 
 
 class _StderrHandler(logging.StreamHandler):

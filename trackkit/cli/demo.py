@@ -2,9 +2,11 @@
 from __future__ import annotations
 
 import argparse
+import os
 import tempfile
 from pathlib import Path
 
+from ..errors import InputError
 from ..paths import PACKAGE_DATA
 from ..trackers import make_tracker, track_mot_file
 
@@ -23,17 +25,36 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from .._atomic import check_target, discard_temp, new_temp_dir
     from ..eval.mot import evaluate_mot
 
+    names = [t.strip() for t in args.trackers.split(",") if t.strip()]
+    if not names:
+        raise InputError("no tracker names given", field="--trackers")
+    # every name is checked (and every tracker built) before anything is written (issue 17 case 7)
+    trackers = {name: make_tracker(name) for name in names}
     out = Path(args.output) if args.output else Path(tempfile.mkdtemp(prefix="trackkit-demo-"))
+    if out.exists() and not out.is_dir():
+        raise InputError("-o must be a folder", path=out, field="--output")
+    dests = {name: out / name / f"{SAMPLE.name}.txt" for name in names}
+    for dest in dests.values():
+        check_target(dest)
     det, gt = SAMPLE / "det.txt", SAMPLE / "gt.txt"
     print(f"trackkit demo: {SAMPLE.name} ({det})")
-    rows = []
-    for name in [t.strip() for t in args.trackers.split(",") if t.strip()]:
-        dest = out / f"{name}" / f"{SAMPLE.name}.txt"
-        res = track_mot_file(make_tracker(name), det, dest)
-        metrics = evaluate_mot(gt, dest)
-        rows.append((name, metrics, dest, len(set(res.ids.tolist()))))
+    # track and score in a staging folder beside OUT; the result files move in only when all succeeded
+    stage = new_temp_dir(out / ".demo")
+    try:
+        rows = []
+        for name, tracker in trackers.items():
+            staged = stage / name / f"{SAMPLE.name}.txt"
+            res = track_mot_file(tracker, det, staged)
+            metrics = evaluate_mot(gt, staged)
+            rows.append((name, metrics, dests[name], len(set(res.ids.tolist()))))
+        for name, dest in dests.items():
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            os.replace(stage / name / f"{SAMPLE.name}.txt", dest)
+    finally:
+        discard_temp(stage)
     header = f"{'tracker':<8}" + "".join(f"{c:>8}" for c in COLUMNS) + f"{'tracks':>8}"
     print(header)
     print("-" * len(header))

@@ -10,11 +10,18 @@ from pathlib import Path
 
 import numpy as np
 
+from .._atomic import check_target
 from ..errors import InputError
 from ..fusion import FeatureConfig, FPConfig, context_features, loso_cross_validate, train_fp_classifier
 from ..fusion.features import feature_names
 from ..fusion.labels import label_mot
 from ..io.mot import read_mot
+from ._args import number
+
+
+def _gamma(text: str) -> float | str:
+    """``--gamma``: ``scale`` or a finite number in (0, 1e6]."""
+    return text if text == "scale" else number(float, 0, 1e6, lo_open=True)(text)
 
 
 def register(sub) -> None:
@@ -28,24 +35,27 @@ def register(sub) -> None:
     p.add_argument("--dets", nargs="+", default=None,
                    help="detection files the tracker ran on (adds the detection-support feature)")
     p.add_argument("-o", "--output", required=True, help="model file to write (.npz)")
-    p.add_argument("--C", type=float, default=1.0, help="SVM regularisation (default 1)")
-    p.add_argument("--gamma", default="scale", help="RBF gamma: a number or 'scale' (default)")
+    p.add_argument("--C", type=number(float, 0, 1e6, lo_open=True), default=1.0,
+                   help="SVM regularisation, in (0, 1e6] (default 1)")
+    p.add_argument("--gamma", type=_gamma, default="scale", help="RBF gamma: a number > 0 or 'scale' (default)")
     p.add_argument("--relative-height", action="store_true",
                    help="height feature relative to the sequence's median box height (transfers across cameras)")
     p.add_argument("--det-score", action="store_true",
                    help="add the best supporting detection's score as a feature (needs --dets)")
     p.add_argument("--track-features", action="store_true",
                    help="add the track context of the result file (log track length, mean track score)")
-    p.add_argument("--max-tp-loss", type=float, default=None,
+    p.add_argument("--max-tp-loss", type=number(float, 0, 1, hi_open=True), default=None,
                    help="operating point: drop a box only below the decision value that loses this fraction of "
                         "training TPs, measured out-of-fold over the sequences (e.g. 0.03; default: SVM boundary)")
-    p.add_argument("--max-train", type=int, default=6000, help="subsample larger training sets (default 6000)")
+    p.add_argument("--max-train", type=number(int, 2, 1_000_000), default=6000,
+                   help="subsample larger training sets, 2 .. 1e6 (default 6000)")
     p.add_argument("--loso", action="store_true",
                    help="also report leave-one-sequence-out FP removal / TP loss per sequence")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    check_target(args.output)  # a bad -o (directory, symlink, read-only) fails before training
     n = len(args.pred)
     if len(args.gt) != n:
         raise InputError(f"{n} --pred files but {len(args.gt)} --gt files (one per sequence)", field="--gt")
@@ -53,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"{n} --pred files but {len(args.dets)} --dets files", field="--dets")
     if args.det_score and args.dets is None:
         raise InputError("--det-score needs --dets", field="--det-score")
-    gamma = args.gamma if args.gamma == "scale" else float(args.gamma)
+    gamma = args.gamma
     fcfg = FeatureConfig(height="relative" if args.relative_height else "pixels", det_score=args.det_score,
                          track=args.track_features)
     if args.max_tp_loss is not None and not 0.0 <= args.max_tp_loss < 1.0:

@@ -7,12 +7,15 @@ written, and each file is written atomically, so an error leaves no partial outp
 from __future__ import annotations
 
 import argparse
+import os
 from pathlib import Path
 
+from .._atomic import check_target, discard_temp, new_temp_dir
 from ..errors import InputError
 from ..io.kitti import read_kitti_labels
 from ..priors.io import write_object_lists
 from ..priors.polg import POLGConfig, generate_object_lists, uninformative_object_lists
+from ._args import number
 
 _FORMATS = ("csv", "json")
 
@@ -33,17 +36,17 @@ def register(sub) -> None:
                         "(then -o is a folder, one SEQ.csv or SEQ.json per sequence)")
     g.add_argument("-o", "--output", required=True, metavar="OUT", help="output file or folder")
     d = POLGConfig()
-    g.add_argument("--noise", type=float, default=d.noise, help=f"noise level bound (default {d.noise})")
-    g.add_argument("--drop", type=float, default=d.drop, help=f"object drop rate (default {d.drop})")
-    g.add_argument("--fp", type=float, default=d.fp, help=f"false positives per object (default {d.fp})")
-    g.add_argument("--label-change", type=float, default=d.label_change,
+    g.add_argument("--noise", type=number(float, 0, 10), default=d.noise, help=f"noise level bound (default {d.noise})")
+    g.add_argument("--drop", type=number(float, 0, 1), default=d.drop, help=f"object drop rate (default {d.drop})")
+    g.add_argument("--fp", type=number(float, 0, 100), default=d.fp, help=f"false positives per object (default {d.fp})")
+    g.add_argument("--label-change", type=number(float, 0, 1), default=d.label_change,
                    help=f"label change rate (default {d.label_change})")
-    g.add_argument("--delay", type=int, default=d.delay, help="frames between stamp and arrival (default 0)")
-    g.add_argument("--period", type=int, default=d.period, help="a list every K frames (default 1)")
-    g.add_argument("--seed", type=int, default=d.seed, help="random seed (default 0)")
-    g.add_argument("--position-scale", type=float, default=d.position_scale,
+    g.add_argument("--delay", type=number(int, 0, 100_000), default=d.delay, help="frames between stamp and arrival (default 0)")
+    g.add_argument("--period", type=number(int, 1, 100_000), default=d.period, help="a list every K frames (default 1)")
+    g.add_argument("--seed", type=number(int, 0, 2**63 - 1), default=d.seed, help="random seed (default 0)")
+    g.add_argument("--position-scale", type=number(float, 0, 1e4), default=d.position_scale,
                    help=f"metres of position std per unit of noise (default {d.position_scale})")
-    g.add_argument("--velocity-scale", type=float, default=d.velocity_scale,
+    g.add_argument("--velocity-scale", type=number(float, 0, 1e4), default=d.velocity_scale,
                    help=f"m/frame of velocity std per unit of noise (default {d.velocity_scale})")
     g.add_argument("--classes", default=None,
                    help="comma-separated label types to keep (default all but DontCare)")
@@ -98,10 +101,26 @@ def run_generate(args: argparse.Namespace) -> int:
     classes = [c.strip() for c in args.classes.split(",") if c.strip()] if args.classes else None
     make = generate_object_lists if args.kind == "polg" else uninformative_object_lists
     jobs = _label_jobs(Path(args.gt), Path(args.output), args.format, args.seqs)
+    for _, _, dest in jobs:
+        check_target(dest)
     # read and generate everything first: a bad label file or setting writes nothing
     streams = [(seq, dest, make(read_kitti_labels(path), config, classes=classes, key=seq))
                for seq, path, dest in jobs]
-    for seq, dest, stream in streams:
+    if len(streams) == 1:
+        seq, dest, stream = streams[0]
         n = write_object_lists(dest, stream)
         print(f"{seq}: {len(stream)} {args.kind} lists, {n} objects -> {dest}")
+        return 0
+    # several files: written into a staging folder beside OUT, moved in only when all were written
+    out = Path(args.output)
+    stage = new_temp_dir(out)
+    try:
+        counts = [write_object_lists(stage / dest.name, stream, fmt=dest.suffix.lstrip(".")) for _, dest, stream
+                  in streams]
+        out.mkdir(parents=True, exist_ok=True)
+        for (seq, dest, stream), n in zip(streams, counts):
+            os.replace(stage / dest.name, dest)
+            print(f"{seq}: {len(stream)} {args.kind} lists, {n} objects -> {dest}")
+    finally:
+        discard_temp(stage)
     return 0

@@ -30,8 +30,10 @@ import sys
 import tempfile
 from pathlib import Path
 
+from .._atomic import check_target
 from ..errors import InputError
 from ..io.sot import tracklet_file_name, write_sot_file
+from ._args import number
 
 DEFAULT_CLASSES = "Pedestrian,Cyclist"
 
@@ -45,7 +47,7 @@ def register(sub) -> None:
     p.add_argument("--seqs", default=None, help="comma-separated sequences (default: every label file)")
     p.add_argument("--classes", default=DEFAULT_CLASSES, help=f"comma list (default {DEFAULT_CLASSES})")
     p.add_argument("--shake", choices=("none", "strong"), default="none", help="platform shake level")
-    p.add_argument("--seed", type=int, default=0, help="shake seed (per tracklet: derive_seed(seed, seq, class, id))")
+    p.add_argument("--seed", type=number(int, 0, 2**63 - 1), default=0, help="shake seed (per tracklet: derive_seed(seed, seq, class, id))")
     p.add_argument("--no-refine", action="store_true", help="without the anti-shake refinement (ablation)")
     p.add_argument("--paper", action="store_true", help="the seed's constants (SOTConfig.paper) instead of kitti")
     p.add_argument("--selector", default=None, metavar="MODEL.npz", help="step-5 proposal selector to use")
@@ -88,6 +90,12 @@ def _stage_and_move(out: Path, files: list[tuple[str, dict]]) -> None:
         shutil.rmtree(stage, ignore_errors=True)
 
 
+def _save_selector(selector, args, seqs: list[str]) -> None:
+    selector.save(args.fit_selector_out)
+    print(f"selector fitted on {len(seqs)} sequence(s), {selector.info.get('n_train')} proposals "
+          f"-> {args.fit_selector_out}")
+
+
 def run(args: argparse.Namespace) -> int:
     from ..io.kitti import kitti_sequences
     from ..sot.run import fit_selector, run_kitti_sot
@@ -110,6 +118,8 @@ def run(args: argparse.Namespace) -> int:
         if not (root / "label" / f"{seq}.txt").is_file():
             raise InputError(f"no label file for sequence {seq}", path=root / "label" / f"{seq}.txt")
     progress = not args.no_progress and sys.stderr.isatty()
+    if args.fit_selector_out:
+        check_target(args.fit_selector_out)  # a bad target fails before fitting
 
     selector = ProposalSelector.load(args.selector) if args.selector else None
     if args.fit_selector_out:
@@ -118,10 +128,8 @@ def run(args: argparse.Namespace) -> int:
         # the selector learns from refinement proposals, so it is fitted with refinement on
         selector = fit_selector(root, seqs, classes, config=SOTConfig.paper(classes[0]) if args.paper else None,
                                 seed=args.seed)
-        selector.save(args.fit_selector_out)
-        print(f"selector fitted on {len(seqs)} sequence(s), {selector.info.get('n_train')} proposals "
-              f"-> {args.fit_selector_out}")
         if args.output is None:
+            _save_selector(selector, args, seqs)
             return 0
 
     jobs = [(seq, cls) for seq in seqs for cls in classes]
@@ -146,6 +154,8 @@ def run(args: argparse.Namespace) -> int:
                                          "states": ["gt"] * len(r["frames"]),
                                          "meta": {"shake": args.shake, "seed": args.seed}}))
     out = Path(args.output)
+    if args.fit_selector_out:  # saved once the tracking it is used for has succeeded
+        _save_selector(selector, args, seqs)
     _stage_and_move(out, files)
     n_frames = sum(len(r["frames"]) for r in runs)
     secs = sum(r["seconds"] for r in runs)

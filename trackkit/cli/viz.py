@@ -13,7 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
+from .._atomic import check_target
 from ..errors import InputError
+from ..viz.overlay import MAX_THICKNESS
+from ._args import number
 
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mkv", ".mov")
 
@@ -28,17 +31,18 @@ def register(sub) -> None:
     src.add_argument("--frames", type=Path, help="input frames directory")
     p.add_argument("-o", "--output", type=Path, required=True,
                    help=f"video file ({', '.join(VIDEO_SUFFIXES)}) or a directory for PNG frames")
-    p.add_argument("--trail", type=int, default=30, help="trail length in frames (0: none)")
-    p.add_argument("--thickness", type=int, default=2)
+    p.add_argument("--trail", type=number(int, 0, 10_000), default=30, help="trail length in frames (0: none)")
+    p.add_argument("--thickness", type=number(int, 1, MAX_THICKNESS), default=2,
+                   help=f"line thickness in pixels, 1 .. {MAX_THICKNESS} (default 2)")
     p.add_argument("--score", action="store_true", help="print the score next to the id")
-    p.add_argument("--fps", type=float, default=None, help="output video fps (default: the input's, else 30)")
+    p.add_argument("--fps", type=number(float, 0, 1000, lo_open=True), default=None, help="output video fps (default: the input's, else 30)")
     p.add_argument("--bev", action="store_true", help="bird's-eye view of 3D boxes (KITTI tracking file)")
     p.add_argument("--bev-frame", choices=("camera", "lidar"), default="camera",
                    help="coordinate frame of the 3D boxes (KITTI files: camera)")
-    p.add_argument("--range", type=float, nargs=4, metavar=("FWD_MIN", "FWD_MAX", "LAT_MIN", "LAT_MAX"),
+    p.add_argument("--range", type=number(float, -1e4, 1e4), nargs=4, metavar=("FWD_MIN", "FWD_MAX", "LAT_MIN", "LAT_MAX"),
                    default=None, help="BEV window in metres (default: fitted to every box of the file, "
                                       "5 m margin, the same for all frames)")
-    p.add_argument("--ppm", type=float, default=8.0, help="BEV pixels per metre (lowered by the automatic range "
+    p.add_argument("--ppm", type=number(float, 0, 1000, lo_open=True), default=8.0, help="BEV pixels per metre (lowered by the automatic range "
                                                         "to keep the image within 1000 px)")
     p.set_defaults(func=run)
 
@@ -48,6 +52,8 @@ def _sink(out: Path, fps: float):
     from ..io.video import VideoWriter, write_frames
 
     if out.suffix.lower() in VIDEO_SUFFIXES:
+        check_target(out)
+
         def write(pairs) -> int:
             with VideoWriter(out, fps=fps) as w:
                 for _, img in pairs:
@@ -88,9 +94,18 @@ def _run_bev(args: argparse.Namespace) -> int:
         view = BevView.fit(table.boxes3d, args.bev_frame, pixels_per_metre=args.ppm)
     else:
         fmin, fmax, lmin, lmax = args.range
-        view = BevView(forward=(fmin, fmax), lateral=(lmin, lmax), pixels_per_metre=args.ppm)
+        if not (fmin < fmax and lmin < lmax):
+            raise InputError(f"expected FWD_MIN < FWD_MAX and LAT_MIN < LAT_MAX, got {args.range}", field="--range")
+        try:
+            view = BevView(forward=(fmin, fmax), lateral=(lmin, lmax), pixels_per_metre=args.ppm)
+        except InputError as exc:
+            raise InputError(exc.message, field="--range / --ppm") from None
     by_frame = table.by_frame()
     first, last = (min(by_frame), max(by_frame)) if by_frame else (0, -1)
+    if by_frame:  # one PNG per frame: a far-away frame number is an error, not 10^5 images (issue 17 case 2)
+        from ..io.mot import check_span
+
+        check_span(len(by_frame), first, last, table.path, int(by_frame[last].lines[0]))
 
     def pairs():
         for f in range(first, last + 1):

@@ -18,9 +18,9 @@ import cv2
 import numpy as np
 
 from ..core import Detections
-from ..errors import InputError
+from ..errors import InputError, check_range
 
-__all__ = ["Detector", "DetectorOutput", "InputSpec", "Letterbox", "as_frame_list", "preprocess"]
+__all__ = ["Detector", "DetectorOutput", "InputSpec", "Letterbox", "as_frame_list", "check_config", "preprocess"]
 
 
 @dataclass(frozen=True)
@@ -59,6 +59,27 @@ class Letterbox:
         return out
 
 
+def check_config(config: Any, rules: dict[str, tuple]) -> None:
+    """Range-check detector config fields (``--det-set KEY=VALUE`` lands here, issue 17 case 5).
+
+    ``rules[name] = (lo, hi, integer)`` or ``(lo, hi, integer, lo_open)``; a ``None`` value passes
+    when the field's default is ``None``-able (``Optional``). Each element of a tuple value is
+    checked. Raises :class:`InputError` naming the field.
+    """
+    for name, rule in rules.items():
+        lo, hi, integer = rule[:3]
+        lo_open = rule[3] if len(rule) > 3 else False
+        value = getattr(config, name)
+        if value is None:
+            continue
+        for v in value if isinstance(value, (tuple, list)) else (value,):
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+                raise InputError(f"expected {'an integer' if integer else 'a number'}, got {v!r}", field=name)
+            check_range(v, name, lo, hi, lo_open=lo_open)
+            if integer and float(v) != int(v):
+                raise InputError(f"expected an integer, got {v!r}", field=name)
+
+
 @dataclass(frozen=True)
 class InputSpec:
     """What the network expects.
@@ -84,6 +105,10 @@ class InputSpec:
     pad_value: float = 127.5
     input_name: str = "image"
     dtype: str = "float32"
+
+    def __post_init__(self) -> None:
+        check_config(self, {"size": (1, 16384, True), "scale": (-1e6, 1e6, False), "mean": (-1e6, 1e6, False),
+                            "std": (0, 1e6, False, True), "pad_value": (0, 255, False)})
 
     def letterbox_for(self, frame_shape: tuple[int, int]) -> Letterbox:
         """The transform that maps a frame of ``(h, w)`` onto this input."""

@@ -39,7 +39,7 @@ import numpy as np
 
 from ..core import Detections
 from ..errors import InputError
-from .base import BaseDetector, DetectorOutput, InputSpec, Letterbox, as_frame_list, preprocess
+from .base import BaseDetector, DetectorOutput, InputSpec, Letterbox, as_frame_list, check_config, preprocess
 from .runtime import load_runtime
 
 __all__ = ["CenterNetConfig", "CenterNetDecoded", "CenterNetDetector", "decode_centernet", "gaussian_radius",
@@ -97,6 +97,14 @@ class CenterNetConfig:
     prev_hm_threshold: float = 0.3
     prev_hm_stride: int | None = None
     prev_hm_min_overlap: float = 0.7
+
+    def __post_init__(self) -> None:
+        check_config(self, {"stride": (1, 64, True), "top_k": (1, 100_000, True), "score_threshold": (0, 1, False),
+                            "pool_size": (1, 31, True), "size_multiple": (1, 1024, True),
+                            "prev_hm_threshold": (0, 1, False), "prev_hm_stride": (1, 64, True),
+                            "prev_hm_min_overlap": (0, 1, False, True)})
+        if self.pool_size % 2 == 0:
+            raise InputError(f"the peak max-pool kernel must be odd, got {self.pool_size}", field="pool_size")
 
 
 @dataclass

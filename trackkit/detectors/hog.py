@@ -18,7 +18,7 @@ import numpy as np
 
 from ..core import Detections
 from ..errors import InputError
-from .base import BaseDetector, DetectorOutput, InputSpec, as_frame_list
+from .base import BaseDetector, DetectorOutput, InputSpec, as_frame_list, check_config
 
 __all__ = ["HogConfig", "HogDetector", "hog_available"]
 
@@ -58,6 +58,12 @@ class HogConfig:
     resize: float = 1.0
     max_side: int | None = None
     min_score: float = 0.0
+
+    def __post_init__(self) -> None:
+        check_config(self, {"win_stride": (1, 512, True), "padding": (0, 512, True), "scale": (1, 4, False, True),
+                            "hit_threshold": (-1e3, 1e3, False), "nms_iou": (0, 1, False),
+                            "resize": (0, 16, False, True), "max_side": (16, 16384, True),
+                            "min_score": (0, 1, False)})
 
 
 class HogDetector(BaseDetector):

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..core import Detections
 from ..errors import InputError
-from .base import BaseDetector, DetectorOutput, InputSpec, as_frame_list, preprocess
+from .base import BaseDetector, DetectorOutput, InputSpec, as_frame_list, check_config, preprocess
 from .runtime import load_runtime
 
 __all__ = ["MatnetConfig", "MatnetDecoded", "MatnetDetector", "decode_matnet"]
@@ -44,6 +44,10 @@ class MatnetConfig:
     scores_are_logits: bool = True
     boxes: str = "boxes"
     scores: str = "scores"
+
+    def __post_init__(self) -> None:
+        check_config(self, {"response_threshold": (0, 1, False), "top_k": (1, 100_000, True),
+                            "min_score": (0, 1, False)})
 
 
 @dataclass

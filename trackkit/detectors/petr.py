@@ -27,7 +27,7 @@ import numpy as np
 
 from ..core import Detections
 from ..errors import InputError
-from .base import BaseDetector, DetectorOutput, InputSpec, as_frame_list, preprocess
+from .base import BaseDetector, DetectorOutput, InputSpec, as_frame_list, check_config, preprocess
 from .runtime import load_runtime
 
 __all__ = ["PetrConfig", "PetrDecoded", "PetrDetector", "decode_petr", "encode_petr_boxes"]
@@ -59,6 +59,15 @@ class PetrConfig:
     bbox_preds: str = "bbox_preds"
     query_feats: str = "query_feats"
     normalize_embeddings: bool = True
+
+    def __post_init__(self) -> None:
+        check_config(self, {"pc_range": (-1e4, 1e4, False), "post_center_range": (-1e4, 1e4, False),
+                            "max_num": (1, 100_000, True), "score_threshold": (0, 1, False)})
+        for name in ("pc_range", "post_center_range"):
+            r = getattr(self, name)
+            if r is not None and (len(r) != 6 or not all(r[k] < r[k + 3] for k in range(3))):
+                raise InputError(f"expected (x_min, y_min, z_min, x_max, y_max, z_max) with min < max, got {r}",
+                                 field=name)
 
 
 @dataclass

@@ -168,8 +168,10 @@ def parse_detector_options(items: Iterable[str] | None) -> dict[str, Any]:
 
 def add_detector_arguments(parser: argparse.ArgumentParser) -> None:
     """Add ``--video/--frames/--detector/--model/...`` to a ``trackkit track`` parser."""
+    from ..cli._args import number
     from .registry import available_detectors
 
+    _size, _batch = number(int, 1, 16384), number(int, 1, 1024)
     g = parser.add_argument_group("detector input (instead of a detection file)")
     src = g.add_mutually_exclusive_group()
     src.add_argument("--video", type=Path, help="input video file")
@@ -178,14 +180,14 @@ def add_detector_arguments(parser: argparse.ArgumentParser) -> None:
                    help="detector kind (default: centernet with --model, hog without)")
     g.add_argument("--model", type=Path, default=None,
                    help="model file; the suffix picks the runtime: .onnx onnxruntime, .pt/.ts torch")
-    g.add_argument("--input-size", type=int, nargs=2, metavar=("H", "W"), default=None,
+    g.add_argument("--input-size", type=_size, nargs=2, metavar=("H", "W"), default=None,
                    help="network input size (default: the ONNX model's static size, else the frame's)")
     g.add_argument("--device", default="auto", choices=("cpu", "gpu", "auto"),
                    help="runtime device: auto (default) uses GPU execution providers / CUDA when the "
                         "installed onnxruntime / torch has them, else the CPU; cpu forces the CPU")
     g.add_argument("--det-set", action="append", default=[], metavar="KEY=VALUE",
                    help="detector config option, e.g. score_threshold=0.2, stride=4, top_k=100 (repeatable)")
-    g.add_argument("--batch-size", type=int, default=1, help="frames per detector call")
+    g.add_argument("--batch-size", type=_batch, default=1, help="frames per detector call (1 .. 1024)")
     g.add_argument("--reid", default=None, metavar="MODEL",
                    help="ReID embedding model run on the detection crops (.onnx / .pt / .ts; or "
                         "'histogram' for colour histograms); the tracker fuses the embeddings with "
@@ -201,7 +203,16 @@ def _build_detector(args: argparse.Namespace):
         options["input_size"] = tuple(args.input_size)
     if kind != "hog":
         options["device"] = args.device
-    return make_detector(kind, None if args.model is None else str(args.model), **options)
+    given = set(options)
+    try:
+        return make_detector(kind, None if args.model is None else str(args.model), **options)
+    except (InputError, TypeError) as exc:
+        if isinstance(exc, TypeError):  # a value of the wrong kind where the config computes with it
+            raise InputError(f"bad detector option value ({exc})", field="--det-set") from None
+        if (exc.field in given or exc.field == "size") and exc.path is None:  # name the option the user wrote
+            opt = "--input-size" if exc.field in ("size", "input_size") else f"--det-set {exc.field}"
+            raise InputError(exc.message, field=opt) from None
+        raise
 
 
 def run_detector_tracking(args: argparse.Namespace) -> int:

@@ -418,6 +418,18 @@ def evaluate_kitti_class(seqs: Sequence[_Seq], cfg: KittiConfig) -> dict:
     return out
 
 
+def check_unique_kitti_ids(table) -> None:
+    """One box per (frame, track id) and type, as MOT (``DontCare`` rows, id -1, aside): a repeated
+    id is an :class:`InputError` with file:line and the frame number (issue 17 case 9). Ids are
+    checked per type, since AB3DMOT-style result files number each class's tracks separately."""
+    from ..io.limits import check_unique_ids
+
+    types = np.asarray(table.types, dtype=object)
+    ids = np.asarray(table.ids)
+    for t in np.unique(types[ids >= 0]) if len(ids) else ():
+        check_unique_ids(table.frames, ids, table.lines, table.path, field="track_id", care=(types == t) & (ids >= 0))
+
+
 def _classes(classes: str | Iterable[str]) -> list[str]:
     if isinstance(classes, str):
         classes = [c for c in classes.split(",") if c.strip()]
@@ -471,6 +483,8 @@ def evaluate_kitti(gt_dir: str | Path, pred_dir: str | Path, classes: str | Iter
         if not p.is_file():
             raise InputError(f"no result file for sequence {s!r}", path=p)
         tables[s] = (read_kitti_labels(g), read_kitti_labels(p))
+        for t in tables[s]:
+            check_unique_kitti_ids(t)
     combined, per_seq = {}, {s: {} for s in names}
     for cls in _classes(classes):
         seq_data, offset = [], 0

@@ -28,7 +28,8 @@ from pathlib import Path
 import numpy as np
 
 from .._atomic import atomic_write
-from ..errors import InputError
+from ..errors import InputError, check_range
+from ..io.npz import npz_shapes
 from .features import FEATURE_NAMES, FeatureConfig, context_features
 from .features import feature_names as _feature_names
 
@@ -44,6 +45,14 @@ __all__ = [
 
 FORMAT_VERSION = 1
 _CHUNK = 4096
+
+#: what :meth:`FPModel.load` accepts (checked from the array headers, before anything is
+#: decompressed: a small compressed file must not make the loader allocate gigabytes)
+MAX_FEATURES = 64
+MAX_SUPPORT_VECTORS = 1_000_000
+MAX_MODEL_VALUES = 16_000_000   # support_vectors values (128 MB as float64)
+MAX_HEADER_CHARS = 1_000_000
+_ARRAYS = ("mean", "scale", "support_vectors", "dual_coef", "header")
 
 
 @dataclass(frozen=True)
@@ -83,6 +92,23 @@ class FPConfig:
     max_train: int = 6000
     seed: int = 0
     features: FeatureConfig = field(default_factory=FeatureConfig)
+
+    def __post_init__(self) -> None:
+        """Range checks (issue 17 case 5): scikit-learn's own errors for ``C <= 0`` etc. are not
+        user-facing; NaN / inf are refused everywhere."""
+        check_range(self.C, "C", 0, 1e6, lo_open=True)
+        if not (isinstance(self.gamma, str) and self.gamma in ("scale", "auto")):
+            if isinstance(self.gamma, str):
+                raise InputError(f"gamma must be 'scale', 'auto' or a number > 0, got {self.gamma!r}", field="gamma")
+            check_range(self.gamma, "gamma", 0, 1e6, lo_open=True)
+        if self.class_weight not in (None, "balanced"):
+            raise InputError(f"class_weight must be None or 'balanced', got {self.class_weight!r}",
+                             field="class_weight")
+        check_range(self.threshold, "threshold", -1e6, 1e6)
+        if self.max_tp_loss is not None:
+            check_range(self.max_tp_loss, "max_tp_loss", 0, 1, hi_open=True)
+        check_range(self.calibrate_folds, "calibrate_folds", 0, 1000)
+        check_range(self.max_train, "max_train", 2, 1_000_000)
 
 
 def make_pipeline(config: FPConfig = FPConfig()):
@@ -209,34 +235,109 @@ class FPModel:
 
     @classmethod
     def load(cls, path: str | Path) -> FPModel:
-        """Read a model written by :meth:`save` (``allow_pickle=False``: loading runs no code)."""
+        """Read a model written by :meth:`save` (``allow_pickle=False``: loading runs no code).
+
+        Everything is validated before use, each error an :class:`InputError` naming the file and
+        the array or header key: array sizes from their ``.npy`` headers (before decompression:
+        at most :data:`MAX_FEATURES` features, :data:`MAX_SUPPORT_VECTORS` support vectors,
+        :data:`MAX_MODEL_VALUES` values), shapes, numeric dtypes, finite values, ``scale > 0``,
+        ``gamma > 0``, the header's keys and types, and feature names that match its feature config.
+        """
         path = Path(path)
+        shapes = npz_shapes(path, _ARRAYS, "FP-SVM model",
+                            max_bytes=8 * (MAX_MODEL_VALUES + 2 * MAX_FEATURES + MAX_SUPPORT_VECTORS)
+                            + 4 * MAX_HEADER_CHARS)
+        n_feat_arr = shapes["mean"][0] if len(shapes["mean"]) == 1 else -1
+        for name, limit in (("mean", MAX_FEATURES), ("scale", MAX_FEATURES), ("dual_coef", MAX_SUPPORT_VECTORS)):
+            if len(shapes[name]) != 1 or shapes[name][0] > limit:
+                raise InputError(f"expected a vector of at most {limit:,} values, got shape {shapes[name]}",
+                                 path=path, field=name)
+        sv_shape = shapes["support_vectors"]
+        if (len(sv_shape) != 2 or sv_shape[0] > MAX_SUPPORT_VECTORS or sv_shape[1] != n_feat_arr
+                or sv_shape[0] * sv_shape[1] > MAX_MODEL_VALUES):
+            raise InputError(f"expected (N <= {MAX_SUPPORT_VECTORS:,}, {n_feat_arr}) support vectors of at most "
+                             f"{MAX_MODEL_VALUES:,} values, got shape {sv_shape}", path=path, field="support_vectors")
+        if shapes["header"] != ():
+            raise InputError(f"expected one JSON string, got shape {shapes['header']}", path=path, field="header")
         try:
             with np.load(path, allow_pickle=False) as z:
-                arrays = {k: z[k] for k in ("mean", "scale", "support_vectors", "dual_coef", "header")}
-        except FileNotFoundError:
-            raise
-        except (KeyError, ValueError, OSError) as exc:
+                arrays = {k: z[k] for k in _ARRAYS}
+        except (KeyError, ValueError, OSError, EOFError) as exc:
             raise InputError(f"not a trackkit FP-SVM model file ({exc})", path=path) from None
+        head = _read_header(arrays["header"], path)
+        names = head["feature_names"]
         try:
-            head = json.loads(str(arrays["header"]))
-        except json.JSONDecodeError as exc:
-            raise InputError(f"bad model header ({exc})", path=path, field="header") from None
-        if head.get("format") != "trackkit-fp-svm":
-            raise InputError("not a trackkit FP-SVM model file", path=path, field="format")
-        if int(head.get("version", -1)) > FORMAT_VERSION:
-            raise InputError(f"model format version {head.get('version')} is newer than this trackkit "
-                             f"reads ({FORMAT_VERSION})", path=path, field="version")
-        n_feat = len(head["feature_names"])
-        sv = arrays["support_vectors"].astype(np.float64)
-        if (arrays["mean"].shape != (n_feat,) or arrays["scale"].shape != (n_feat,)
-                or sv.ndim != 2 or sv.shape[1] != n_feat or arrays["dual_coef"].shape != (sv.shape[0],)):
-            raise InputError("inconsistent array shapes in model file", path=path)
-        return cls(mean=arrays["mean"].astype(np.float64), scale=arrays["scale"].astype(np.float64),
-                   support_vectors=sv, dual_coef=arrays["dual_coef"].astype(np.float64),
-                   intercept=float(head["intercept"]), gamma=float(head["gamma"]),
-                   threshold=float(head["threshold"]), feature_names=tuple(head["feature_names"]),
-                   feature_config=FeatureConfig(**head["feature_config"]), info=dict(head.get("info", {})))
+            fcfg = FeatureConfig(**head["feature_config"])
+        except TypeError as exc:
+            raise InputError(f"bad feature config ({exc})", path=path, field="header.feature_config") from None
+        except InputError as exc:
+            raise InputError(exc.message, path=path, field=f"header.feature_config.{exc.field}") from None
+        expected = _feature_names(fcfg, with_dets="support" in names)
+        if tuple(names) != expected:
+            raise InputError(f"feature names {names} do not match the feature config (expected "
+                             f"{list(expected)})", path=path, field="header.feature_names")
+        out = {}
+        for k in _ARRAYS[:4]:
+            a = arrays[k]
+            if a.dtype.kind not in "fiu":
+                raise InputError(f"expected numbers, got dtype {a.dtype}", path=path, field=k)
+            a = a.astype(np.float64)
+            if not np.isfinite(a).all():
+                raise InputError("non-finite value (NaN or inf)", path=path, field=k)
+            out[k] = a
+        if out["mean"].shape != (len(names),) or out["dual_coef"].shape != (sv_shape[0],):
+            raise InputError(f"{len(names)} feature names, mean {out['mean'].shape}, {sv_shape[0]} support "
+                             f"vectors but dual_coef {out['dual_coef'].shape}", path=path, field="shapes")
+        if not (out["scale"] > 0).all():
+            raise InputError("scale must be > 0 (a zero scale divides by zero)", path=path, field="scale")
+        return cls(mean=out["mean"], scale=out["scale"], support_vectors=out["support_vectors"],
+                   dual_coef=out["dual_coef"], intercept=head["intercept"], gamma=head["gamma"],
+                   threshold=head["threshold"], feature_names=tuple(names), feature_config=fcfg,
+                   info=head["info"])
+
+
+def _read_header(arr: np.ndarray, path: Path) -> dict:
+    """The JSON header with every key the loader uses present, typed and finite (InputError naming it)."""
+    if arr.dtype.kind != "U" or arr.size != 1 or len(str(arr)) > MAX_HEADER_CHARS:
+        raise InputError(f"expected one JSON string of at most {MAX_HEADER_CHARS:,} characters", path=path,
+                         field="header")
+    try:
+        head = json.loads(str(arr))
+    except (json.JSONDecodeError, RecursionError) as exc:
+        raise InputError(f"bad model header ({exc})", path=path, field="header") from None
+    if not isinstance(head, dict):
+        raise InputError(f"expected a JSON object, got {type(head).__name__}", path=path, field="header")
+    if head.get("format") != "trackkit-fp-svm":
+        raise InputError("not a trackkit FP-SVM model file", path=path, field="header.format")
+    version = head.get("version")
+    if isinstance(version, bool) or not isinstance(version, int):
+        raise InputError(f"expected an integer, got {version!r}", path=path, field="header.version")
+    if version > FORMAT_VERSION:
+        raise InputError(f"model format version {version} is newer than this trackkit reads ({FORMAT_VERSION})",
+                         path=path, field="header.version")
+    for key in ("feature_names", "feature_config", "intercept", "gamma", "threshold"):
+        if key not in head:
+            raise InputError("missing key", path=path, field=f"header.{key}")
+    names = head["feature_names"]
+    if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
+        raise InputError(f"expected a list of feature names, got {names!r}", path=path, field="header.feature_names")
+    if not isinstance(head["feature_config"], dict):
+        raise InputError(f"expected an object, got {head['feature_config']!r}", path=path,
+                         field="header.feature_config")
+    info = head.get("info", {})
+    if not isinstance(info, dict):
+        raise InputError(f"expected an object, got {info!r}", path=path, field="header.info")
+    out = {"feature_names": names, "feature_config": head["feature_config"], "info": dict(info)}
+    for key, lo, lo_open in (("intercept", -1e12, False), ("gamma", 0.0, True), ("threshold", -1e12, False)):
+        v = head[key]
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise InputError(f"expected a number, got {v!r}", path=path, field=f"header.{key}")
+        try:
+            check_range(v, f"header.{key}", lo, 1e12, lo_open=lo_open)
+        except InputError as exc:
+            raise InputError(exc.message, path=path, field=exc.field) from None
+        out[key] = float(v)
+    return out
 
 
 def _subsample(y: np.ndarray, limit: int, seed: int) -> np.ndarray:

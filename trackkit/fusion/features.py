@@ -52,7 +52,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, check_range
 
 __all__ = [
     "FEATURE_NAMES",
@@ -90,6 +90,8 @@ class FeatureConfig:
     track: bool = False
 
     def __post_init__(self) -> None:
+        check_range(self.sigma_scale, "sigma_scale", 0, 100, lo_open=True)
+        check_range(self.support_iou, "support_iou", 0, 1, hi_open=True)
         if self.height not in ("pixels", "relative"):
             raise InputError(f"height must be 'pixels' or 'relative', got {self.height!r}", field="height")
 

@@ -39,6 +39,9 @@ def xyxy_to_xywh(b: np.ndarray) -> np.ndarray:
 
 #: smallest box side (pixels) the Kalman box models measure; see :func:`xyxy_to_xysr_t`
 MIN_SIDE = 1e-3
+#: largest box side and centre coordinate (pixels) they measure: a box at 1e300 would overflow the
+#: area / covariance to inf and NaN; it is measured clipped to this (issue 17 case 3)
+MAX_COORD = 1e7
 
 
 def xyxy_to_cxcywh(b: np.ndarray) -> np.ndarray:
@@ -64,13 +67,15 @@ def xyxy_to_xysr_t(b: np.ndarray) -> np.ndarray:
 
     Sides below :data:`MIN_SIDE` (zero-size boxes, which the readers accept) are measured as
     ``MIN_SIDE`` so area and aspect stay finite: such a box is tracked, and reported, as a box of
-    that size about its centre instead of turning the track into NaN (issue 17).
+    that size about its centre instead of turning the track into NaN (issue 17). Likewise sides
+    and centres beyond :data:`MAX_COORD` are measured clipped to it (reported finite).
     """
     out = np.empty(b.shape)
     wh = b[2:4] - b[0:2]
     np.multiply(wh, 0.5, out=out[0:2])
     out[0:2] += b[0:2]
-    np.maximum(wh, MIN_SIDE, out=wh)
+    np.clip(out[0:2], -MAX_COORD, MAX_COORD, out=out[0:2])
+    np.clip(wh, MIN_SIDE, MAX_COORD, out=wh)
     np.multiply(wh[0], wh[1], out=out[2])
     np.divide(wh[0], wh[1], out=out[3])
     return out
@@ -107,12 +112,14 @@ def xyxy_to_xyah(b: np.ndarray) -> np.ndarray:
 
 
 def xyxy_to_xyah_t(b: np.ndarray) -> np.ndarray:
-    """:func:`xyxy_to_xyah` on field-major boxes ``(4, N)`` (sides floored at :data:`MIN_SIDE`)."""
+    """:func:`xyxy_to_xyah` on field-major boxes ``(4, N)`` (sides clipped to [:data:`MIN_SIDE`,
+    :data:`MAX_COORD`], centres to +-:data:`MAX_COORD`)."""
     out = np.empty(b.shape)
     wh = b[2:4] - b[0:2]
     np.multiply(wh, 0.5, out=out[0:2])
     out[0:2] += b[0:2]
-    np.maximum(wh, MIN_SIDE, out=wh)
+    np.clip(out[0:2], -MAX_COORD, MAX_COORD, out=out[0:2])
+    np.clip(wh, MIN_SIDE, MAX_COORD, out=wh)
     np.divide(wh[0], wh[1], out=out[2])
     out[3] = wh[1]
     return out

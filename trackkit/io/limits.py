@@ -15,7 +15,7 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["DEFAULT_MAX_FRAME", "check_frame_numbers", "max_frame"]
+__all__ = ["DEFAULT_MAX_FRAME", "check_frame_numbers", "check_unique_ids", "max_frame"]
 
 DEFAULT_MAX_FRAME = 1_000_000
 
@@ -45,3 +45,24 @@ def check_frame_numbers(frames: np.ndarray, lines, path: str | Path | None, fiel
         line = None if lines is None else int(np.asarray(lines)[row])
         raise InputError(f"frame {int(frames[row])} is beyond the frame limit {limit:,} (set TRACKKIT_MAX_FRAME "
                          "to allow longer sequences)", path=path, line=line, field=field)
+
+
+def check_unique_ids(frames: np.ndarray, ids: np.ndarray, lines, path: str | Path | None, field: str = "id",
+                     care: np.ndarray | None = None) -> None:
+    """Refuse an id that occurs twice in one frame, naming the second row's line and the frame
+    number as in the file (evaluators need one box per id and frame; MOT and KITTI alike).
+    ``care``: rows to check (e.g. not KITTI's ``DontCare`` rows, whose id is -1)."""
+    frames = np.asarray(frames, np.int64)
+    ids = np.asarray(ids, np.int64)
+    rows = np.arange(frames.size) if care is None else np.flatnonzero(care)
+    if rows.size < 2:
+        return
+    order = rows[np.lexsort((rows, ids[rows], frames[rows]))]
+    same = (np.diff(frames[order]) == 0) & (np.diff(ids[order]) == 0)
+    if same.any():
+        k = int(np.argmax(same))
+        first, second = int(order[k]), int(order[k + 1])
+        line = None if lines is None else int(np.asarray(lines)[second])
+        where = "" if lines is None else f" (first at line {int(np.asarray(lines)[first])})"
+        raise InputError(f"id {int(ids[second])} occurs twice in frame {int(frames[second])}{where}",
+                         path=path, line=line, field=field)

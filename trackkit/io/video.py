@@ -7,6 +7,7 @@ videos, 1-based positions (the MOTChallenge convention).
 """
 from __future__ import annotations
 
+import os
 import re
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -15,7 +16,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from .._atomic import atomic_path, commit_temp, discard_temp, new_temp
+from .._atomic import _umask, check_target, commit_temp, discard_temp, new_temp, new_temp_dir
 from ..errors import InputError
 
 __all__ = [
@@ -86,22 +87,59 @@ class FrameSource:
         return int(self.count or 0)
 
 
+# FFmpeg decoders that render *text* as video (its tty demuxer draws any text file as ANSI art): a
+# file OpenCV opens through them is not a video (issue 17 case 5: ``track --video base.txt``)
+_TEXT_CODECS = {b"ansi", b"bint", b"xbin", b"idf\x00"}
+
+
+def _looks_like_text(path: Path, probe: int = 4096) -> bool:
+    """True when the first ``probe`` bytes are UTF-8 text without NUL bytes (no video container is)."""
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(probe)
+    except OSError as exc:
+        raise InputError(f"cannot read: {exc.strerror}", path=path, field="video") from None
+    if not head or b"\x00" in head:
+        return not head
+    try:
+        head.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        if exc.start < len(head) - 4:  # a multi-byte character cut at the probe's end is still text
+            return False
+    return True
+
+
 def open_frames(source: str | Path) -> FrameSource:
-    """A :class:`FrameSource` for a video file or an image directory."""
+    """A :class:`FrameSource` for a video file or an image directory.
+
+    A file must decode as video: an empty or text file (FFmpeg would draw text as ANSI-art frames),
+    a file OpenCV cannot open, or one whose first frame does not decode is an :class:`InputError`.
+    """
     p = Path(source)
     if p.is_dir():
         return FrameSource(p, is_video=False, count=len(list_frame_files(p)))
     if not p.exists():
         raise InputError("video or frames directory not found", path=p, field="source")
+    if not p.is_file():
+        raise InputError("not a video file or a frames directory", path=p, field="source")
+    if _looks_like_text(p):
+        raise InputError("not a video: the file is empty or text", path=p, field="video")
     cap = cv2.VideoCapture(str(p))
     try:
         if not cap.isOpened():
-            raise InputError("cannot open video", path=p, field="video")
+            raise InputError("cannot open video (not a format OpenCV decodes)", path=p, field="video")
+        fourcc = int(cap.get(cv2.CAP_PROP_FOURCC)) & 0xFFFFFFFF
+        if fourcc.to_bytes(4, "little") in _TEXT_CODECS:
+            raise InputError("not a video: OpenCV decodes it as text art", path=p, field="video")
         fps = cap.get(cv2.CAP_PROP_FPS) or 30.0
         count = int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) or None
+        ok, _ = cap.read()
+        if not ok:
+            raise InputError("video has no readable frames", path=p, field="video")
     finally:
         cap.release()
-    return FrameSource(p, is_video=True, fps=float(fps) if fps > 0 else 30.0, count=count)
+    fps = float(fps) if np.isfinite(fps) and fps > 0 else 30.0
+    return FrameSource(p, is_video=True, fps=fps, count=count if count and count > 0 else None)
 
 
 def iter_frames(source: str | Path) -> Iterator[tuple[int, np.ndarray]]:
@@ -169,16 +207,33 @@ class VideoWriter:
 def write_frames(directory: str | Path, frames: Iterator[tuple[int, np.ndarray]], pattern: str = "{:06d}.png") -> int:
     """Write ``(frame_number, image)`` pairs as image files in ``directory``; returns the count.
 
-    Each file is written to an exclusive temporary name (:func:`trackkit._atomic.atomic_path`)
-    and renamed, so no partial image is left and a planted symlink is refused, not followed.
+    All or nothing: the images go into an exclusive staging folder beside ``directory`` and are
+    moved in only once every frame was drawn and written, so a failure mid-run (a corrupt input
+    image, a full disk, SIGINT) leaves no image behind and ``directory`` as it was. A staged name
+    is never followed through a symlink; an existing non-regular file at a target name (symlink,
+    FIFO, directory) is refused before any file is moved.
     """
     d = Path(directory)
-    d.mkdir(parents=True, exist_ok=True)
-    n = 0
-    for num, img in frames:
-        target = d / pattern.format(num)
-        with atomic_path(target, suffix=target.suffix) as tmp:
-            if not cv2.imwrite(str(tmp), img):
-                raise InputError("cannot write image", path=target, field="output")
-        n += 1
-    return n
+    if d.is_symlink() or (d.exists() and not d.is_dir()):
+        raise InputError("output for image frames must be a directory (not a file or symlink)", path=d,
+                         field="output")
+    stage = new_temp_dir(d)
+    try:
+        names: list[str] = []
+        for num, img in frames:
+            name = pattern.format(num)
+            if not cv2.imwrite(str(stage / name), img):
+                raise InputError("cannot write image", path=d / name, field="output")
+            names.append(name)
+        if not d.exists():  # the usual case: the whole folder appears at once
+            os.chmod(stage, 0o777 & ~_umask())
+            os.rename(stage, d)
+            return len(names)
+        keep = {name: check_target(d / name) for name in names}
+        for name in names:
+            os.replace(stage / name, d / name)
+            if keep[name] is not None:
+                os.chmod(d / name, keep[name])
+        return len(names)
+    finally:
+        discard_temp(stage)

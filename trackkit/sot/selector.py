@@ -118,8 +118,12 @@ class ProposalSelector:
 
     @classmethod
     def load(cls, path: str | Path) -> ProposalSelector:
-        """Read a file written by :meth:`save` (``allow_pickle=False``: loading runs no code)."""
+        """Read a file written by :meth:`save` (``allow_pickle=False``: loading runs no code; array
+        sizes checked from their headers before decompression, values finite, scale > 0)."""
+        from ..io.npz import npz_shapes
+
         path = Path(path)
+        npz_shapes(path, ("mean", "scale", "header"), "SOT selector")
         try:
             with np.load(path, allow_pickle=False) as z:
                 head = json.loads(str(z["header"]))
@@ -146,6 +150,12 @@ class ProposalSelector:
             prev = w.shape[1] if w.ndim == 2 else -1
         if not shapes_ok or prev != 1:
             raise InputError("inconsistent array shapes in selector file", path=path)
+        for name, arr in [("mean", mean), ("scale", scale)] + [(f"coef_{k}", w) for k, w in enumerate(coefs)] \
+                + [(f"intercept_{k}", b) for k, b in enumerate(intercepts)]:
+            if not np.isfinite(arr).all():
+                raise InputError("non-finite value (NaN or inf)", path=path, field=name)
+        if not (scale > 0).all():
+            raise InputError("scale must be > 0", path=path, field="scale")
         return cls(mean=mean, scale=scale, coefs=coefs, intercepts=intercepts,
                    feature_names=tuple(head["feature_names"]), info=dict(head.get("info", {})))
 

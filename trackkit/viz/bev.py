@@ -19,9 +19,14 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from ..errors import InputError, check_range
 from ..geometry.boxes3d import bev_corners, bev_params
 from .colors import id_colors
 from .labels import Label, place_labels, rects_overlap
+from .overlay import MAX_THICKNESS
+
+#: largest side of a BEV image in pixels
+MAX_BEV_SIDE = 8192
 
 __all__ = ["BevRender", "BevView", "class_styles", "draw_bev", "render_bev", "scale_bar_length"]
 
@@ -53,6 +58,20 @@ class BevView:
     forward: tuple[float, float] = (-10.0, 60.0)
     lateral: tuple[float, float] = (-30.0, 30.0)
     pixels_per_metre: float = 8.0
+
+    def __post_init__(self) -> None:
+        """Finite windows, ``min < max``, ``pixels_per_metre > 0`` and an image of at most
+        :data:`MAX_BEV_SIDE` pixels a side (a bad ``--range`` / ``--ppm`` must not allocate gigabytes)."""
+        for name, (lo, hi) in (("forward", self.forward), ("lateral", self.lateral)):
+            check_range(lo, name, -1e5, 1e5)
+            check_range(hi, name, -1e5, 1e5)
+            if not lo < hi:
+                raise InputError(f"range must have min < max, got ({lo:g}, {hi:g})", field=name)
+        check_range(self.pixels_per_metre, "pixels_per_metre", 0, 1000, lo_open=True)
+        h, w = self.size
+        if max(h, w) > MAX_BEV_SIDE:
+            raise InputError(f"the BEV image would be {h}x{w} pixels (at most {MAX_BEV_SIDE} a side): "
+                             "narrow the range or lower the pixels per metre", field="pixels_per_metre")
 
     @property
     def size(self) -> tuple[int, int]:
@@ -182,8 +201,14 @@ def render_bev(boxes3d: np.ndarray, ids: np.ndarray | None = None, frame: str = 
         legend / scale_bar / title: the class legend (top right), the metre scale bar (bottom
             left), a line of text (top left).
     """
+    check_range(thickness, "thickness", 1, MAX_THICKNESS)
     boxes3d = np.asarray(boxes3d, dtype=np.float64).reshape(-1, 7)
     view = BevView.fit(boxes3d, frame) if view is None else view
+    if grid is not None and grid != 0:
+        check_range(grid, "grid", 0, None, lo_open=True)
+        span = max(view.forward[1] - view.forward[0], view.lateral[1] - view.lateral[0])
+        if span / grid > 1000:
+            raise InputError(f"grid step {grid:g} m draws over 1000 lines across {span:g} m", field="grid")
     H, W = view.size
     canvas = np.full((H, W, 3), 30, np.uint8) if image is None else image.copy()
     H, W = canvas.shape[:2]

@@ -11,10 +11,14 @@ from collections.abc import Iterable, Iterator
 import cv2
 import numpy as np
 
+from ..errors import check_range
 from .colors import id_colors
 from .labels import Label, place_labels
 
-__all__ = ["TrailHistory", "draw_tracks", "label_layout", "render_tracks"]
+__all__ = ["MAX_THICKNESS", "TrailHistory", "draw_tracks", "label_layout", "render_tracks"]
+
+#: largest line thickness drawn (OpenCV refuses > 32767; 100 px already hides the image)
+MAX_THICKNESS = 100
 
 
 class TrailHistory:
@@ -52,6 +56,7 @@ def draw_tracks(image: np.ndarray, boxes: np.ndarray, ids: np.ndarray, labels: I
     moved around the box (with a leader line) or skipped in a crowd. ``layout=False`` puts every
     label above its box's top-left corner (inside when at the top edge), as older versions did.
     """
+    check_range(thickness, "thickness", 1, MAX_THICKNESS)
     out = image.copy() if copy else image
     boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
     ids = np.asarray(ids, dtype=np.int64).reshape(-1)
@@ -105,6 +110,8 @@ def render_tracks(frames: Iterable[tuple[int, np.ndarray]], table, trail: int = 
 
     ``table`` has ``frames``, ``ids`` and ``boxes`` (xyxy) arrays (``trackkit.io.mot.MotTable``).
     """
+    check_range(thickness, "thickness", 1, MAX_THICKNESS)  # before the first frame is read
+    check_range(trail, "trail", 0, 10_000)
     frames_col = np.asarray(table.frames)
     order = np.argsort(frames_col, kind="stable")
     sorted_frames = frames_col[order]
