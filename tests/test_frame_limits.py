@@ -59,3 +59,30 @@ def test_seqinfo_length_and_arrays_and_kitti(tmp_path):
                    "7000000,2,10,10,50,50,3.2,1.5,1.6,4.0,1,1.5,10,0,0\n")
     with pytest.raises(InputError, match=r"det.txt:2: frame"):
         read_pointrcnn(det)
+
+
+def test_far_away_frame_is_refused_before_any_output(tmp_path, capsys, monkeypatch):
+    """Below the absolute limit, a frame far beyond the file's other rows is still an error with
+    file:line (``track`` would walk ~10^5 empty frames, ``viz --bev`` write one PNG per frame),
+    unless asked for with an explicit ``TRACKKIT_MAX_FRAME`` or a seqLength."""
+    monkeypatch.delenv("TRACKKIT_MAX_FRAME", raising=False)
+    det = tmp_path / "det.txt"
+    det.write_text("".join(f"{f},-1,{10 + f},10,20,20,0.9\n" for f in range(1, 41)) + "900000,-1,14,10,20,20,0.9\n")
+    t0 = time.perf_counter()
+    assert main(["track", str(det), "-o", str(tmp_path / "out.txt")]) == 2
+    assert time.perf_counter() - t0 < 30
+    assert "det.txt:41: frame: frame 900000 is far beyond the file's other rows" in capsys.readouterr().err
+    assert not (tmp_path / "out.txt").exists()
+    lab = tmp_path / "0000.txt"
+    lab.write_text("".join(f"{f} 1 Car 0 0 0 0 0 10 10 1.5 1.8 4.0 2.0 1.5 {10 + f}.0 0.0\n" for f in range(20))
+                   + "60000 1 Car 0 0 0 0 0 10 10 1.5 1.8 4.0 2.0 1.5 12.0 0.0\n")
+    out = tmp_path / "bev"
+    assert main(["viz", str(lab), "--bev", "-o", str(out)]) == 2
+    assert "0000.txt:21: frame: frame 60000 is far beyond" in capsys.readouterr().err
+    assert not out.exists() or not any(out.iterdir())
+    det.write_text("".join(f"{f},-1,{10 + f},10,20,20,0.9\n" for f in range(1, 41)) + "30000,-1,14,10,20,20,0.9\n")
+    assert main(["track", str(det), "-o", str(tmp_path / "out.txt")]) == 2
+    assert "frame 30000 is far beyond" in capsys.readouterr().err
+    monkeypatch.setenv("TRACKKIT_MAX_FRAME", "100000")  # asked for: the long walk runs
+    assert main(["track", str(det), "-o", str(tmp_path / "out.txt"), "--tracker", "sort"]) == 0
+    assert read_mot(tmp_path / "out.txt", "result").frames.max() <= 30000

@@ -19,8 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .._atomic import atomic_write
+from .._atomic import atomic_write, check_target
 from ..errors import InputError
+from ._args import number
 
 MOT_COLUMNS = ("HOTA", "DetA", "AssA", "MOTA", "MOTP", "IDF1", "IDs", "FP", "FN", "Frag", "MT", "ML")
 SOT_COLUMNS = ("Success", "Precision", "frames", "tracklets", "missing")
@@ -40,14 +41,14 @@ def register(sub) -> None:
                    help="KITTI classes (comma list, default Car,Pedestrian,Cyclist); sot: default all")
     p.add_argument("--seqs", default=None, help="comma-separated sequence names")
     p.add_argument("--seqmap", default=None, help="MOTChallenge seqmap file (header line + names)")
-    p.add_argument("--iou", type=float, default=0.5, help="MOT: IoU threshold of a match (default 0.5)")
+    p.add_argument("--iou", type=number(float, 0, 1, lo_open=True), default=0.5, help="MOT: IoU threshold of a match (default 0.5)")
     p.add_argument("--benchmark", default="auto", help="MOT rules: MOT15, MOT16, MOT17, MOT20 or auto")
-    p.add_argument("--min-visibility", type=float, default=0.0,
+    p.add_argument("--min-visibility", type=number(float, 0, 1), default=0.0,
                    help="MOT16+: treat gt below this visibility like distractors (default 0: official)")
-    p.add_argument("--iou3d", type=float, default=None, help="KITTI: 3D IoU threshold (default 0.25)")
-    p.add_argument("--iou2d", type=float, default=None,
+    p.add_argument("--iou3d", type=number(float, 0, 1, lo_open=True), default=None, help="KITTI: 3D IoU threshold (default 0.25)")
+    p.add_argument("--iou2d", type=number(float, 0, 1, lo_open=True), default=None,
                    help="KITTI: evaluate 2D boxes at this IoU (e.g. 0.5) instead of 3D")
-    p.add_argument("--bev", type=float, default=None, help="KITTI: evaluate BEV IoU at this threshold")
+    p.add_argument("--bev", type=number(float, 0, 1, lo_open=True), default=None, help="KITTI: evaluate BEV IoU at this threshold")
     p.add_argument("--score-first", action="store_true",
                    help="sot: also score each tracklet's first (initialisation) frame; default skipped, "
                         "as trackkit.sot.run.evaluate_runs and benchmarks/kitti_sot.py")
@@ -181,6 +182,8 @@ def _tracker_name(args) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.json:  # refuse a bad --json target (directory, symlink, read-only) before plots are written
+        check_target(args.json)
     if args.format == "sot":
         out = _run_sot(args)
         if not args.quiet:

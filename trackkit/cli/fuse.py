@@ -9,10 +9,12 @@ from pathlib import Path
 
 import numpy as np
 
+from .._atomic import check_target
 from ..core import Tracks
 from ..errors import InputError
 from ..fusion import METHODS, FPModel, combine
 from ..io.mot import read_mot, write_mot_results
+from ._args import number
 
 
 def register(sub) -> None:
@@ -31,7 +33,7 @@ def register(sub) -> None:
     p.add_argument("--dets", action="append", metavar="DETS",
                    help="MOT detection file the trackers ran on (once, or once per PRED); needed by models "
                         "trained with detection support")
-    p.add_argument("--iou", type=float, default=0.5, help="grouping IoU threshold (default 0.5)")
+    p.add_argument("--iou", type=number(float, 0, 1, hi_open=True), default=0.5, help="grouping IoU threshold (default 0.5)")
     p.set_defaults(func=run)
 
 
@@ -56,9 +58,36 @@ def fused_frames(fused, with_support: bool = False):
                                            np.zeros(n, np.int64), np.ones(n, np.int8), np.full(n, -1, np.int64))
 
 
+def _fuse_streamed(args: argparse.Namespace) -> bool:
+    """Union / intersection frame by frame (issue 17: memory bounded by ids, not frames); False (nothing
+    written) when a file's frames go backwards, for the in-memory path. Every file is validated first."""
+    from ..fusion import combine_stream
+    from ..io.mot import empty_table, iter_mot_frames, merge_frames, scan_mot
+
+    scans = [scan_mot(p, "result") for p in args.preds]
+    if not all(sc.sorted for sc in scans):
+        return False
+    frames = merge_frames([iter_mot_frames(sc.path, "result", sc) for sc in scans],
+                          [empty_table(str(sc.path)) for sc in scans])
+    ids_seen: set[int] = set()
+
+    def tracks():
+        for f, ids, boxes, scores in combine_stream(frames, args.method, args.iou):
+            ids_seen.update(ids.tolist())
+            n = len(ids)
+            yield f, Tracks(ids, boxes, scores, np.zeros(n, np.int64), np.ones(n, np.int8), np.full(n, -1, np.int64))
+
+    rows = write_mot_results(Path(args.output), tracks())
+    print(f"{args.method} of {len(scans)} trackers: {rows} boxes, {len(ids_seen)} ids -> {args.output}")
+    return True
+
+
 def run(args: argparse.Namespace) -> int:
     if not 0.0 <= args.iou < 1.0:
         raise InputError(f"--iou must be in [0, 1), got {args.iou}", field="--iou")
+    check_target(args.output)  # a bad -o fails before any reading
+    if args.method != "svm-union" and not args.model and _fuse_streamed(args):
+        return 0
     preds = [read_mot(p, "result") for p in args.preds]
     n = len(preds)
     keep = None

@@ -5,9 +5,13 @@ import argparse
 import sys
 from pathlib import Path
 
+import numpy as np
+
+from .._atomic import check_target
 from ..errors import InputError
-from ..io.mot import find_sequences, read_mot
-from ..trackers import available_trackers, make_tracker, track_mot_file
+from ..io.mot import check_frame_span, find_sequences, rows_beyond, scan_mot
+from ..trackers import available_trackers, make_tracker
+from ..trackers.run import track_mot_stream
 
 
 def parse_settings(items: list[str] | None) -> dict[str, str]:
@@ -99,6 +103,8 @@ def run(args: argparse.Namespace) -> int:
     name = args.tracker or "lmot"
     src = Path(args.dets)
     out = Path(args.output)
+    if not src.exists():
+        raise InputError("detection file or folder not found", path=src, field="DETS")
     if src.is_file():
         jobs = [(src, out, None)]
     else:
@@ -118,15 +124,33 @@ def run(args: argparse.Namespace) -> int:
         jobs = [(sf.det, out if single and out.suffix == ".txt" else out / f"{seq}.txt", sf.length)
                 for seq, sf in seqs.items()]
     tracker = make_tracker(name, **settings)
-    # validate every input before writing any output
-    for det, _, _ in jobs:
-        if not len(read_mot(det, "det")) and not args.allow_empty:
+    # validate every input and output path before writing any output
+    for _, dest, _ in jobs:
+        check_target(dest)
+    for det, _, last in jobs:
+        scan = scan_mot(det, "det")  # a streaming validating pass: no table held (issue 17 case 8)
+        if not len(scan) and not args.allow_empty:
             raise InputError("no detection rows (empty file); pass --allow-empty to track it anyway",
                              path=det)
+        check_sequence_length(rows_beyond(scan, last), last, det)
+        check_frame_span(scan, last)  # a far-away frame number: an error before any output (issue 17 case 2)
     for det, dest, last in jobs:
-        res = track_mot_file(tracker, det, dest, progress=progress, last_frame=last)
-        print(f"{det} -> {dest}: {len(res)} track boxes, {len(set(res.ids.tolist()))} tracks")
+        res = track_mot_stream(tracker, det, dest, progress=progress, last_frame=last)
+        print(f"{det} -> {dest}: {res.rows} track boxes, {res.tracks} tracks")
     return 0
+
+
+def check_sequence_length(table, last: int | None, path: Path) -> None:
+    """Refuse detections beyond the sequence length (``seqinfo.ini`` ``seqLength``) with file:line,
+    as ``trackkit eval`` does: tracking would silently drop them (issue 17 case 9)."""
+    if last is None or not len(table):
+        return
+    frames = np.asarray(table.frames)
+    if int(frames.max()) > last:
+        row = int(np.argmax(frames > last))
+        lines = getattr(table, "lines", None)
+        raise InputError(f"frame {int(frames[row])} beyond the sequence length {last} (seqinfo.ini seqLength)",
+                         path=path, line=None if lines is None else int(lines[row]), field="frame")
 
 
 def _run_kitti(args: argparse.Namespace, settings: dict[str, str], progress: bool) -> int:
@@ -141,6 +165,34 @@ def _run_kitti(args: argparse.Namespace, settings: dict[str, str], progress: boo
     tracker = args.tracker or ("pctrack" if priors or prior_mode else "lmot3d")
     if prior_mode:
         settings = {**settings, "prior_mode": prior_mode}
+    if not args.allow_empty:
+        _refuse_empty_kitti(Path(args.dets), classes, seqs)
     return int(track_kitti_path(args.dets, args.output, tracker=tracker,
                                 classes=classes, seqs=seqs, settings=settings, progress=progress,
                                 batch=args.batch, priors=priors) or 0)
+
+
+def _has_rows(path: Path) -> bool:
+    """Whether a detection file has a data line (not blank, not ``#``); stops at the first one."""
+    try:
+        with open(path, encoding="utf-8", errors="replace") as fh:
+            return any(line.strip() and not line.lstrip().startswith("#") for line in fh)
+    except OSError:
+        return True  # unreadable: the reader reports it with its own message
+
+
+def _refuse_empty_kitti(src: Path, classes: list[str], seqs: list[str] | None) -> None:
+    """The MOT rule for KITTI input: a detection file without rows is an error unless --allow-empty
+    (usually a wrong or truncated file; issue 17 case 9). Checked for every file before any output."""
+    if src.is_file():
+        files = [src]
+    elif src.is_dir() and any((src / f"pointrcnn_{c}").is_dir() for c in classes):
+        files = [f for c in classes for f in sorted((src / f"pointrcnn_{c}").glob("*.txt"))
+                 if seqs is None or f.stem in seqs]
+    elif src.is_dir():
+        files = [f for f in sorted(src.glob("*.txt")) if seqs is None or f.stem in seqs]
+    else:
+        return
+    for f in files:
+        if not _has_rows(f):
+            raise InputError("no detection rows (empty file); pass --allow-empty to track it anyway", path=f)

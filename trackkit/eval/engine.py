@@ -26,7 +26,7 @@ IDSW counted against the last matched tracker id, alpha = 0.05 .. 0.95).
 """
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -76,6 +76,10 @@ def _relabel(ids: list[np.ndarray]) -> tuple[list[np.ndarray], np.ndarray]:
     return out, values
 
 
+#: rounding slack of a similarity above 1 or below 0 (values within it are clipped to [0, 1])
+_SIM_TOL = 1e-9
+
+
 def _duplicate_frame(ids: list[np.ndarray]) -> int | None:
     """Index of the first frame in which an id occurs twice, or None (one vectorized pass)."""
     if not ids:
@@ -103,11 +107,18 @@ def prepare_sequence(gt_ids: Sequence[np.ndarray], pred_ids: Sequence[np.ndarray
     p_list = [np.asarray(p, dtype=np.int64).reshape(-1) for p in pred_ids]
     s_list = []
     for t, (g, p, s) in enumerate(zip(g_list, p_list, similarity)):
+        if isinstance(s, np.ma.MaskedArray):
+            raise InputError(f"frame index {t}: masked similarity arrays are not accepted (the mask would "
+                             "be ignored)", path=name or None, field="similarity")
         s = np.asarray(s, dtype=np.float64)
         if s.size != len(g) * len(p):
             raise InputError(f"frame index {t}: similarity {s.shape} for {len(g)} gt and {len(p)} predictions",
                              path=name or None, field="similarity")
-        s_list.append(s.reshape(len(g), len(p)))
+        if s.size and not (s.min() >= -_SIM_TOL and s.max() <= 1.0 + _SIM_TOL):  # NaN fails both
+            bad = s[~((s >= -_SIM_TOL) & (s <= 1.0 + _SIM_TOL))][0]
+            raise InputError(f"frame index {t}: similarity must be in [0, 1] (an IoU), got {bad!r}",
+                             path=name or None, field="similarity")
+        s_list.append(np.clip(s.reshape(len(g), len(p)), 0.0, 1.0))
     for ids, what in ((g_list, "gt_ids"), (p_list, "pred_ids")):
         t = _duplicate_frame(ids)
         if t is not None:
@@ -150,71 +161,102 @@ def clear_matches(data: SequenceData, threshold: float = 0.5) -> list[tuple[np.n
     return _clear(data, threshold, want_matches=True)[1]
 
 
-def _clear(data: SequenceData, threshold: float, want_matches: bool = False):
-    res = {k: 0 for k in _CLEAR_INT}
-    res["MOTP_sum"] = 0.0
-    res["CLR_Frames"] = data.num_frames
-    matches: list[tuple[np.ndarray, np.ndarray]] = []
-    empty = np.zeros(0, np.int64)
-    if data.num_pred_dets == 0 or data.num_gt_dets == 0:
-        # TrackEval's early exit: counts only, every ratio 0 except MLR = 1
-        res = _clear_final(dict(res, CLR_Frames=0))
-        res.update({k: 0.0 for k in res if k not in _CLEAR_INT}, MLR=1.0)
-        res["CLR_FN"] = data.num_gt_dets
-        res["CLR_FP"] = data.num_pred_dets
-        res["ML"] = data.num_gt_ids if data.num_pred_dets == 0 else 0
-        matches = [(empty, empty)] * data.num_frames
-        return res, matches
-    n_gt = data.num_gt_ids
-    gt_count = np.zeros(n_gt)
-    gt_matched = np.zeros(n_gt)
-    gt_frag = np.zeros(n_gt)
-    prev_id = np.full(n_gt, -1, np.int64)     # last matched tracker id (any time before): IDSW
-    prev_step = np.full(n_gt, -1, np.int64)   # tracker id matched in the previous frame: continuation
-    tp = fn = fp = idsw = 0
-    motp = 0.0
-    thr = threshold - _EPS
-    for g, p, sim in zip(data.gt_ids, data.pred_ids, data.similarity):
+class _ClearState:
+    """TrackEval's CLEAR matching, one frame at a time (shared by the in-memory and streaming paths).
+
+    Ids are contiguous labels; the per-gt arrays grow as new labels appear (the matching only
+    compares labels, so any consistent labelling gives the same counts).
+    """
+
+    def __init__(self, threshold: float, n_gt: int = 0) -> None:
+        self.thr = threshold - _EPS
+        self.gt_count = np.zeros(n_gt)
+        self.gt_matched = np.zeros(n_gt)
+        self.gt_frag = np.zeros(n_gt)
+        self.prev_id = np.full(n_gt, -1, np.int64)     # last matched tracker id (any time before): IDSW
+        self.prev_step = np.full(n_gt, -1, np.int64)   # tracker id matched in the previous frame: continuation
+        self.tp = self.fn = self.fp = self.idsw = 0
+        self.motp = 0.0
+
+    def grow(self, n_gt: int) -> None:
+        have = len(self.gt_count)
+        if n_gt > have:
+            extra = max(n_gt, 2 * have) - have
+            self.gt_count, self.gt_matched, self.gt_frag = (np.concatenate([a, np.zeros(extra)]) for a in
+                                                            (self.gt_count, self.gt_matched, self.gt_frag))
+            self.prev_id, self.prev_step = (np.concatenate([a, np.full(extra, -1, np.int64)]) for a in
+                                            (self.prev_id, self.prev_step))
+
+    def frame(self, g: np.ndarray, p: np.ndarray, sim: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """Match one frame; the matched ``(gt_rows, pred_rows)`` (None when a side is empty)."""
         if len(g) == 0:
-            fp += len(p)
-            matches.append((empty, empty))
-            continue
+            self.fp += len(p)
+            return None
         if len(p) == 0:
-            fn += len(g)
-            gt_count[g] += 1
-            matches.append((empty, empty))
-            continue
+            self.fn += len(g)
+            self.gt_count[g] += 1
+            return None
+        prev_step = self.prev_step
         score = (p[None, :] == prev_step[g][:, None]) * 1000.0 + sim
-        score[sim < thr] = 0
+        score[sim < self.thr] = 0
         rows, cols = linear_sum_assignment(-score)
         ok = score[rows, cols] > _EPS
         rows, cols = rows[ok], cols[ok]
         mg, mp = g[rows], p[cols]
-        last = prev_id[mg]
-        idsw += int(np.count_nonzero((last >= 0) & (mp != last)))
-        gt_count[g] += 1
-        gt_matched[mg] += 1
+        last = self.prev_id[mg]
+        self.idsw += int(np.count_nonzero((last >= 0) & (mp != last)))
+        self.gt_count[g] += 1
+        self.gt_matched[mg] += 1
         was_untracked = prev_step < 0
-        prev_id[mg] = mp
+        self.prev_id[mg] = mp
         prev_step[:] = -1
         prev_step[mg] = mp
-        gt_frag += was_untracked & (prev_step >= 0)
+        self.gt_frag += was_untracked & (prev_step >= 0)
         k = len(mg)
-        tp += k
-        fn += len(g) - k
-        fp += len(p) - k
+        self.tp += k
+        self.fn += len(g) - k
+        self.fp += len(p) - k
         if k:
-            motp += float(sim[rows, cols].sum())
+            self.motp += float(sim[rows, cols].sum())
+        return rows, cols
+
+    def result(self, n_gt: int, num_frames: int) -> dict:
+        res = {k: 0 for k in _CLEAR_INT}
+        res["CLR_Frames"] = num_frames
+        seen = self.gt_count > 0
+        ratio = self.gt_matched[seen] / self.gt_count[seen]
+        res.update(CLR_TP=self.tp, CLR_FN=self.fn, CLR_FP=self.fp, IDSW=self.idsw, MOTP_sum=self.motp)
+        res["MT"] = int(np.count_nonzero(ratio > 0.8))
+        res["PT"] = int(np.count_nonzero(ratio >= 0.2)) - res["MT"]
+        res["ML"] = n_gt - res["MT"] - res["PT"]
+        res["Frag"] = int(np.sum(self.gt_frag[self.gt_frag > 0] - 1))
+        return _clear_final(res)
+
+
+def _clear_empty(num_gt_dets: int, num_pred_dets: int, num_gt_ids: int) -> dict:
+    """TrackEval's early exit when either side has no detections: counts only, every ratio 0 except MLR = 1."""
+    res = {k: 0 for k in _CLEAR_INT}
+    res["MOTP_sum"] = 0.0
+    res = _clear_final(dict(res, CLR_Frames=0))
+    res.update({k: 0.0 for k in res if k not in _CLEAR_INT}, MLR=1.0)
+    res["CLR_FN"] = num_gt_dets
+    res["CLR_FP"] = num_pred_dets
+    res["ML"] = num_gt_ids if num_pred_dets == 0 else 0
+    return res
+
+
+def _clear(data: SequenceData, threshold: float, want_matches: bool = False):
+    empty = np.zeros(0, np.int64)
+    if data.num_pred_dets == 0 or data.num_gt_dets == 0:
+        return (_clear_empty(data.num_gt_dets, data.num_pred_dets, data.num_gt_ids),
+                [(empty, empty)] * data.num_frames)
+    state = _ClearState(threshold, data.num_gt_ids)
+    matches: list[tuple[np.ndarray, np.ndarray]] = []
+    for g, p, sim in zip(data.gt_ids, data.pred_ids, data.similarity):
+        m = state.frame(g, p, sim)
         if want_matches:
-            matches.append((rows.astype(np.int64), cols.astype(np.int64)))
-    seen = gt_count > 0
-    ratio = gt_matched[seen] / gt_count[seen]
-    res.update(CLR_TP=tp, CLR_FN=fn, CLR_FP=fp, IDSW=idsw, MOTP_sum=motp)
-    res["MT"] = int(np.count_nonzero(ratio > 0.8))
-    res["PT"] = int(np.count_nonzero(ratio >= 0.2)) - res["MT"]
-    res["ML"] = n_gt - res["MT"] - res["PT"]
-    res["Frag"] = int(np.sum(gt_frag[gt_frag > 0] - 1))
-    return _clear_final(res), matches
+            matches.append((empty, empty) if m is None else (m[0].astype(np.int64), m[1].astype(np.int64)))
+    return state.result(data.num_gt_ids, data.num_frames), matches
 
 
 def _expensive(cost: np.ndarray) -> np.ndarray:
@@ -402,8 +444,13 @@ def hota_metrics(data: SequenceData, alphas: np.ndarray = ALPHAS) -> dict:
     n_p = len(pair)
     a_idx, k_idx = np.nonzero(ok)
     mc = np.bincount(a_idx * n_p + inv[k_idx], minlength=n_a * n_p).reshape(n_a, n_p).astype(float)
-    gc = gt_count[pair // n_t, 0][None, :]
-    tc = tr_count[0, pair % n_t][None, :]
+    return _hota_association(res, tp, loc, mc, gt_count[pair // n_t, 0][None, :], tr_count[0, pair % n_t][None, :])
+
+
+def _hota_association(res: dict, tp: np.ndarray, loc: np.ndarray, mc: np.ndarray, gc: np.ndarray,
+                      tc: np.ndarray) -> dict:
+    """AssA / AssRe / AssPr / LocA from the per-(alpha, id pair) match counts ``mc`` and the pairs'
+    gt / tracker detection counts ``gc`` / ``tc`` (Luiten et al. 2021, eq. 5-8)."""
     w = np.maximum(1, tp)
     res["AssA"] = (mc * (mc / np.maximum(1, gc + tc - mc))).sum(1) / w
     res["AssRe"] = (mc * (mc / np.maximum(1, gc))).sum(1) / w
@@ -504,3 +551,214 @@ def evaluate_frames(gt_ids: Sequence[np.ndarray], pred_ids: Sequence[np.ndarray]
     """
     data = prepare_sequence(gt_ids, pred_ids, similarity, name=name)
     return summary(evaluate_data(data, metrics, threshold))
+
+
+# ----------------------------------------------------------------------------------------- streaming
+class _PairSums:
+    """Sparse per-(gt id, tracker id) sums, accumulated in the order values arrive.
+
+    ``np.bincount`` adds each bin's weights sequentially in input order, so compacting
+    ``[old sums, new values]`` gives bit-identical sums to one bincount over everything: the
+    streaming HOTA equals the in-memory one exactly. Memory is per id pair, not per frame.
+    """
+
+    COMPACT = 1 << 16
+
+    def __init__(self, width: int = 0) -> None:
+        self.keys = np.zeros(0, np.int64)
+        self.vals = np.zeros((width, 0)) if width else np.zeros(0)
+        self._k: list[np.ndarray] = []
+        self._v: list[np.ndarray] = []
+        self._n = 0
+
+    def add(self, keys: np.ndarray, vals: np.ndarray) -> None:
+        self._k.append(keys)
+        self._v.append(vals)
+        self._n += len(keys)
+        if self._n >= self.COMPACT or len(self._k) >= 1024:  # many small arrays cost ~100 bytes each
+            self.compact()
+
+    def compact(self) -> None:
+        if not self._k:
+            return
+        keys = np.concatenate([self.keys] + self._k)
+        vals = np.concatenate([self.vals] + self._v, axis=-1)
+        self._k, self._v, self._n = [], [], 0
+        self.keys, inv = np.unique(keys, return_inverse=True)
+        inv = inv.reshape(-1)
+        if vals.ndim == 1:
+            self.vals = np.bincount(inv, vals, minlength=len(self.keys))
+        else:
+            self.vals = np.stack([np.bincount(inv, v, minlength=len(self.keys)) for v in vals])
+
+
+class _Labels:
+    """Contiguous labels for raw ids in order of first appearance (mapped to sorted ranks at the end)."""
+
+    def __init__(self) -> None:
+        self.index: dict[int, int] = {}
+
+    def __call__(self, ids: np.ndarray) -> np.ndarray:
+        index = self.index
+        return np.fromiter((index.setdefault(i, len(index)) for i in ids.tolist()), np.int64, len(ids))
+
+    def ranks(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(sorted raw ids, rank of each first-appearance label)``."""
+        raw = np.fromiter(self.index, np.int64, len(self.index))
+        order = np.argsort(raw, kind="stable")
+        rank = np.empty(len(raw), np.int64)
+        rank[order] = np.arange(len(raw))
+        return raw[order], rank
+
+
+_KEY = np.int64(1 << 31)
+
+
+def evaluate_stream(frames: Callable[[], Iterable[tuple[int, np.ndarray, np.ndarray, np.ndarray]]],
+                    num_frames: int, metrics: str | Iterable[str] = METRIC_FAMILIES, threshold: float = 0.5,
+                    name: str = "") -> dict[str, dict]:
+    """:func:`evaluate_data` on a stream of frames, in memory bounded by ids, not frames (issue 17).
+
+    ``frames()`` returns an iterable of ``(frame_index, gt_ids, pred_ids, similarity)`` for the
+    frames that have any rows, in increasing ``frame_index`` (0-based, ``< num_frames``); frames
+    left out count as empty. It is called once, or twice with HOTA (its per-frame assignment needs
+    the whole-sequence alignment of pass one). Results equal :func:`evaluate_data` on the same
+    frames exactly (same matching, same summation order); the one per-detection array kept is the
+    matched similarity of each HOTA match (8 bytes), for LocA's sum. CLEAR matching, Identity pair
+    counts and HOTA's alignment are accumulated per id pair (Luiten et al. 2021, eq. 9-12).
+    Errors as :func:`prepare_sequence` (the first frame with a repeated id).
+    """
+    fams = parse_families(metrics)
+    glab, plab = _Labels(), _Labels()
+    clear = _ClearState(threshold)
+    id_pairs, potential = _PairSums(), _PairSums()
+    g_counts, p_counts = _PairSums(), _PairSums()
+    n_gdet = n_pdet = 0
+    pred_dup: int | None = None
+    for t, g_raw, p_raw, sim in frames():
+        g_raw = np.asarray(g_raw, np.int64).reshape(-1)
+        p_raw = np.asarray(p_raw, np.int64).reshape(-1)
+        sim = np.clip(np.asarray(sim, np.float64).reshape(len(g_raw), len(p_raw)), 0.0, 1.0)
+        if len(set(g_raw.tolist())) < len(g_raw):
+            raise InputError(f"frame index {t}: a ground-truth id occurs twice", path=name or None, field="gt_ids")
+        if pred_dup is None and len(set(p_raw.tolist())) < len(p_raw):
+            pred_dup = t
+        g, p = glab(g_raw), plab(p_raw)
+        n_gdet += len(g)
+        n_pdet += len(p)
+        g_counts.add(g, np.ones(len(g)))
+        p_counts.add(p, np.ones(len(p)))
+        clear.grow(len(glab.index))
+        clear.frame(g, p, sim)
+        if sim.size:
+            r, c = np.nonzero(sim >= threshold)
+            id_pairs.add(g[r] * _KEY + p[c], np.ones(len(r)))
+            denom = sim.sum(0)[None, :] + sim.sum(1)[:, None] - sim
+            sim_iou = np.zeros_like(sim)
+            m = denom > _EPS
+            sim_iou[m] = sim[m] / denom[m]
+            potential.add((g[:, None] * _KEY + p[None, :]).ravel(), sim_iou.ravel())
+    if pred_dup is not None:
+        raise InputError(f"frame index {pred_dup}: a tracker id occurs twice", path=name or None, field="pred_ids")
+    n_g, n_t = len(glab.index), len(plab.index)
+    g_vals, g_rank = glab.ranks()
+    p_vals, p_rank = plab.ranks()
+    for acc in (id_pairs, potential, g_counts, p_counts):
+        acc.compact()
+
+    def ranked(keys: np.ndarray) -> np.ndarray:
+        """First-appearance pair keys -> ``g_rank * n_t + p_rank`` (the in-memory engine's index)."""
+        return g_rank[keys // _KEY] * n_t + p_rank[keys % _KEY]
+
+    out: dict[str, dict] = {}
+    empty = n_pdet == 0 or n_gdet == 0
+    for fam in fams:
+        if fam == "clear":
+            out[fam] = _clear_empty(n_gdet, n_pdet, n_g) if empty else clear.result(n_g, num_frames)
+        elif fam == "identity":
+            res = {"IDTP": 0, "IDFN": n_gdet, "IDFP": n_pdet}
+            if not empty:
+                idtp = _matching_total(id_pairs.keys // _KEY, id_pairs.keys % _KEY, id_pairs.vals)
+                res.update(IDTP=idtp, IDFN=n_gdet - idtp, IDFP=n_pdet - idtp)
+            out[fam] = _identity_final(res)
+        else:
+            out[fam] = _hota_stream(frames, empty, n_gdet, n_pdet, n_t, ranked(potential.keys), potential.vals,
+                                    g_rank, p_rank, g_vals, p_vals, g_counts, p_counts)
+    return out
+
+
+def _matching_total(rows: np.ndarray, cols: np.ndarray, weight: np.ndarray) -> int:
+    """Maximum total weight of a one-to-one matching of a sparse non-negative integer bipartite
+    graph, solved per connected component (the same optimum as one assignment on the dense
+    matrix, without the ``G x T`` matrix)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    if not len(rows):
+        return 0
+    ur, r = np.unique(rows, return_inverse=True)
+    uc, c = np.unique(cols, return_inverse=True)
+    n_r = len(ur)
+    graph = coo_matrix((np.ones(len(r)), (r.reshape(-1), n_r + c.reshape(-1))), shape=(n_r + len(uc),) * 2)
+    _, comp = connected_components(graph, directed=False)
+    edge_comp = comp[r.reshape(-1)]
+    order = np.argsort(edge_comp, kind="stable")
+    cuts = np.flatnonzero(np.diff(edge_comp[order])) + 1
+    total = 0
+    for part in np.split(order, cuts):
+        rr, ri = np.unique(r.reshape(-1)[part], return_inverse=True)
+        cc, ci = np.unique(c.reshape(-1)[part], return_inverse=True)
+        m = np.zeros((len(rr), len(cc)))
+        m[ri.reshape(-1), ci.reshape(-1)] = weight[part]
+        a, b = linear_sum_assignment(-m)
+        total += int(m[a, b].sum())
+    return total
+
+
+def _hota_stream(frames, empty: bool, n_gdet: int, n_pdet: int, n_t: int, pot_keys: np.ndarray,
+                 pot_vals: np.ndarray, g_rank: np.ndarray, p_rank: np.ndarray, g_vals: np.ndarray,
+                 p_vals: np.ndarray, g_counts: _PairSums, p_counts: _PairSums, alphas: np.ndarray = ALPHAS) -> dict:
+    """HOTA pass two over the stream (see :func:`hota_metrics`, whose arithmetic it repeats)."""
+    n_a = len(alphas)
+    res = {k: np.zeros(n_a) for k in _HOTA_ARRAYS + ("HOTA_TP", "HOTA_FN", "HOTA_FP")}
+    if empty:
+        res["HOTA_FN"] = n_gdet * np.ones(n_a)
+        res["HOTA_FP"] = n_pdet * np.ones(n_a)
+        res["LocA"] = np.ones(n_a)
+        return _hota_final(res)
+    gt_count = np.zeros(len(g_rank))
+    gt_count[g_rank[g_counts.keys]] = g_counts.vals
+    tr_count = np.zeros(len(p_rank))
+    tr_count[p_rank[p_counts.keys]] = p_counts.vals
+    order = np.argsort(pot_keys)
+    pot_keys, pot_vals = pot_keys[order], pot_vals[order]
+    alignment = pot_vals / (gt_count[pot_keys // n_t] + tr_count[pot_keys % n_t] - pot_vals)
+    thr = np.asarray(alphas)[:, None] - _EPS
+    matched = _PairSums(n_a)
+    ms_parts: list[np.ndarray] = []
+    tp = np.zeros(n_a)
+    for _, g_raw, p_raw, sim in frames():
+        g_raw = np.asarray(g_raw, np.int64).reshape(-1)
+        p_raw = np.asarray(p_raw, np.int64).reshape(-1)
+        if not (len(g_raw) and len(p_raw)):
+            continue
+        sim = np.clip(np.asarray(sim, np.float64).reshape(len(g_raw), len(p_raw)), 0.0, 1.0)
+        g = np.searchsorted(g_vals, g_raw)
+        p = np.searchsorted(p_vals, p_raw)
+        al = alignment[np.searchsorted(pot_keys, (g[:, None] * n_t + p[None, :]).ravel())].reshape(sim.shape)
+        rows, cols = linear_sum_assignment(-(al * sim))
+        ms = sim[rows, cols]
+        ok = ms[None, :] >= thr
+        tp += ok.sum(1)
+        matched.add(g[rows] * n_t + p[cols], ok.astype(float))
+        ms_parts.append(ms)
+        if len(ms_parts) >= 1024:
+            ms_parts = [np.concatenate(ms_parts)]
+    matched.compact()
+    ms = np.concatenate(ms_parts) if ms_parts else np.zeros(0)
+    res["HOTA_TP"] = tp
+    res["HOTA_FN"] = n_gdet - tp
+    res["HOTA_FP"] = n_pdet - tp
+    loc = np.array([(ms * (ms >= thr[a, 0])).sum() for a in range(n_a)])  # = (ok * ms).sum(1), row by row
+    pair, mc = matched.keys, matched.vals
+    return _hota_association(res, tp, loc, mc, gt_count[pair // n_t][None, :], tr_count[pair % n_t][None, :])

@@ -17,6 +17,7 @@ label their own outputs (:func:`match_predictions`).
 """
 from __future__ import annotations
 
+import itertools
 import logging
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -27,6 +28,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from ..errors import InputError
+from ..io.limits import check_unique_ids
 from . import engine
 
 log = logging.getLogger(__name__)
@@ -123,6 +125,7 @@ def mot_sequence(gt: Any, pred: Any, benchmark: str = "auto", num_frames: int | 
             row = int(np.argmin(fr))
             raise InputError(f"frame {fr[row]} < 1 (MOT frames are 1-based)", path=getattr(tab, "path", None),
                              line=_line(tab, row), field="frame")
+    check_unique_ids(p_frames, pred.ids, getattr(pred, "lines", None), getattr(pred, "path", None) or "<pred>")
     if num_frames is None:
         num_frames = int(max(g_frames.max(initial=0), p_frames.max(initial=0)))
     else:
@@ -135,35 +138,51 @@ def mot_sequence(gt: Any, pred: Any, benchmark: str = "auto", num_frames: int | 
     p_boxes = np.asarray(pred.boxes, np.float64).reshape(-1, 4)
     g_ids = np.asarray(gt.ids, np.int64)
     p_ids = np.asarray(pred.ids, np.int64)
+    keep_gt, drop_cls = _gt_rules(gt, benchmark, min_visibility)
+    # scored gt rows only: TrackEval checks ids after its preprocessing (ignored rows may repeat)
+    check_unique_ids(g_frames, g_ids, getattr(gt, "lines", None), getattr(gt, "path", None) or "<gt>", care=keep_gt)
+    use_distractors = bool(drop_cls.any())
+    g_split, p_split = _split(g_frames, num_frames), _split(p_frames, num_frames)
+    out, removed = [], []
+    for gr, pr, sim in zip(g_split, p_split, frame_ious(g_boxes, p_boxes, g_split, p_split)):
+        frame, gone = _frame_rules(gr, pr, sim, g_ids, p_ids, keep_gt, drop_cls if use_distractors else None)
+        if gone.size:
+            removed.append(gone)
+        out.append(frame)
+    return assemble_sequence(out, removed, np.arange(1, num_frames + 1), name)
+
+
+def _gt_rules(gt: Any, benchmark: str, min_visibility: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per gt row: scored (``keep_gt``) and distractor (``drop_cls``) under ``benchmark``'s rules."""
+    g_ids = np.asarray(gt.ids, np.int64)
     flag = np.asarray(gt.scores, np.float64).astype(np.int64)        # TrackEval: int(conf) == 0 -> ignored
     g_cls = np.asarray(gt.classes, np.int64)
     vis = getattr(gt, "visibility", None)
     vis = np.ones(len(g_ids)) if vis is None else np.asarray(vis, np.float64)
     low_vis = vis < min_visibility if min_visibility > 0 else np.zeros(len(g_ids), bool)
     if benchmark == "MOT15":
-        keep_gt = (flag != 0) & ~low_vis
-        drop_cls = np.zeros(len(g_ids), bool)
-    else:
-        keep_gt = (flag != 0) & (g_cls == PEDESTRIAN) & ~low_vis
-        drop_cls = np.isin(g_cls, DISTRACTORS[benchmark]) | low_vis
-    use_distractors = bool(drop_cls.any())
-    g_split, p_split = _split(g_frames, num_frames), _split(p_frames, num_frames)
-    out, removed = [], []
-    for gr, pr, sim in zip(g_split, p_split, frame_ious(g_boxes, p_boxes, g_split, p_split)):
-        if use_distractors and len(gr) and len(pr) and drop_cls[gr].any():
-            m = sim.copy()
-            m[m < 0.5 - _EPS] = 0
-            rows, cols = linear_sum_assignment(-m)
-            ok = m[rows, cols] > _EPS
-            gone = cols[ok][drop_cls[gr[rows[ok]]]]
-            if gone.size:
-                removed.append(pr[gone])
-                keep = np.ones(len(pr), bool)
-                keep[gone] = False
-                pr, sim = pr[keep], sim[:, keep]
-        kg = keep_gt[gr]
-        out.append((g_ids[gr[kg]], p_ids[pr], sim[kg], pr))
-    return assemble_sequence(out, removed, np.arange(1, num_frames + 1), name)
+        return (flag != 0) & ~low_vis, np.zeros(len(g_ids), bool)
+    return ((flag != 0) & (g_cls == PEDESTRIAN) & ~low_vis), (np.isin(g_cls, DISTRACTORS[benchmark]) | low_vis)
+
+
+def _frame_rules(gr: np.ndarray, pr: np.ndarray, sim: np.ndarray, g_ids: np.ndarray, p_ids: np.ndarray,
+                 keep_gt: np.ndarray, drop_cls: np.ndarray | None):
+    """One frame after the rules: ``((gt_ids, pred_ids, similarity, pred_rows), removed_pred_rows)``;
+    ``gr`` / ``pr`` index the frame's gt / prediction rows, ``drop_cls=None``: no distractors at all."""
+    gone_rows = np.zeros(0, np.int64)
+    if drop_cls is not None and len(gr) and len(pr) and drop_cls[gr].any():
+        m = sim.copy()
+        m[m < 0.5 - _EPS] = 0
+        rows, cols = linear_sum_assignment(-m)
+        ok = m[rows, cols] > _EPS
+        gone = cols[ok][drop_cls[gr[rows[ok]]]]
+        if gone.size:
+            gone_rows = pr[gone]
+            keep = np.ones(len(pr), bool)
+            keep[gone] = False
+            pr, sim = pr[keep], sim[:, keep]
+    kg = keep_gt[gr]
+    return (g_ids[gr[kg]], p_ids[pr], sim[kg], pr), gone_rows
 
 
 def _line(table: Any, row: int) -> int | None:
@@ -240,6 +259,11 @@ def evaluate_sequence(gt: Any, pred: Any, similarity: str = "iou", metrics: str 
     if isinstance(gt, (str, Path)):
         parent = Path(gt).parent
         name = name or (parent.parent.name if parent.name == "gt" else parent.name)
+        if isinstance(pred, (str, Path)):  # two files: streamed, memory bounded in frames (issue 17)
+            res = _evaluate_streamed(Path(gt), Path(pred), metrics, threshold, benchmark, num_frames,
+                                     min_visibility, name)
+            if res is not None:
+                return res if raw else engine.summary(res)
         gt = read_table(gt, "gt")
     if isinstance(pred, (str, Path)):
         pred = read_table(pred, "result")
@@ -252,6 +276,79 @@ def evaluate_sequence(gt: Any, pred: Any, similarity: str = "iou", metrics: str 
                          "--min-visibility", path=getattr(gt, "path", None), field="benchmark")
     res = engine.evaluate_data(seq.data, metrics, threshold)
     return res if raw else engine.summary(res)
+
+
+def _stream_frames(gscan, pscan, benchmark: str, min_visibility: float, chunk: int = 512):
+    """``(frame_index, gt_ids, pred_ids, similarity)`` of every frame with rows in either file, after
+    the dataset rules (:func:`_frame_rules`), read by the streaming MOT reader. Frames are taken
+    ``chunk`` at a time so the IoU and rule arrays are computed in one batch (:func:`frame_ious`)."""
+    from ..io.mot import concat_tables, empty_table, iter_mot_frames, merge_frames
+
+    merged = merge_frames([iter_mot_frames(gscan.path, "gt", gscan), iter_mot_frames(pscan.path, "result", pscan)],
+                          [empty_table(str(gscan.path)), empty_table(str(pscan.path))])
+    while True:
+        batch = list(itertools.islice(merged, chunk))
+        if not batch:
+            return
+        frames = [f for f, _ in batch]
+        g_parts = [parts[0] for _, parts in batch]
+        p_parts = [parts[1] for _, parts in batch]
+        gt, pred = concat_tables(*g_parts), concat_tables(*p_parts)
+        keep_gt, drop_cls = _gt_rules(gt, benchmark, min_visibility)
+        check_unique_ids(pred.frames, pred.ids, pred.lines, pred.path)
+        check_unique_ids(gt.frames, gt.ids, gt.lines, gt.path, care=keep_gt)
+        g_ends = np.cumsum([len(t) for t in g_parts])
+        p_ends = np.cumsum([len(t) for t in p_parts])
+        g_split = [np.arange(e - len(t), e) for e, t in zip(g_ends, g_parts)]
+        p_split = [np.arange(e - len(t), e) for e, t in zip(p_ends, p_parts)]
+        sims = frame_ious(gt.boxes, pred.boxes, g_split, p_split)
+        for f, gr, pr, sim in zip(frames, g_split, p_split, sims):
+            (gi, pi, sm, _), _ = _frame_rules(gr, pr, sim, gt.ids, pred.ids, keep_gt, drop_cls)
+            yield f - 1, gi, pi, sm
+
+
+def _evaluate_streamed(gt: Path, pred: Path, metrics, threshold: float, benchmark: str,
+                       num_frames: int | None, min_visibility: float, name: str) -> dict | None:
+    """Raw results of two MOT files read frame by frame (memory bounded by ids, not frames), or
+    ``None`` when the in-memory path must run instead: a file whose frames go backwards, or any
+    input error (the in-memory path then raises it, with exactly today's message and precedence)."""
+    from ..io.mot import scan_mot
+
+    gscan, pscan = scan_mot(gt, "gt"), scan_mot(pred, "result")
+    if not (gscan.sorted and pscan.sorted):
+        return None
+    if benchmark == "auto":
+        benchmark = ("MOT17" if gscan.rows and gscan.class_min >= 1 and gscan.class_max <= 13
+                     and gscan.visibility_min >= 0 and gscan.visibility_max <= 1 else "MOT15")
+    benchmark = benchmark.upper()
+    if benchmark not in BENCHMARKS:
+        return None
+    if any(sc.rows and sc.frame_min < 1 for sc in (gscan, pscan)):
+        return None
+    if num_frames is None:
+        num_frames = max(gscan.frame_max if gscan.rows else 0, pscan.frame_max if pscan.rows else 0)
+    elif any(sc.rows and sc.frame_max > num_frames for sc in (gscan, pscan)):
+        return None
+    try:
+        fams = engine.parse_families(metrics)
+    except InputError:
+        return None
+    kept = 0
+
+    def frames():
+        nonlocal kept
+        kept = 0
+        for item in _stream_frames(gscan, pscan, benchmark, min_visibility):
+            kept += len(item[1])
+            yield item
+
+    try:
+        res = engine.evaluate_stream(frames, num_frames, fams, threshold, name)
+    except InputError:
+        return None
+    if gscan.rows and kept == 0:
+        return None  # every gt row removed by the rules: the in-memory path raises the error
+    return res
 
 
 def evaluate_mot(gt_path: str | Path, pred_path: str | Path, **kwargs) -> dict:

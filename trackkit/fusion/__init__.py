@@ -22,7 +22,8 @@ from .classifier import (
                          make_pipeline,
                          train_fp_classifier,
 )
-from .combine import METHODS, Fused, ResultTable, combine, group_frame, intersection, svm_union, union
+from .combine import (METHODS, Fused, ResultTable, combine, combine_stream, group_frame, intersection, svm_union,
+                      union)
 from .features import FEATURE_NAMES, FeatureConfig, context_features
 
 __all__ = [
@@ -34,6 +35,7 @@ __all__ = [
                          "Fused",
                          "ResultTable",
                          "combine",
+                         "combine_stream",
                          "context_features",
                          "group_frame",
                          "intersection",

@@ -25,7 +25,7 @@ array code.
 """
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Literal, Protocol
 
@@ -40,6 +40,7 @@ __all__ = [
     "Method",
     "ResultTable",
     "combine",
+    "combine_stream",
     "group_frame",
     "intersection",
     "svm_union",
@@ -252,7 +253,9 @@ def combine(results: Sequence[ResultLike], method: Method = "union", keep: Seque
     out_frames, out_ids, out_rows = [], [], []
     for fi, f in enumerate(all_frames):
         rows_f = [o[b[0][fi]:b[1][fi]] for o, b in zip(order, bounds)]
-        groups = group_frame([t[2][r] for t, r in zip(tables, rows_f)], iou_threshold)
+        groups, ids_f = _fuse_frame([t[2][r] for t, r in zip(tables, rows_f)], [t[1][r] for t, r in zip(tables, rows_f)],
+                                    method, iou_threshold, idmap,
+                                    None if margin_arrays is None else [m[r] for m, r in zip(margin_arrays, rows_f)])
         if not groups.shape[0]:
             continue
         # map within-frame rows to input rows (-1 stays -1)
@@ -260,21 +263,7 @@ def combine(results: Sequence[ResultLike], method: Method = "union", keep: Seque
         for k in range(K):
             present = groups[:, k] >= 0
             g_rows[present, k] = rows_f[k][groups[present, k]]
-        if method == "intersection":
-            g_rows = g_rows[(g_rows >= 0).all(axis=1)]
-        elif margin_arrays is not None:
-            total = np.zeros(g_rows.shape[0])
-            for k in range(K):
-                present = g_rows[:, k] >= 0
-                total[present] += margin_arrays[k][g_rows[present, k]]
-            g_rows = g_rows[total / (g_rows >= 0).sum(axis=1) > 0]
-        if not g_rows.shape[0]:
-            continue
-        member_ids = np.zeros(g_rows.shape, dtype=np.int64)
-        for k in range(K):
-            present = g_rows[:, k] >= 0
-            member_ids[present, k] = tables[k][1][g_rows[present, k]]
-        out_ids.append(idmap.assign(member_ids))
+        out_ids.append(ids_f)
         out_frames.append(np.full(g_rows.shape[0], f, dtype=np.int64))
         out_rows.append(g_rows)
     if not out_rows:
@@ -294,6 +283,54 @@ def combine(results: Sequence[ResultLike], method: Method = "union", keep: Seque
     n = present.sum(axis=1)
     return Fused(np.concatenate(out_frames), np.concatenate(out_ids), box_sum / n[:, None], score_sum / n,
                  members, member_rows)
+
+
+def _fuse_frame(boxes: Sequence[np.ndarray], ids: Sequence[np.ndarray], method: str, iou_threshold: float,
+                idmap: _IdMap, margins: Sequence[np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """One frame of Algorithm 1: the kept groups ``(G, K)`` (each tracker's row within the frame, -1
+    where absent) and their combined ids (the id map is updated)."""
+    groups = group_frame(boxes, iou_threshold)
+    if groups.shape[0] and method == "intersection":
+        groups = groups[(groups >= 0).all(axis=1)]
+    elif groups.shape[0] and margins is not None:
+        total = np.zeros(groups.shape[0])
+        for k, m in enumerate(margins):
+            present = groups[:, k] >= 0
+            total[present] += m[groups[present, k]]
+        groups = groups[total / (groups >= 0).sum(axis=1) > 0]
+    if not groups.shape[0]:
+        return groups, np.zeros(0, dtype=np.int64)
+    member_ids = np.zeros(groups.shape, dtype=np.int64)
+    for k, i in enumerate(ids):
+        present = groups[:, k] >= 0
+        member_ids[present, k] = i[groups[present, k]]
+    return groups, idmap.assign(member_ids)
+
+
+def combine_stream(frames: Iterable[tuple[int, Sequence[ResultLike]]], method: Method = "union",
+                   iou_threshold: float = 0.5) -> Iterator[tuple[int, np.ndarray, np.ndarray, np.ndarray]]:
+    """:func:`combine` frame by frame, for ``union`` / ``intersection`` (issue 17: memory bounded by
+    ids, not frames): ``frames`` yields ``(frame, [K per-frame tables])`` in increasing frame order
+    (rows in input order); yields ``(frame, ids, boxes, scores)`` of each frame's output, the same
+    rows and values as :func:`combine`. ``svm-union`` needs whole-sequence features: use :func:`combine`."""
+    if method not in ("union", "intersection"):
+        raise InputError(f"combine_stream does {method!r} not: only union and intersection", field="method")
+    idmap: _IdMap | None = None
+    for f, parts in frames:
+        tables = [_arrays(r, k) for k, r in enumerate(parts)]
+        if idmap is None:
+            idmap = _IdMap(len(tables))
+        groups, ids = _fuse_frame([t[2] for t in tables], [t[1] for t in tables], method, iou_threshold, idmap)
+        if not groups.shape[0]:
+            continue
+        box_sum = np.zeros((groups.shape[0], 4))
+        score_sum = np.zeros(groups.shape[0])
+        for k, (_, _, boxes, scores) in enumerate(tables):
+            p = groups[:, k] >= 0
+            box_sum[p] += boxes[groups[p, k]]
+            score_sum[p] += scores[groups[p, k]]
+        n = (groups >= 0).sum(axis=1)
+        yield int(f), ids, box_sum / n[:, None], score_sum / n
 
 
 def union(results: Sequence[ResultLike], iou_threshold: float = 0.5) -> Fused:

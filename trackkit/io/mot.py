@@ -13,11 +13,18 @@ whitespace; rows need not be sorted by frame (they are sorted stably, the ``inde
 detection keeps its 0-based data-row number); zero-size boxes are kept. Rejected: too few fields
 (truncated lines), non-numeric text, NaN/inf, negative width or height, non-integer or
 negative frame numbers and ids.
+
+Streaming (issue 17: memory bounded in frames): :func:`scan_mot` validates a file in one pass holding
+one block of :data:`STREAM_CHARS` characters, with exactly :func:`read_mot`'s errors and their precedence,
+and :func:`iter_mot_frames` then yields each frame's rows as they occur, the same tables as
+:func:`read_mot`'s frame slices. A file whose frame numbers go backwards is read whole instead (memory
+proportional to the file). :func:`check_span` refuses a frame number far beyond the file's other rows.
 """
 from __future__ import annotations
 
 import configparser
-from collections.abc import Iterable, Iterator
+import os
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -26,7 +33,7 @@ import numpy as np
 from .._atomic import atomic_write
 from ..core import Detections, Tracks
 from ..errors import InputError
-from .limits import check_frame_numbers
+from .limits import check_frame_numbers, max_frame
 
 KINDS = ("det", "gt", "result")
 _FIELDS = ("frame", "id", "x", "y", "w", "h", "score", "col8", "col9", "col10")
@@ -99,15 +106,15 @@ def _split(line: str) -> list[str]:
 _FAST_BLOCK = 65536
 
 
-def _parse_fast(text: str, kind: str, min_fields: int):
-    """Vectorized parse of a regular comma-separated file (the common case), or ``None``.
+def _parse_fast(rows: list[str], kind: str, min_fields: int):
+    """Vectorized parse of a regular comma-separated block of lines (the common case), or ``None``.
 
     Only taken when every line is a data line with the same number of comma-separated numeric
     fields and every row passes the strict checks; anything else (comments, blank lines, ragged
     rows, bad values) returns ``None`` so the strict line-by-line parser reports the exact
-    ``file:line: field`` error. Produces the same ``(n, 10)`` array and line numbers.
+    ``file:line: field`` error. Produces the same ``(n, 10)`` array and line numbers (1-based
+    within ``rows``).
     """
-    rows = text.splitlines()
     if not rows or "," not in rows[0]:
         return None
     n_fields = rows[0].count(",") + 1
@@ -136,19 +143,17 @@ def _parse_fast(text: str, kind: str, min_fields: int):
     return arr, np.arange(1, len(rows) + 1, dtype=np.int64)
 
 
-def _parse(path: Path, kind: str) -> MotTable:
-    if kind not in KINDS:
-        raise ValueError(f"kind must be one of {KINDS}")
+def _parse_lines(rows: list[str], kind: str, path: Path, first_line: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """Strictly parse data lines (``rows[0]`` is line ``first_line`` of ``path``): the ``(n, 10)`` values
+    in file order and their 1-based line numbers. Raises :class:`InputError` at the first bad line."""
     names = _NAMES[kind]
     min_fields = 7 if kind == "det" else 6
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as exc:
-        raise InputError(f"not a text file ({exc.reason})", path=path) from None
+    fast = _parse_fast(rows, kind, min_fields)
+    if fast is not None:
+        return fast[0], fast[1] + (first_line - 1)
     values: list[list[float]] = []
     lines: list[int] = []
-    fast = _parse_fast(text, kind, min_fields)
-    for lineno, raw in enumerate(text.splitlines() if fast is None else (), start=1):
+    for lineno, raw in enumerate(rows, start=first_line):
         line = raw.strip()
         if not line or line.startswith("#"):
             continue
@@ -185,18 +190,35 @@ def _parse(path: Path, kind: str) -> MotTable:
             row[6] = 1.0  # results without a score column count as confident
         values.append(row)
         lines.append(lineno)
-    arr = np.asarray(values, dtype=np.float64).reshape(-1, 10) if fast is None else fast[0]
-    lines = lines if fast is None else fast[1]
-    n = arr.shape[0]
-    check_frame_numbers(arr[:, 0], lines, path)
-    order = np.argsort(arr[:, 0], kind="stable")
-    arr = arr[order]
+    return np.asarray(values, dtype=np.float64).reshape(-1, 10), np.asarray(lines, dtype=np.int64)
+
+
+def _table(arr: np.ndarray, lines: np.ndarray, rows: np.ndarray, path: str | None) -> MotTable:
+    """A :class:`MotTable` of parsed ``(n, 10)`` values (already in the order wanted)."""
     boxes = arr[:, 2:6].copy()
     boxes[:, 2:] += boxes[:, :2]
     return MotTable(frames=arr[:, 0].astype(np.int64), ids=arr[:, 1].astype(np.int64), boxes=boxes,
-                    scores=arr[:, 6].copy(), classes=arr[:, 7].astype(np.int64),
-                    visibility=arr[:, 8].copy(), lines=np.asarray(lines, dtype=np.int64).reshape(-1)[order],
-                    rows=np.arange(n, dtype=np.int64)[order], path=str(path))
+                    scores=arr[:, 6].copy(), classes=arr[:, 7].astype(np.int64), visibility=arr[:, 8].copy(),
+                    lines=np.asarray(lines, dtype=np.int64).reshape(-1), rows=np.asarray(rows, dtype=np.int64),
+                    path=path)
+
+
+def _parse(path: Path, kind: str) -> MotTable:
+    if kind not in KINDS:
+        raise ValueError(f"kind must be one of {KINDS}")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputError(f"not a text file ({exc.reason})", path=path) from None
+    rows = text.splitlines()
+    del text
+    blocks = [_parse_lines(rows[s:s + _FAST_BLOCK], kind, path, s + 1) for s in range(0, len(rows), _FAST_BLOCK)]
+    del rows
+    arr = np.concatenate([b[0] for b in blocks]) if blocks else np.zeros((0, 10))
+    lines = np.concatenate([b[1] for b in blocks]) if blocks else np.zeros(0, np.int64)
+    check_frame_numbers(arr[:, 0], lines, path)
+    order = np.argsort(arr[:, 0], kind="stable")
+    return _table(arr[order], lines[order], np.arange(arr.shape[0], dtype=np.int64)[order], str(path))
 
 
 def mot_table(rows, kind: str = "result", name: str = "<array>") -> MotTable:
@@ -206,6 +228,9 @@ def mot_table(rows, kind: str = "result", name: str = "<array>") -> MotTable:
     """
     if kind not in KINDS:
         raise ValueError(f"kind must be one of {KINDS}")
+    if isinstance(rows, np.ma.MaskedArray):  # np.asarray would drop the mask and use the hidden values
+        raise InputError("masked arrays are not accepted (the mask would be ignored): pass a.filled(value) "
+                         "or drop the masked rows", path=name)
     arr = np.asarray(rows, dtype=np.float64)
     if arr.size == 0:
         arr = arr.reshape(0, 10)
@@ -250,6 +275,282 @@ def read_mot(path: str | Path, kind: str = "det") -> MotTable:
     return _parse(path, kind)
 
 
+# ----------------------------------------------------------------------------------- streaming
+#: Characters of text parsed at a time by the streaming reader (about 6,000 MOT lines, ~6 MB while
+#: parsing): memory held while streaming is one block, whatever the length of the file.
+STREAM_CHARS = 1 << 18
+_BREAKS = "\n\r\x0b\x0c\x1c\x1d\x1e\x85\u2028\u2029"  # what str.splitlines() splits on
+
+
+def _line_blocks(path: Path, chars: int = STREAM_CHARS) -> Iterator[tuple[list[str], int]]:
+    """``(lines, first_line_number)`` blocks of a text file, the lines exactly those of
+    ``path.read_text().splitlines()`` (same decoding and newline translation), ``chars`` at a time."""
+    lineno = 1
+    carry = ""
+    with open(path, encoding="utf-8") as fh:
+        while True:
+            chunk = fh.read(chars)
+            if not chunk:
+                break
+            text = carry + chunk
+            lines = text.splitlines()
+            if text[-1] not in _BREAKS:  # the last line may continue in the next chunk
+                carry = lines.pop()
+            else:
+                carry = ""
+            if lines:
+                yield lines, lineno
+                lineno += len(lines)
+    if carry:
+        yield [carry], lineno
+
+
+def _decode_rest(blocks: Iterator) -> None:
+    """Drain a block iterator (only to surface a later UnicodeDecodeError)."""
+    for _ in blocks:
+        pass
+
+
+def _parsed_blocks(path: Path, kind: str, chars: int = STREAM_CHARS
+                   ) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """``(values (n, 10), lines)`` blocks of a MOT file in file order, strictly parsed.
+
+    Errors come in :func:`read_mot`'s precedence (undecodable text anywhere, then the first bad
+    line), except the frame-number limit, which the callers apply (:func:`scan_mot`).
+    """
+    if kind not in KINDS:
+        raise ValueError(f"kind must be one of {KINDS}")
+    blocks = _line_blocks(path, chars)
+    try:
+        for lines, first in blocks:
+            try:
+                yield _parse_lines(lines, kind, path, first)
+            except InputError:
+                _decode_rest(blocks)  # read_mot decodes the whole file first: that error wins
+                raise
+    except UnicodeDecodeError as exc:
+        raise InputError(f"not a text file ({exc.reason})", path=path) from None
+
+
+@dataclass(frozen=True)
+class MotScan:
+    """What one validating pass over a MOT file found (:func:`scan_mot`); holds no rows.
+
+    ``frame_min`` / ``frame_max`` are the smallest / largest frame with the line of their first
+    occurrence; ``sorted`` is True when frame numbers never decrease down the file (the streaming
+    reader then yields frames as they come); ``frames_with_rows`` counts distinct frames.
+    """
+
+    path: Path
+    kind: str
+    rows: int
+    frame_min: int
+    frame_min_line: int
+    frame_max: int
+    frame_max_line: int
+    sorted: bool
+    frames_with_rows: int
+    class_min: int
+    class_max: int
+    visibility_min: float
+    visibility_max: float
+
+    def __len__(self) -> int:
+        return self.rows
+
+    @property
+    def frame_range(self) -> tuple[int, int]:
+        """As :attr:`MotTable.frame_range`: ``(1, 0)`` for an empty file."""
+        return (self.frame_min, self.frame_max) if self.rows else (1, 0)
+
+
+def scan_mot(path: str | Path, kind: str = "det", chars: int = STREAM_CHARS) -> MotScan:
+    """Validate a MOT file exactly as :func:`read_mot` does (same errors, same precedence) in one
+    streaming pass holding one block of ``chars`` characters, and summarise it (:class:`MotScan`)."""
+    path = Path(path)
+    if path.is_dir():
+        path = resolve_mot_file(path, kind)
+    if not path.exists():
+        raise InputError("file not found", path=path)
+    n = 0
+    lo = hi = lo_line = hi_line = 0
+    ordered, prev = True, None
+    seen = np.zeros(0, bool)
+    cmin = cmax = 0
+    vmin = vmax = 0.0
+    over: tuple[int, int] | None = None  # first (frame, line) above the frame limit
+    limit = None
+    for vals, lines in _parsed_blocks(path, kind, chars):
+        if not len(vals):
+            continue
+        fr = vals[:, 0]
+        if limit is None:
+            limit = max_frame()
+        if over is None and fr.max() > limit:
+            k = int(np.argmax(fr > limit))
+            over = (int(fr[k]), int(lines[k]))
+        i_lo, i_hi = int(np.argmin(fr)), int(np.argmax(fr))
+        if n == 0 or fr[i_lo] < lo:
+            lo, lo_line = int(fr[i_lo]), int(lines[i_lo])
+        if n == 0 or fr[i_hi] > hi:
+            hi, hi_line = int(fr[i_hi]), int(lines[i_hi])
+        ordered = ordered and (prev is None or fr[0] >= prev) and bool(np.all(np.diff(fr) >= 0))
+        prev = fr[-1]
+        if over is None:  # distinct frames: one byte per frame number (bounded by the frame limit)
+            top = int(fr.max()) + 1
+            if top > len(seen):
+                seen = np.concatenate([seen, np.zeros(max(top, 2 * len(seen)) - len(seen), bool)])
+            seen[fr.astype(np.int64)] = True
+        cls, vis = vals[:, 7], vals[:, 8]
+        cmin = int(cls.min()) if n == 0 else min(cmin, int(cls.min()))
+        cmax = int(cls.max()) if n == 0 else max(cmax, int(cls.max()))
+        vmin = float(vis.min()) if n == 0 else min(vmin, float(vis.min()))
+        vmax = float(vis.max()) if n == 0 else max(vmax, float(vis.max()))
+        n += len(vals)
+    if over is not None:
+        check_frame_numbers(np.array([over[0]]), [over[1]], path)
+    return MotScan(path, kind, n, lo, lo_line, hi, hi_line, ordered, int(np.count_nonzero(seen)), cmin, cmax,
+                   vmin, vmax)
+
+
+#: A run walks every frame from 1 to the last; it may walk at most this many frames per frame with
+#: rows (and always ``SPAN_MIN``) before a far-away frame number is taken for a typo (issue 17 case 2).
+SPAN_FACTOR = 100
+SPAN_MIN = 10_000
+
+
+def check_frame_span(scan: MotScan, last_frame: int | None = None) -> None:
+    """Refuse a frame number far beyond the rest of a scanned MOT file (:func:`check_span`)."""
+    if scan.rows:
+        check_span(scan.frames_with_rows, min(1, scan.frame_min), scan.frame_max, scan.path, scan.frame_max_line,
+                   last_frame)
+
+
+def check_span(frames_with_rows: int, first: int, frame_max: int, path: str | Path | None,
+               line: int | None, last_frame: int | None = None) -> None:
+    """Refuse a frame number far beyond the rest of the file, naming its file:line (issue 17 case 2).
+
+    "Far": walking the frames ``first .. frame_max`` (as the trackers, from ``min(1, first row)``,
+    and per-frame writers such as ``viz --bev`` do, empty frames included) would take more than ``max(SPAN_MIN, SPAN_FACTOR x frames
+    with rows)`` frames: a 600-frame file with one row at frame 900,000. Asked-for long ranges pass:
+    a sequence length (``last_frame``, e.g. ``seqinfo.ini`` ``seqLength``) covering the rows, or an
+    explicit ``TRACKKIT_MAX_FRAME`` in the environment (its absolute limit then holds alone).
+    """
+    if last_frame is not None or os.environ.get("TRACKKIT_MAX_FRAME"):
+        return
+    span = frame_max - first + 1
+    allowed = max(SPAN_MIN, SPAN_FACTOR * frames_with_rows)
+    if span > allowed:
+        raise InputError(f"frame {frame_max} is far beyond the file's other rows ({frames_with_rows:,} frames "
+                         f"have rows, {span:,} frames to walk, more than {allowed:,}); give the sequence length "
+                         "(seqinfo.ini seqLength) or set TRACKKIT_MAX_FRAME to allow it",
+                         path=None if path is None else str(path), line=line, field="frame")
+
+
+def iter_mot_frames(path: str | Path, kind: str = "det", scan: MotScan | None = None,
+                    chars: int = STREAM_CHARS) -> Iterator[tuple[int, MotTable]]:
+    """``(frame, MotTable)`` for every frame that has rows, in increasing frame order, each table
+    exactly the frame's slice of :func:`read_mot`'s table (file order, same ``lines`` / ``rows``).
+
+    Streams: holds one block of the file plus the current frame. ``scan`` (from :func:`scan_mot`,
+    computed when not given) validates the whole file first, so errors are read_mot's and come
+    before the first frame. A file whose frame numbers go backwards cannot be streamed: it is read
+    whole with :func:`read_mot` (memory proportional to the file, as before streaming).
+    """
+    path = Path(path)
+    if scan is None:
+        scan = scan_mot(path, kind, chars)
+    path = scan.path
+    if not scan.sorted:
+        table = read_mot(path, kind)
+        yield from _slices(table)
+        return
+    pending: MotTable | None = None
+    n = 0
+    for vals, lines in _parsed_blocks(path, kind, chars):
+        if not len(vals):
+            continue
+        block = _table(vals, lines, np.arange(n, n + len(vals), dtype=np.int64), str(path))
+        n += len(vals)
+        cuts = np.flatnonzero(np.diff(block.frames)) + 1
+        starts = np.concatenate([[0], cuts])
+        ends = np.concatenate([cuts, [len(block)]])
+        for s, e in zip(starts, ends):
+            part = block.subset(slice(int(s), int(e)))
+            if pending is not None and int(pending.frames[0]) == int(part.frames[0]):
+                part = concat_tables(pending, part)
+            elif pending is not None:
+                yield int(pending.frames[0]), pending
+            pending = part
+        # the block's last frame may continue in the next block
+    if pending is not None:
+        yield int(pending.frames[0]), pending
+
+
+def rows_beyond(scan: MotScan, last: int | None) -> MotTable:
+    """The rows of a scanned file with a frame above ``last`` (sorted as :func:`read_mot`); a second
+    streaming pass, only taken when :attr:`MotScan.frame_max` says there are any."""
+    if last is None or not scan.rows or scan.frame_max <= last:
+        return empty_table(str(scan.path))
+    return concat_tables(*(part for frame, part in iter_mot_frames(scan.path, scan.kind, scan) if frame > last))
+
+
+def _slices(table: MotTable) -> Iterator[tuple[int, MotTable]]:
+    """Frames of an in-memory (sorted) table, cut lazily."""
+    if not len(table):
+        return
+    cuts = np.flatnonzero(np.diff(table.frames)) + 1
+    for s, e in zip(np.concatenate([[0], cuts]), np.concatenate([cuts, [len(table)]])):
+        yield int(table.frames[s]), table.subset(slice(int(s), int(e)))
+
+
+def concat_tables(*parts: MotTable) -> MotTable:
+    """One table of several, rows in the given order (``path`` of the first)."""
+    return MotTable(*(np.concatenate([getattr(t, k) for t in parts]) for k in
+                      ("frames", "ids", "boxes", "scores", "classes", "visibility", "lines", "rows")), parts[0].path)
+
+
+def merge_frames(streams: Sequence[Iterable[tuple[int, MotTable]]], empties: Sequence[MotTable]
+                 ) -> Iterator[tuple[int, list[MotTable]]]:
+    """Walk several increasing ``(frame, table)`` streams together: ``(frame, [table per stream])``
+    for every frame any of them has, ``empties[k]`` where stream ``k`` has no rows."""
+    its = [iter(s) for s in streams]
+    heads = [next(it, None) for it in its]
+    while any(h is not None for h in heads):
+        f = min(h[0] for h in heads if h is not None)
+        parts = []
+        for k, h in enumerate(heads):
+            if h is not None and h[0] == f:
+                parts.append(h[1])
+                heads[k] = next(its[k], None)
+            else:
+                parts.append(empties[k])
+        yield f, parts
+
+
+def fill_frames(frames: Iterable[tuple[int, MotTable]], first: int, last: int, empty: MotTable
+                ) -> Iterator[tuple[int, MotTable]]:
+    """Every frame ``first .. last`` of increasing ``(frame, table)`` pairs, ``empty`` where none."""
+    f = first
+    for frame, part in frames:
+        if frame > last:
+            break
+        while f < frame:
+            yield f, empty
+            f += 1
+        if frame >= first:
+            yield frame, part
+            f = frame + 1
+    while f <= last:
+        yield f, empty
+        f += 1
+
+
+def empty_table(path: str | None = None) -> MotTable:
+    """A table without rows."""
+    return _table(np.zeros((0, 10)), np.zeros(0, np.int64), np.zeros(0, np.int64), path)
+
+
 def resolve_mot_file(seq_dir: Path, kind: str) -> Path:
     """``<SEQ>/det.txt`` or ``<SEQ>/det/det.txt`` (and likewise ``gt``)."""
     name = "gt" if kind == "gt" else "det"
@@ -292,8 +593,11 @@ def iter_frames(table: MotTable, first: int | None = None, last: int | None = No
 def iter_mot_detections(path: str | Path, first: int | None = None, last: int | None = None
                         ) -> Iterator[tuple[int, Detections]]:
     """``(frame, Detections)`` for every frame, empty frames included; ``index`` = file data row."""
-    table = read_mot(path, "det")
-    for frame, part in iter_frames(table, first, last):
+    scan = scan_mot(path, "det")
+    lo, hi = scan.frame_range
+    first = min(1, lo) if first is None else first
+    last = hi if last is None else last
+    for frame, part in fill_frames(iter_mot_frames(scan.path, "det", scan), first, last, empty_table(str(scan.path))):
         yield frame, part.detections()
 
 

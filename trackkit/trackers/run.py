@@ -1,7 +1,8 @@
 """Run a tracker over a sequence of frames or a detection file."""
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -10,7 +11,17 @@ from .._atomic import atomic_write
 from .._progress import progress_bar
 from ..core import Detections, Tracks
 from ..errors import InputError
-from ..io.mot import MotTable, format_mot_rows, iter_frames, read_mot, results_table
+from ..io.mot import (
+    MotScan,
+    MotTable,
+    check_frame_span,
+    empty_table,
+    fill_frames,
+    format_mot_rows,
+    iter_mot_frames,
+    results_table,
+    scan_mot,
+)
 
 
 def run_frames(tracker, frames: Iterable[tuple[int, Detections]], progress: bool | None = None,
@@ -30,28 +41,66 @@ def track_mot_file(tracker, det_path: str | Path, out_path: str | Path | None = 
     The tracker is reset first, so ids start at 1 for every file. ``last_frame`` (the sequence
     length, e.g. ``seqLength`` of ``seqinfo.ini``) extends the run with empty frames; a detection
     beyond it is an error naming its line, never dropped (``trackkit eval`` refuses such frames too).
+    The detections are streamed (:func:`track_mot_stream`); the returned table of every result row
+    is the one thing here that grows with the stream (use :func:`track_mot_stream` to avoid it).
     """
-    table = read_mot(det_path, "det")
-    if last_frame is not None and len(table) and int(table.frames.max()) > last_frame:
-        row = int(np.argmax(table.frames))
-        raise InputError(f"detection in frame {int(table.frames[row])} beyond the sequence length {last_frame} "
-                         "(seqinfo.ini seqLength)", path=table.path, line=int(table.lines[row]), field="frame")
-    tracker.reset()
-    lo, hi = table.frame_range
-    n_frames = max(0, (hi if last_frame is None else last_frame) - min(1, lo) + 1)
-    frames = ((f, part.detections()) for f, part in iter_frames(table, None, last_frame))
-    stream = run_frames(tracker, frames, progress, total=n_frames, desc=Path(det_path).parent.name)
     rows = _ResultRows()
+    track_mot_stream(tracker, det_path, out_path, progress, last_frame, on_frame=rows.add)
+    return rows.table(None if out_path is None else str(out_path))
+
+
+@dataclass(frozen=True)
+class TrackRun:
+    """Summary of one :func:`track_mot_stream` run."""
+
+    rows: int        # result rows written
+    tracks: int      # distinct track ids
+    frames: int      # frames fed to the tracker (empty ones included)
+    scan: MotScan    # what the validating pass found in the detection file
+
+
+def track_mot_stream(tracker, det_path: str | Path, out_path: str | Path | None = None,
+                     progress: bool | None = None, last_frame: int | None = None,
+                     on_frame: Callable[[int, Tracks], None] | None = None) -> TrackRun:
+    """:func:`track_mot_file` in memory bounded by the number of frames (issue 17).
+
+    One validating pass (:func:`~trackkit.io.mot.scan_mot`: every input error, with file:line, before
+    any output), then the detections are streamed frame by frame (:func:`~trackkit.io.mot.iter_mot_frames`;
+    a file whose frame numbers go backwards is read whole instead) and each frame's result rows are
+    written as they are tracked. ``on_frame(frame, tracks)`` sees every frame's output.
+    """
+    scan = scan_mot(det_path, "det")
+    if last_frame is not None and scan.rows and scan.frame_max > last_frame:
+        raise InputError(f"detection in frame {scan.frame_max} beyond the sequence length {last_frame} "
+                         "(seqinfo.ini seqLength)", path=str(scan.path), line=scan.frame_max_line, field="frame")
+    check_frame_span(scan, last_frame)
+    tracker.reset()
+    lo, hi = scan.frame_range
+    first, last = min(1, lo), (hi if last_frame is None else last_frame)
+    frames = ((f, part.detections()) for f, part in
+              fill_frames(iter_mot_frames(scan.path, "det", scan), first, last, empty_table(str(scan.path))))
+    stream = run_frames(tracker, frames, progress, total=max(0, last - first + 1),
+                        desc=Path(det_path).parent.name)
+    n_rows, ids, n_frames = 0, set(), 0
+
+    def consume(write: Callable[[str], object] | None) -> None:
+        nonlocal n_rows, n_frames
+        for frame, tracks in stream:
+            if write is not None:
+                write(format_mot_rows(frame, tracks))
+            if on_frame is not None:
+                on_frame(frame, tracks)
+            n_rows += len(tracks)
+            ids.update(tracks.ids.tolist())
+            n_frames += 1
+
     if out_path is None:
-        for frame, tracks in stream:
-            rows.add(frame, tracks)
-        return rows.table(None)
-    # streamed: each frame's rows are written as it is tracked (issue 17: memory bounded in frames)
-    with atomic_write(out_path) as fh:
-        for frame, tracks in stream:
-            fh.write(format_mot_rows(frame, tracks))
-            rows.add(frame, tracks)
-    return rows.table(str(out_path))
+        consume(None)
+    else:
+        # streamed: each frame's rows are written as it is tracked
+        with atomic_write(out_path) as fh:
+            consume(fh.write)
+    return TrackRun(n_rows, len(ids), n_frames, scan)
 
 
 class _ResultRows:
