@@ -34,12 +34,18 @@ __all__ = [
     "Task",
     "TaskResult",
     "execute",
+    "expand_side_by_side",
     "kitti_class_task",
     "kitti_root_tasks",
+    "kitti_side_by_side_task",
     "merge_kitti_classes",
+    "mot_sequence_frames",
+    "mot_side_by_side_task",
     "mot_task",
     "mot_tasks",
     "run_tasks",
+    "side_by_side_tasks",
+    "split_groups",
     "write_kitti_sequence",
 ]
 
@@ -378,6 +384,143 @@ def write_kitti_sequence(path: str | Path, per_class: Sequence[list]) -> int:
     from .io.kitti import write_kitti_results
 
     return write_kitti_results(path, merge_kitti_classes(per_class))
+
+
+# ------------------------------------------------------------------------------- side by side
+
+def split_groups(keys: Sequence[str], weights: Sequence[float], n_groups: int) -> list[list[str]]:
+    """``keys`` in at most ``n_groups`` groups of about equal total weight (largest first into the
+    lightest group); each group keeps the keys' own order."""
+    n_groups = max(1, min(int(n_groups), len(keys)))
+    load, members = [0.0] * n_groups, [[] for _ in range(n_groups)]
+    for i in sorted(range(len(keys)), key=lambda i: -weights[i]):
+        g = load.index(min(load))
+        load[g] += weights[i]
+        members[g].append(i)
+    return [[keys[i] for i in sorted(m)] for m in members if m]
+
+
+def _file_size(path: str | Path) -> float:
+    with contextlib.suppress(OSError):
+        return float(Path(path).stat().st_size)
+    return 0.0
+
+
+def mot_sequence_frames(det: str, last_frame: int | None = None, allow_empty: bool = False) -> list:
+    """``[(frame, Detections)]`` of every frame ``trackkit track`` tracks for ``det``, after the same
+    checks (``mot_task``'s empty file, ``track_mot_stream``'s sequence length and frame span)."""
+    import numpy as np
+
+    from .io.mot import check_span, iter_frames, read_mot
+
+    table = read_mot(det, "det")
+    if not allow_empty and not len(table):
+        raise InputError("no detection rows (empty file); pass --allow-empty to track it anyway", path=det)
+    if len(table):
+        row = int(np.argmax(table.frames))
+        frame_max, line = int(table.frames[row]), int(table.lines[row])
+        if last_frame is not None and frame_max > last_frame:
+            raise InputError(f"detection in frame {frame_max} beyond the sequence length {last_frame} "
+                             "(seqinfo.ini seqLength)", path=table.path, line=line, field="frame")
+        lo = int(table.frames[0])  # sorted by frame
+        check_span(int(np.count_nonzero(np.diff(table.frames))) + 1, min(1, lo), frame_max, table.path, line,
+                   last_frame)
+    return [(f, part.detections()) for f, part in iter_frames(table, None, last_frame)]
+
+
+def mot_side_by_side_task(tracker: str, members: Sequence[Mapping[str, Any]], settings: Mapping[str, Any] | None = None,
+                          preset: str | None = None, allow_empty: bool = False) -> dict:
+    """Several MOT sequences tracked side by side by one tracker
+    (:func:`~trackkit.trackers.batched.track_side_by_side`), each result file written atomically
+    with the bytes :func:`mot_task` writes for it. ``members``: the :func:`mot_task` arguments of
+    each sequence (``key``, ``det``, ``out``, ``last_frame``). Returns ``{"values": {key: value},
+    "errors": {key: message}}``: a sequence whose input is bad is reported alone, the others run."""
+    import numpy as np
+
+    from .io.mot import write_mot_results
+    from .trackers import make_tracker
+    from .trackers.batched import track_side_by_side
+
+    tr = make_tracker(tracker, preset=preset, **dict(settings or {}))
+    errors: dict[str, str] = {}
+    ok: list[tuple[Mapping[str, Any], list]] = []
+    for m in members:
+        try:
+            ok.append((m, mot_sequence_frames(m["det"], m.get("last_frame"), allow_empty)))
+        except (InputError, OSError) as exc:
+            errors[m["key"]] = str(exc) or type(exc).__name__
+    tracks = track_side_by_side(tr, [[d for _, d in frames] for _, frames in ok]) if ok else []
+    values = {}
+    for (m, frames), per_frame in zip(ok, tracks):
+        rows = write_mot_results(m["out"], [(f, t) for (f, _), t in zip(frames, per_frame)])
+        ids = np.concatenate([t.ids for t in per_frame]) if per_frame else np.zeros(0, dtype=np.int64)
+        values[m["key"]] = {"rows": rows, "tracks": len(np.unique(ids)), "out": str(m["out"])}
+    return {"values": values, "errors": errors}
+
+
+def kitti_side_by_side_task(tracker: str, root: str, seqs: Sequence[str], cls: str, keys: Sequence[str],
+                            settings: Mapping[str, str] | None = None) -> dict:
+    """One class of several KITTI sequences side by side
+    (:func:`~trackkit.trackers.run3d.track_kitti_batched`): per ``keys[i]`` (sequence ``seqs[i]``)
+    the ``[Tracks]`` :func:`kitti_class_task` returns for it."""
+    from .trackers.kitti_run import _factory
+    from .trackers.run3d import track_kitti_batched
+
+    results, _, _ = track_kitti_batched(_factory(tracker, settings), root, list(seqs), cls)
+    return {"values": {k: results[s] for k, s in zip(keys, seqs)}, "errors": {}}
+
+
+def side_by_side_tasks(tasks: Sequence[Task], n_groups: int) -> list[Task]:
+    """The :func:`mot_task` / :func:`kitti_class_task` ``tasks`` regrouped: sequences split into at
+    most ``n_groups`` groups of about equal detection-file size, each group one task tracking its
+    sequences side by side (per KITTI class). Results: :func:`expand_side_by_side`."""
+    if not tasks:
+        return []
+    fns = {t.fn for t in tasks}
+    if fns == {mot_task}:
+        first = tasks[0].kwargs
+        if any(t.kwargs.get("gt") for t in tasks):
+            raise InputError("side-by-side tasks do not evaluate (gt)", field="--side-by-side")
+        by_key = {t.key: t for t in tasks}
+        groups = split_groups(list(by_key), [_file_size(t.kwargs["det"]) for t in tasks], n_groups)
+        return [Task(f"side-by-side/{i}", mot_side_by_side_task,
+                     {"tracker": first["tracker"], "settings": first["settings"], "preset": first["preset"],
+                      "allow_empty": first["allow_empty"],
+                      "members": [{"key": k, "det": by_key[k].kwargs["det"], "out": by_key[k].kwargs["out"],
+                                   "last_frame": by_key[k].kwargs["last_frame"]} for k in g]})
+                for i, g in enumerate(groups)]
+    if fns == {kitti_class_task}:
+        from .io.kitti import pointrcnn_path
+
+        out = []
+        for cls in dict.fromkeys(t.kwargs["cls"] for t in tasks):
+            mine = {t.key: t for t in tasks if t.kwargs["cls"] == cls}
+            first = next(iter(mine.values())).kwargs
+            sizes = [_file_size(pointrcnn_path(t.kwargs["root"], cls, t.kwargs["seq"])) for t in mine.values()]
+            for i, g in enumerate(split_groups(list(mine), sizes, n_groups)):
+                out.append(Task(f"side-by-side/{i}/{cls}", kitti_side_by_side_task,
+                                {"tracker": first["tracker"], "root": first["root"], "cls": cls, "keys": g,
+                                 "seqs": [mine[k].kwargs["seq"] for k in g], "settings": first["settings"]}))
+        return out
+    raise InputError("side-by-side runs take MOT roots and KITTI roots with pointrcnn_<Class>/ folders",
+                     field="--side-by-side")
+
+
+def expand_side_by_side(tasks: Sequence[Task], results: Mapping[str, TaskResult]) -> dict[str, TaskResult]:
+    """Per original task key, the :class:`TaskResult` of its sequence from the group results of
+    :func:`side_by_side_tasks` (a failed group fails each of its sequences with its message)."""
+    out: dict[str, TaskResult] = {}
+    for t in tasks:
+        r = results[t.key]
+        keys = [m["key"] for m in t.kwargs["members"]] if "members" in t.kwargs else list(t.kwargs["keys"])
+        for k in keys:
+            if not r.ok:
+                out[k] = TaskResult(k, None, r.error, r.seconds, r.attempts, r.worker)
+            elif k in r.value["errors"]:
+                out[k] = TaskResult(k, None, r.value["errors"][k], r.seconds, r.attempts, r.worker)
+            else:
+                out[k] = TaskResult(k, r.value["values"][k], None, r.seconds, r.attempts, r.worker)
+    return out
 
 
 # ----------------------------------------------------------------------------------------- sweeps

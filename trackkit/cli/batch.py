@@ -3,20 +3,24 @@
 One task per sequence (MOT) or per sequence x class (KITTI); the output files are byte-identical
 to ``trackkit track ROOT -o OUTDIR`` run serially, each written atomically. A failing sequence is
 reported on stderr and makes the exit status 1; the other sequences' files are still written.
+``--side-by-side``: one task per group of sequences (``--groups G``, default one per worker), each
+group tracked side by side by one tracker (:mod:`trackkit.trackers.batched`), the same files.
 """
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
 from ..errors import InputError
+from ._args import number
 
 
 def add_engine_arguments(p: argparse.ArgumentParser) -> None:
     """``--workers`` / ``--scheduler`` / ``--progress`` (shared by batch and sweep)."""
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--workers", type=int, default=None, metavar="N",
+    g.add_argument("--workers", type=number(int, 1, 1024), default=None, metavar="N",
                    help="local worker processes (default: one per core; 1 = serial, in this process)")
     g.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
                    help="run the tasks on a Dask distributed scheduler (pip install 'trackkit[dist]')")
@@ -45,6 +49,14 @@ def register(sub) -> None:
     p.add_argument("--seqs", help="comma-separated sequence names (default: all)")
     p.add_argument("--classes", default=None, help="KITTI classes (default Car,Pedestrian,Cyclist)")
     p.add_argument("--allow-empty", action="store_true", help="accept detection files without rows")
+    p.add_argument("--side-by-side", action="store_true",
+                   help="track the sequences side by side, one tracker per group of sequences (step t of "
+                        "every sequence as one frame): same files, faster on small frames (sort, lmot, and "
+                        "the 3D trackers with --format kitti; refused for trackers with scene-wide state "
+                        "such as amf and camera-motion compensation)")
+    p.add_argument("--groups", type=number(int, 1, 1024), default=None, metavar="G",
+                   help="with --side-by-side: split the sequences into G groups, one task each (default: "
+                        "--workers N, else one per core)")
     add_engine_arguments(p)
     p.set_defaults(func=run)
 
@@ -61,7 +73,15 @@ def preset_settings(tracker: str, preset: str | None, settings: dict[str, str], 
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..batch import clean_stale_temps, kitti_root_tasks, mot_tasks, run_tasks, write_kitti_sequence
+    from ..batch import (
+        clean_stale_temps,
+        expand_side_by_side,
+        kitti_root_tasks,
+        mot_tasks,
+        run_tasks,
+        side_by_side_tasks,
+        write_kitti_sequence,
+    )
     from .track import parse_settings
 
     settings = parse_settings(args.settings)
@@ -86,9 +106,23 @@ def run(args: argparse.Namespace) -> int:
     else:
         tasks = mot_tasks(root, out, tracker, settings, preset, seqs, args.allow_empty)
         _check_mot_tracker(tracker, preset, settings)
+    side_by_side = getattr(args, "side_by_side", False)
+    if side_by_side:
+        if kitti_files:
+            raise InputError("--side-by-side takes MOT roots and KITTI roots with pointrcnn_<Class>/ folders",
+                             path=root, field="--side-by-side")
+        _check_side_by_side(tracker, preset, settings, kitti, present if kitti else None)
+    elif args.groups is not None:
+        raise InputError("--groups goes with --side-by-side", field="--groups")
     out.mkdir(parents=True, exist_ok=True)
-    results = run_tasks(tasks, workers=args.workers, scheduler=args.scheduler, progress=args.progress,
-                        desc="batch")
+    if side_by_side:
+        groups = side_by_side_tasks(tasks, args.groups or args.workers or os.cpu_count() or 1)
+        workers = args.workers if args.workers is not None else (None if args.scheduler else len(groups))
+        results = expand_side_by_side(groups, run_tasks(groups, workers=workers, scheduler=args.scheduler,
+                                                        progress=args.progress, desc="batch"))
+    else:
+        results = run_tasks(tasks, workers=args.workers, scheduler=args.scheduler, progress=args.progress,
+                            desc="batch")
     failed = 0
     if kitti:
         for seq in seqs:
@@ -141,6 +175,23 @@ def _check_mot_tracker(tracker: str, preset: str | None, settings: dict) -> None
     from ..trackers import make_tracker
 
     make_tracker(tracker, preset=preset, **settings)
+
+
+def _check_side_by_side(tracker: str, preset: str | None, settings: dict, kitti: bool,
+                        classes: list[str] | None) -> None:
+    """Fail fast when the tracker cannot track sequences side by side (scene-wide state)."""
+    from ..trackers.batched import check_side_by_side
+
+    if kitti:
+        from ..trackers.kitti_run import _factory
+
+        make = _factory(tracker, settings)
+        for c in classes or []:
+            check_side_by_side(make(c))
+    else:
+        from ..trackers import make_tracker
+
+        check_side_by_side(make_tracker(tracker, preset=preset, **settings))
 
 
 def _check_kitti_tracker(tracker: str, classes: list[str], settings: dict) -> None:

@@ -6,6 +6,8 @@ A concrete tracker is a short composition: a motion model, a cost, a matcher (or
 from __future__ import annotations
 
 import functools
+import math
+import re
 import warnings
 from dataclasses import fields, replace
 from typing import Any
@@ -102,8 +104,28 @@ def apply_overrides(config: Any, overrides: dict[str, Any]) -> Any:
                     value = _literal(value)
             except ValueError:
                 raise InputError(f"cannot parse {value!r} as {type(current).__name__}", field=key) from None
+        _check_setting(key, value, current)
         typed[key] = value
     return replace(config, **typed)
+
+
+# settings that are probabilities, IoUs or score thresholds (when their default lies in [0, 1])
+_UNIT_SETTING = re.compile(r"iou|_thresh$|_thresh_|momentum")
+
+
+def _check_setting(key: str, value: Any, current: Any) -> None:
+    """Range rules of every tracker setting (issue 17 case 5): NaN is never a setting; counts (int
+    settings: ages, hits) are >= 0; IoU / score thresholds and momenta whose default is in [0, 1] stay
+    in [0, 1]. Raises :class:`InputError` naming the setting."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return
+    if isinstance(value, float) and math.isnan(value):
+        raise InputError("must be a number, got nan", field=key)
+    if isinstance(current, int) and not isinstance(current, bool) and isinstance(value, int) and value < 0:
+        raise InputError(f"must be >= 0, got {value}", field=key)
+    if (_UNIT_SETTING.search(key) and isinstance(current, (int, float)) and not isinstance(current, bool)
+            and 0.0 <= current <= 1.0 and not 0.0 <= value <= 1.0):
+        raise InputError(f"must be in [0, 1], got {value:g}", field=key)
 
 
 def _literal(text: str) -> Any:
@@ -126,6 +148,12 @@ class BoxTracker:
 
     #: keep covariances compact in the track bank (False for trackers that warp the states)
     compact_covariance: bool = True
+    #: side-by-side tracking (:mod:`trackkit.trackers.batched`): class keys are
+    #: ``group * group_stride + class`` and association never pairs different groups. None (the
+    #: default, one group) leaves every code path as it is. Only trackers whose class body sets
+    #: ``side_by_side = True`` honour it (their whole state is per track).
+    group_stride: int | None = None
+    side_by_side: bool = False
 
     def __init__(self, model: BoxMotionModel, embedding_dim: int | None = None) -> None:
         self.model = model

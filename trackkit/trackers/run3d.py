@@ -100,58 +100,19 @@ def track_batched(tracker, sequences: Sequence[Sequence[Detections]],
     different classes (:meth:`Tracker3D._pairs`, one class-aware search), motion and life cycle
     are per track, so the sequences do not interact; ids are renumbered per sequence in birth
     order, as a fresh tracker numbers them (``tests/test_tracking3d.py`` checks the outputs
-    against one run per sequence). ``tracker`` must start empty (as after ``reset()``) and be a
+    against one run per sequence). The 3D form of
+    :func:`trackkit.trackers.batched.track_side_by_side` (which also takes ``sort`` and ``lmot``).
+    ``tracker`` must start empty (as after ``reset()``) and be a
     :class:`~trackkit.trackers.ab3d.Tracker3D`; ``sequences[s][t]`` are the detections of frame
     ``t`` of sequence ``s``. ``timer`` receives the seconds spent tracking and splitting the
     outputs (building the merged inputs is excluded, like file parsing in :func:`track_kitti_file`).
     """
     from .ab3d import Tracker3D
+    from .batched import track_side_by_side
 
     if not isinstance(tracker, Tracker3D):
         raise InputError("batched tracking needs a 3D tracker (ab3d or lmot3d)", field="tracker")
-    n_seq = len(sequences)
-    if n_seq == 0:
-        return []
-    if any(int(d.classes.min()) < 0 for seq in sequences for d in seq if len(d)):
-        raise InputError("class ids must be >= 0 for batched tracking", field="classes")
-    stride = 1 + max((int(d.classes.max()) for seq in sequences for d in seq if len(d)), default=0)
-    steps = max(len(seq) for seq in sequences)
-    merged = []
-    for t in range(steps):
-        parts = [(s, seq[t]) for s, seq in enumerate(sequences) if t < len(seq) and len(seq[t])]
-        if not parts:
-            merged.append(Detections.empty(with_3d=True))
-            continue
-        cat = [np.concatenate([getattr(d, f) for _, d in parts]) for f in ("boxes", "scores", "boxes3d", "index")]
-        keys = np.concatenate([d.classes + s * stride for s, d in parts])
-        merged.append(Detections(cat[0], cat[1], keys, boxes3d=cat[2], index=cat[3],
-                                 has_2d=all(d.has_2d for _, d in parts)))
-    out: list[list[Tracks]] = [[] for _ in range(n_seq)]
-    lengths = np.array([len(seq) for seq in sequences])
-    local_of = np.zeros(1024, dtype=np.int64)  # global id -> id within its sequence
-    born = np.zeros(n_seq, dtype=np.int64)
-    t0 = time.perf_counter()
-    for t, dets in enumerate(merged):
-        res = tracker.update(dets)
-        ids = tracker.born_ids
-        if len(ids):
-            seq_of = dets.classes[tracker.born_rows] // stride  # non-decreasing: inputs are grouped
-            rank = np.arange(len(ids)) - np.searchsorted(seq_of, seq_of)
-            if ids[-1] >= len(local_of):
-                local_of = np.concatenate([local_of, np.zeros(max(len(local_of), int(ids[-1]) + 1), dtype=np.int64)])
-            local_of[ids] = born[seq_of] + rank + 1
-            born += np.bincount(seq_of, minlength=n_seq)
-        seq_of = res.classes // stride
-        order = np.argsort(seq_of, kind="stable")  # bank order kept within each sequence
-        bounds = np.searchsorted(seq_of[order], np.arange(n_seq + 1))
-        fields = (local_of[res.ids[order]], res.boxes[order], res.scores[order], res.classes[order] % stride,
-                  res.states[order], res.det_index[order], res.boxes3d[order], res.velocities[order])
-        for s in (t < lengths).nonzero()[0].tolist():
-            a, b = bounds[s], bounds[s + 1]
-            out[s].append(Tracks(*(f[a:b] for f in fields)))
-    if timer is not None:
-        timer.append(time.perf_counter() - t0)
-    return out
+    return track_side_by_side(tracker, sequences, timer)
 
 
 @dataclass
