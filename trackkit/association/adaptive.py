@@ -11,7 +11,8 @@ climbed or turned suddenly) the local relation filter decides instead
 ``consistency=True`` the relation matches are checked for one global camera motion: a RANSAC
 similarity fit to the relation filter's one-to-one matches, and one to the top-k relation /
 appearance candidates of every detection (:func:`trackkit.motion.cmc.estimate_from_detections`,
-more robust with few objects); the hypothesis under which more detections overlap a warped
+more robust with few objects; dense over all pairs, so skipped in a crowd, above
+``RelationConfig.dense_max_pairs`` reference-track x detection pairs); the hypothesis under which more detections overlap a warped
 track wins. When one is found, every track state is warped by it (camera-motion compensation
 from the detections alone) and the IoU association is redone on the compensated predictions,
 which also keeps the Kalman velocities sane. When none is found the IoU matches stand and the
@@ -39,6 +40,7 @@ from .appearance import cosine_similarity
 from .cascade import Association, associate
 from .matching import Method, match
 from .relation import RelationConfig, box_scale, relation_association
+from .sparse import match_sparse, radius_pairs
 
 __all__ = [
     "ModeConfig",
@@ -122,6 +124,8 @@ def reacquire_stage(predicted: np.ndarray, dets: Detections, track_rows: np.ndar
     empty = Association(np.zeros((0, 2), dtype=np.int64), track_rows, det_rows)
     if not track_rows.size or not det_rows.size:
         return empty
+    if track_rows.size * det_rows.size > REACQUIRE_DENSE_MAX_PAIRS and method in ("jv", "hungarian"):
+        return _reacquire_pairs(predicted, dets, track_rows, det_rows, gate, track_embeddings, min_appearance)
     pb, db = predicted[track_rows], dets.boxes[det_rows]
     pc, dc = (pb[:, :2] + pb[:, 2:]) / 2.0, (db[:, :2] + db[:, 2:]) / 2.0
     dist = np.sqrt(((pc[:, None, :] - dc[None, :, :]) ** 2).sum(-1))
@@ -137,6 +141,36 @@ def reacquire_stage(predicted: np.ndarray, dets: Detections, track_rows: np.ndar
         app = cosine_similarity(track_embeddings[track_rows], dets.embeddings[det_rows])
         cost[(app < min_appearance) & (np.abs(track_embeddings[track_rows]).sum(1) > 0)[:, None]] = np.inf
     pairs, ut, ud = match(cost, 1.0, method)
+    return Association(np.column_stack([track_rows[pairs[:, 0]], det_rows[pairs[:, 1]]]).astype(np.int64),
+                       track_rows[ut], det_rows[ud])
+
+
+REACQUIRE_DENSE_MAX_PAIRS = 250_000  # reacquire_stage: candidate pairs from a grid beyond this
+
+
+def _reacquire_pairs(predicted: np.ndarray, dets: Detections, track_rows: np.ndarray, det_rows: np.ndarray,
+                     gate: float, track_embeddings: np.ndarray | None, min_appearance: float) -> Association:
+    """:func:`reacquire_stage` on the pairs within reach only (a crowd): the same costs, gates and
+    optimum (:func:`.sparse.match_sparse`), candidates from a grid (:func:`.sparse.radius_pairs`)."""
+    pb, db = predicted[track_rows], dets.boxes[det_rows]
+    pc, dc = (pb[:, :2] + pb[:, 2:]) / 2.0, (db[:, :2] + db[:, 2:]) / 2.0
+    sp, sd = box_scale(pb), box_scale(db)
+    reach = gate * max(float(sp.max()), float(sd.max()), 1.0)
+    i, j = radius_pairs(pc, dc, reach)
+    dist = np.sqrt(((pc[i] - dc[j]) ** 2).sum(-1))
+    cost = dist / (gate * np.maximum(np.maximum(sp[i], sd[j]), 1.0))
+    ratio = sd[j] / np.maximum(sp[i], 1e-9)
+    ok = (cost <= 1.0) & (ratio <= 2.0) & (ratio >= 0.5)
+    if track_embeddings is not None and dets.embeddings is not None \
+            and track_embeddings.shape[1] == dets.embeddings.shape[1]:
+        te, de = track_embeddings[track_rows], dets.embeddings[det_rows]
+        tn = np.linalg.norm(te, axis=1)
+        dn = np.linalg.norm(de, axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            app = np.nan_to_num((te[i] * de[j]).sum(1) / (tn[i] * dn[j]), nan=0.0)
+        ok &= ~((app < min_appearance) & (np.abs(te).sum(1) > 0)[i])
+    i, j, cost = i[ok], j[ok], cost[ok]
+    pairs, ut, ud = match_sparse(i, j, cost, track_rows.size, det_rows.size, 1.0)
     return Association(np.column_stack([track_rows[pairs[:, 0]], det_rows[pairs[:, 1]]]).astype(np.int64),
                        track_rows[ut], det_rows[ud])
 
@@ -229,9 +263,10 @@ def relation_stage(bank, model, predicted: np.ndarray, dets: Detections, track_r
                              threshold=max(thr, 1.0), min_inliers=min_inliers)
         hypotheses.append(A)
     ref = track_rows[reference[track_rows]]
-    hypotheses.append(estimate_from_detections(
-        predicted[ref], dets.boxes[det_rows], None if emb_t is None else bank.embeddings[ref], emb_d,
-        relation=relation, min_inliers=min_inliers)[0])
+    if len(ref) * len(det_rows) <= relation.dense_max_pairs:  # a crowd: the one-to-one matches suffice
+        hypotheses.append(estimate_from_detections(
+            predicted[ref], dets.boxes[det_rows], None if emb_t is None else bank.embeddings[ref], emb_d,
+            relation=relation, min_inliers=min_inliers)[0])
     A = _best_by_overlap([h for h in hypotheses if h is not None], predicted[track_rows],
                          dets.boxes[det_rows], iou_limit)
     if A is None:

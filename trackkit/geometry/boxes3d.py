@@ -49,6 +49,8 @@ from typing import Literal
 
 import numpy as np
 
+from .grid import window_pairs
+
 __all__ = [
     "Frame",
     "bev_aabb",
@@ -233,6 +235,10 @@ def candidate_pairs(box_a: np.ndarray, box_b: np.ndarray, margin: float | np.nda
         return i.astype(np.int64), j.astype(np.int64)
     b_lo = box_b[:, 0]
     order = np.argsort(b_lo, kind="stable")
+    if n + m > _GRID_MIN_BOXES and (groups is None or len(np.unique(groups[1])) <= 8):
+        grid = _candidate_pairs_grid(box_a, box_b, margin, groups, order)
+        if grid is not None:
+            return grid
     bmin_sorted = b_lo[order]
     if groups is None:
         max_extent = float((box_b[:, 2] - b_lo).max())
@@ -266,6 +272,33 @@ def candidate_pairs(box_a: np.ndarray, box_b: np.ndarray, margin: float | np.nda
     if groups is not None:
         ok &= groups[0][i] == groups[1][j]
     return i[ok], j[ok]
+
+
+_GRID_MIN_BOXES = 4096  # candidate_pairs: a grid beyond this many boxes (a sweep visits a growing strip)
+
+
+def _candidate_pairs_grid(box_a, box_b, margin, groups, order):
+    """:func:`candidate_pairs` on a uniform grid (:func:`~trackkit.geometry.grid.window_pairs`): the
+    same pairs in the same order (by row, then by ``box_b``'s ``umin``); None when the windows are
+    too wide for a grid to pay (then the sweep runs)."""
+    ext = (box_b[:, 2:4] - box_b[:, 0:2]).max(axis=0)
+    lo = box_a[:, 0:2] - margin[:, None] - ext  # b's (umin, vmin) must lie in [lo, hi]
+    hi = box_a[:, 2:4] + margin[:, None]
+    span = np.maximum(hi.max(axis=0), box_b[:, 0:2].max(axis=0)) - np.minimum(lo.min(axis=0),
+                                                                                 box_b[:, 0:2].min(axis=0))
+    if not (np.isfinite(lo).all() and np.isfinite(hi).all()) or float(np.max(hi - lo)) * 8.0 > float(span.min()):
+        return None
+    i, j = window_pairs(lo, hi, box_b[:, 0:2])
+    mg = margin[i]
+    ok = ((box_b[j, 2] >= box_a[i, 0] - mg) & (box_b[j, 0] <= box_a[i, 2] + mg)
+          & (box_b[j, 3] >= box_a[i, 1] - mg) & (box_b[j, 1] <= box_a[i, 3] + mg))
+    if groups is not None:
+        ok &= groups[0][i] == groups[1][j]
+    i, j = i[ok], j[ok]
+    rank = np.empty(len(box_b), dtype=np.int64)
+    rank[order] = np.arange(len(box_b))
+    o = np.lexsort((rank[j], i))
+    return i[o].astype(np.int64), j[o].astype(np.int64)
 
 
 # Rows of the per-box table built by _features (coordinate-major: one contiguous row per quantity,
