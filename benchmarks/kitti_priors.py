@@ -2,7 +2,7 @@
 
     python benchmarks/kitti_priors.py --data ../shared/data/kitti/train --seqs 0000,0002 \
         --classes Car,Pedestrian,Cyclist --json out.json [--detectors pointrcnn,weak] [--sweeps noise,drop,delay] \
-        [--head default|loso] [--switches preset|loso] [--fps-only --fps-repeats 3]
+        [--head default|loso] [--switches preset|loso] [--fps-only --fps-repeats 3] [--fixed-means]
 
 Per class and detector, one record per run ``{class, detector, priors, mode, noise, drop, delay,
 sAMOTA, AMOTA, MOTA, IDS, FP, FN, fps}`` (3D IoU 0.25, :func:`trackkit.eval.kitti.evaluate_kitti`):
@@ -28,14 +28,19 @@ chooses the prior-only-candidates switch per class the same way (``switch_candid
 list the per-fold choice and the two sAMOTAs on the other sequences). Nothing is chosen on all
 sequences at once or per sequence. Lists are generated with ``key = SEQ`` (reproducible).
 
+``--fixed-means`` adds ``sAMOTA_fixed_means`` to each record: the evaluator with each track's mean
+score computed once instead of AB3DMOT's per-pass recomputation (whose ulp drift can drop a long
+track at its own threshold; a diagnostic, sAMOTA stays the reported metric).
+
 ``fps`` is tracker-only (frames / seconds inside ``update``, including the prior look-up and
 fusion). The machine may be shared, so a separate ``fps_check`` record per class and detector times
-``lmot3d`` and ``pctrack`` (POLG default) alternately ``--fps-repeats`` times on the same frames and
-keeps the best of each (``ratio`` = pctrack / lmot3d).
+``lmot3d`` and ``pctrack`` (POLG default) alternately per sequence, ``--fps-repeats`` times, in CPU
+time, and keeps the best of each (``ratio`` = pctrack fps / lmot3d fps).
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import sys
 import tempfile
@@ -191,30 +196,69 @@ def run_one(root: Path, seqs, classes, tables, streams, make, out_dir: Path):
     return {c: frames[c] / max(seconds[c], 1e-12) for c in classes}
 
 
-def evaluate(root: Path, pred: Path, seqs, classes) -> dict:
-    res = evaluate_kitti(root / "label", pred, classes=",".join(classes), seqs=seqs,
-                         config=KittiConfig(similarity="iou3d", threshold=0.25), per_sequence=False)
-    return {c: {k: res["combined"][c].get(_KEYS.get(k, k)) for k in METRICS} for c in classes}
+def evaluate(root: Path, pred: Path, seqs, classes, fixed_means: bool = False) -> dict:
+    """The METRICS per class; ``fixed_means`` adds ``sAMOTA_fixed_means`` (diagnostic, see
+    :func:`_fixed_means`)."""
+    def run():
+        return evaluate_kitti(root / "label", pred, classes=",".join(classes), seqs=seqs,
+                              config=KittiConfig(similarity="iou3d", threshold=0.25), per_sequence=False)
+
+    res = run()
+    out = {c: {k: res["combined"][c].get(_KEYS.get(k, k)) for k in METRICS} for c in classes}
+    if fixed_means:
+        with _fixed_means():
+            fixed = run()
+        for c in classes:
+            out[c]["sAMOTA_fixed_means"] = fixed["combined"][c]["sAMOTA"]
+    return out
+
+
+@contextlib.contextmanager
+def _fixed_means():
+    """Diagnostic only: the evaluator with each track's mean score computed once, not recomputed (and
+    drifting by a few ulps) in every pass. AB3DMOT's evaluator, which :mod:`trackkit.eval.kitti`
+    reproduces on purpose (its quirk 7), recomputes the means; since every recall threshold *is* some
+    track's mean, a long track whose mean drifts below its own value is dropped at its own threshold,
+    and the recall points it spans score 0 (on PointRCNN Pedestrian a 100-row track spans 3-4 points,
+    10 sAMOTA). Reported beside sAMOTA, never instead of it."""
+    import trackkit.eval.kitti as ek
+
+    orig = ek._track_scores
+
+    def once(seq, state):
+        if seq.name not in state:
+            state[seq.name] = {t: sum(v) / float(len(v)) for t, v in seq.tr_track_rows.items()}
+        return state[seq.name]
+
+    ek._track_scores = once
+    try:
+        yield
+    finally:
+        ek._track_scores = orig
 
 
 def fps_check(tables, seqs, c, streams, detector, repeats: int, heads=None) -> dict:
+    """``lmot3d`` and ``pctrack`` (POLG default) timed alternately per sequence in CPU time
+    (``time.process_time``: a shared machine's other processes do not count), the best of
+    ``repeats`` per sequence and tracker, summed over the sequences."""
     data = [(iter_list(tables[(s, c)]), streams[s], s) for s in seqs]
-    best = {"none": 0.0, "polg": 0.0}
+    best: dict = {}
     for _ in range(repeats):
-        for kind in ("none", "polg"):
-            make = _factory(kind, "unified", detector, heads)
-            n, t0 = 0, time.perf_counter()
-            for frames, stream, seq in data:
-                tr = make(c, seq)
+        for frames, stream, seq in data:
+            for kind in ("none", "polg"):
+                tr = _factory(kind, "unified", detector, heads)(c, seq)
+                t0 = time.process_time()
                 if kind == "polg":
                     tr.set_priors(stream)
                 for d in frames:
                     tr.update(d)
-                n += len(frames)
-            best[kind] = max(best[kind], n / (time.perf_counter() - t0))
+                dt = time.process_time() - t0
+                best[(seq, kind)] = min(best.get((seq, kind), np.inf), dt)
+    n = sum(len(frames) for frames, _, _ in data)
+    t = {kind: sum(v for (_, k), v in best.items() if k == kind) for kind in ("none", "polg")}
     return {"class": c, "detector": detector, "priors": "polg", "mode": "fps_check",
-            "fps_lmot3d": round(best["none"], 1), "fps_pctrack": round(best["polg"], 1),
-            "ratio": round(best["polg"] / best["none"], 3)}
+            "fps_lmot3d": round(n / t["none"], 1), "fps_pctrack": round(n / t["polg"], 1),
+            "ratio": round(t["none"] / t["polg"], 3)}
 
 
 def iter_list(entry):
@@ -238,6 +282,9 @@ def main(argv=None) -> int:
     ap.add_argument("--switches", choices=("preset", "loso"), default="preset",
                     help="prior-only candidates per class: the PCTrackConfig.kitti preset, or chosen "
                          "leave-one-sequence-out per evaluated sequence")
+    ap.add_argument("--fixed-means", action="store_true",
+                    help="also report sAMOTA_fixed_means: the evaluator without AB3DMOT's drifting track means "
+                         "(a diagnostic of the recall sweep's sensitivity; sAMOTA stays the reported metric)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args(argv)
     root = Path(args.data) if args.data else data_root() / "kitti" / "train"
@@ -282,7 +329,7 @@ def main(argv=None) -> int:
                 out.mkdir()
                 fps = run_one(root, seqs, classes, tables, streams,
                               _factory(priors, mode, detector, heads.get(mode), switches), out)
-                for c, m in evaluate(root, out, seqs, classes).items():
+                for c, m in evaluate(root, out, seqs, classes, args.fixed_means).items():
                     rec = {"class": c, "detector": detector, "priors": priors,
                            "mode": None if priors == "none" else mode,
                            "noise": None if priors == "none" else cfg.noise,
@@ -291,7 +338,8 @@ def main(argv=None) -> int:
                            **m, "fps": round(fps[c], 1)}
                     records.append(rec)
                     print(" | ".join(str(rec[x]) for x in ("class", "detector", "priors", "mode", "noise", "drop",
-                                                             "delay", *METRICS, "fps")), flush=True)
+                                                             "delay", *METRICS, "fps") + (
+                        ("sAMOTA_fixed_means",) if args.fixed_means else ())), flush=True)
             if args.fps_repeats > 0:
                 for c in classes:
                     rec = fps_check(tables, seqs, c, cache[(None, default)], detector, args.fps_repeats,

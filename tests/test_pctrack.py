@@ -277,3 +277,37 @@ def test_pair_features_velocity_paths_agree():
     dv, hv = FEATURES.index("dvel"), FEATURES.index("has_vel")
     keep = cols != 2
     assert np.array_equal(full[keep], masked[keep]) and (full[:, hv] == 1).all() and masked[2, dv] == 0
+
+
+@pytest.mark.parametrize("mode", ["motion", "appearance", "unified"])
+def test_pair_logits_equal_head_on_features(mode):
+    """The tracker's per-frame logits (active columns only, optional prior inputs None when no
+    detection has a prior) equal the head applied to the full feature matrix."""
+    from trackkit.association.prior import PairInputs, default_head, pair_features, pair_logits
+
+    rng = np.random.default_rng(5)
+    t, n, k = 6, 7, 15
+    rows, cols = rng.integers(0, t, k), rng.integers(0, n, k)
+    det_vel = rng.normal(size=(n, 2))
+    det_vel[[1, 4]] = np.nan
+    common = {"track_centres": rng.normal(size=(t, 2)), "track_sizes": rng.uniform(0.5, 4, (t, 3)),
+              "track_yaw": rng.normal(size=t), "det_centres": rng.normal(size=(n, 2)),
+              "det_sizes": rng.uniform(0.5, 4, (n, 3)), "det_yaw": rng.normal(size=n),
+              "det_scores": rng.normal(size=n), "giou": rng.uniform(-1, 1, k)}
+    with_prior = PairInputs(track_vel=rng.normal(size=(t, 2)), track_prior_id=rng.integers(-1, 3, t), det_vel=det_vel,
+                            det_prior_id=rng.integers(-1, 3, n), det_prior_sim=rng.uniform(0, 1, n),
+                            det_prior_only=(rng.uniform(size=n) < 0.3).astype(float), **common)
+    without = PairInputs(track_vel=None, track_prior_id=None, det_vel=None, det_prior_id=None, det_prior_sim=None,
+                         det_prior_only=None, **common)
+    no_prior = PairInputs(track_vel=with_prior.track_vel, track_prior_id=with_prior.track_prior_id,
+                          det_vel=np.full((n, 2), np.nan), det_prior_id=np.full(n, -1), det_prior_sim=np.zeros(n),
+                          det_prior_only=np.zeros(n), **common)
+    head = default_head(mode)
+    coef = head.coef.copy()
+    coef[coef == 0] = rng.normal(size=int((coef == 0).sum()))  # every column active (a fitted head)
+    fitted = type(head)(coef, 0.3, mode)
+    for h in (head, fitted):
+        np.testing.assert_allclose(pair_logits(rows, cols, with_prior, h), h.logits(pair_features(rows, cols, with_prior)),
+                                   rtol=0, atol=1e-12)
+        np.testing.assert_allclose(pair_logits(rows, cols, without, h), h.logits(pair_features(rows, cols, no_prior)),
+                                   rtol=0, atol=1e-12)

@@ -244,3 +244,66 @@ def test_agreement_lookup_dense_fast_path_equals_general():
     general = h.lookup(np.r_[ids, -1, 1 << 40])[:len(ids)]  # out-of-range ids: the general path
     assert np.array_equal(fast, general) and fast.dtype == general.dtype
     np.testing.assert_array_equal(fast, [2, 1, 2, 0, 0])
+
+
+def _agreeing_history(ids, frames=6):
+    h = AgreementHistory()
+    for _ in range(frames):
+        h.add(np.asarray(ids))
+    return h
+
+
+def test_score_evidence_raises_confirmed_detections_only():
+    """A detection paired with a reliable prior adds the prior's log-odds ``sim * logit(rho)``;
+    priors no better than chance (rho <= 1/2, e.g. ids with no agreement record) add nothing."""
+    from trackkit.priors.fusion import prior_reliability
+
+    d = dets_of([CAR, PED + [20, 0, 0, 0, 0, 0, 0]], [2, 1], scores=np.array([0.5, -1.0]))
+    lst = plist([CAR + [0.1, 0, 0.1, 0, 0, 0, 0]], [2], sigma=0.1, ids=[4])
+    cfg = PriorFusionConfig(score_evidence="logit", candidates=False)
+    f = fuse_priors(d, lst, cfg, history=_agreeing_history([4]))
+    g = fuse_priors(d, lst, PriorFusionConfig(candidates=False), history=_agreeing_history([4]))
+    rho = prior_reliability(lst)[0] * (1 - np.exp(-6 / cfg.agree_tau))
+    assert f.source[0] == SOURCE_BOTH and f.dets.scores[1] == -1.0 and g.dets.scores[0] == 0.5
+    assert f.dets.scores[0] == pytest.approx(0.5 + f.similarity[0] * np.log(rho / (1 - rho)))
+    fresh = fuse_priors(d, lst, cfg, history=AgreementHistory())  # no agreement record: rho = 0
+    assert fresh.source[0] == SOURCE_BOTH and fresh.dets.scores[0] == 0.5
+    p = fuse_priors(dets_of([CAR], [2], scores=np.array([0.6])), lst,
+                    PriorFusionConfig(score_evidence="probability"), history=_agreeing_history([4]))
+    assert 0.6 < p.dets.scores[0] < 1.0
+    with pytest.raises(Exception, match="score_evidence"):
+        PriorFusionConfig(score_evidence="odds")
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_precomputed_tables_give_the_same_fusion(seed):
+    """fuse_priors with a stream-wide table (stream_tables) equals the on-the-fly computation, frame by
+    frame with a shared agreement history (the cached factor table kept in step with lookups)."""
+    from trackkit.priors import ObjectListStream
+    from trackkit.priors.fusion import stream_tables
+
+    rng = np.random.default_rng(seed)
+    lists, frames = [], []
+    for t in range(8):
+        m, n = rng.integers(0, 6), rng.integers(0, 6)
+        base = np.c_[rng.uniform(-10, 10, m), np.full(m, 1.6), rng.uniform(5, 30, m), np.tile([4.0, 1.7, 1.5], (m, 1)),
+                     rng.uniform(-3, 3, m)]
+        ids = rng.choice([-1, 1, 2, 3, 50, 1 << 21], m)  # unknown, dense, growing and sorted-store ids
+        lists.append(ObjectList(t, t, base, rng.normal(0, 0.3, (m, 2)), rng.integers(1, 4, m),
+                                rng.uniform(0, 0.8, m), ids))
+        dets = np.r_[base[: n // 2] + rng.normal(0, 0.3, (min(n // 2, m), 7)) * [1, 0, 1, 0, 0, 0, 0.2, ],
+                     np.c_[rng.uniform(-10, 10, n), np.full(n, 1.6), rng.uniform(5, 30, n),
+                           np.tile([4.0, 1.7, 1.5], (n, 1)), np.zeros(n)]][:n]
+        frames.append(dets_of(dets, rng.integers(1, 4, len(dets)), rng.normal(0, 2, len(dets))))
+    stream = ObjectListStream(lists)
+    cfg = PriorFusionConfig(score_evidence="logit", gate=0.05)
+    tables = stream_tables(stream, cfg)
+    h1, h2 = AgreementHistory(), AgreementHistory()
+    for t, d in enumerate(frames):
+        a = fuse_priors(d, stream[t], cfg, classes=[1, 2], history=h1, table=tables[t])
+        b = fuse_priors(d, stream[t], cfg, classes=[1, 2], history=h2)
+        for name in ("source", "det_row", "prior_index", "prior_ids", "similarity", "reliability", "agreement"):
+            assert np.array_equal(getattr(a, name), getattr(b, name)), name
+        assert np.array_equal(a.dets.boxes3d, b.dets.boxes3d) and np.array_equal(a.dets.scores, b.dets.scores)
+        ids = np.r_[stream[t].ids, -3, 7, 1 << 22]
+        np.testing.assert_array_equal(h1.factor(ids, 2.0), 1.0 - np.exp(-h1.lookup(ids) / 2.0))

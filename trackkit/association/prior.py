@@ -42,7 +42,8 @@ from .._atomic import atomic_write
 from ..errors import InputError
 
 __all__ = ["APPEARANCE_FEATURES", "FEATURES", "MODES", "MOTION_FEATURES", "RBF_CENTRES", "AssociationHead",
-           "PairInputs", "aligned_giou_pairs", "default_head", "fit_head", "pair_features", "row_softmax"]
+           "PairInputs", "aligned_giou_pairs", "default_head", "fit_head", "pair_features", "pair_logits",
+           "row_softmax"]
 
 MODES = ("motion", "appearance", "unified")
 RBF_CENTRES = (0.0, 0.5, 1.0, 2.0, 4.0)
@@ -75,20 +76,22 @@ class PairInputs:
     ``track_vel`` ``(T, 2)``; ``det_vel`` ``(N, 2)`` (NaN: no prior velocity); sizes ``(., 3)``;
     yaws; ``track_prior_id``/``det_prior_id`` (-1: none); ``det_prior_sim``, ``det_prior_only``,
     ``det_scores``; embeddings optional ``(., C)`` unit rows; ``giou`` ``(K,)`` of the pairs.
+    ``det_vel`` (with ``track_vel``), ``det_prior_id``, ``det_prior_sim``, ``det_prior_only`` may be
+    None when no detection has a prior (their features are then 0).
     """
 
     track_centres: np.ndarray
-    track_vel: np.ndarray
+    track_vel: np.ndarray | None
     track_sizes: np.ndarray
     track_yaw: np.ndarray
-    track_prior_id: np.ndarray
+    track_prior_id: np.ndarray | None
     det_centres: np.ndarray
-    det_vel: np.ndarray
+    det_vel: np.ndarray | None
     det_sizes: np.ndarray
     det_yaw: np.ndarray
-    det_prior_id: np.ndarray
-    det_prior_sim: np.ndarray
-    det_prior_only: np.ndarray
+    det_prior_id: np.ndarray | None
+    det_prior_sim: np.ndarray | None
+    det_prior_only: np.ndarray | None
     det_scores: np.ndarray
     giou: np.ndarray
     track_emb: np.ndarray | None = None
@@ -132,6 +135,55 @@ def aligned_giou_pairs(tracks: np.ndarray, dets: np.ndarray, rows: np.ndarray, c
     return inter / union - (enc - union) / enc
 
 
+def _columns(rows: np.ndarray, cols: np.ndarray, inp: PairInputs, motion_scale: float, on: list[bool]):
+    """Yield ``(column or slice of FEATURES, values)`` for the features of the pairs that ``on`` asks for
+    and that can be non-zero (a missing optional input means 0: no prior velocity, id, similarity)."""
+    k = len(rows)
+    nr = len(RBF_CENTRES)
+    if any(on[:1 + nr]):
+        dc = inp.det_centres[cols] - inp.track_centres[rows]
+        d = np.sqrt(dc[:, 0] ** 2 + dc[:, 1] ** 2) / motion_scale
+        yield 0, d
+        if any(on[1:1 + nr]):
+            yield slice(1, 1 + nr), np.exp(-2.0 * (d[:, None] - _RBF[None, :]) ** 2)
+    o = 1 + nr
+    if on[o]:
+        yield o, inp.giou
+    if (on[o + 1] or on[o + 2]) and inp.det_vel is not None:
+        has_v = ~np.isnan(inp.det_vel[cols, 0])
+        nv = np.count_nonzero(has_v)
+        if nv == k:  # every pair has a prior velocity: no masking
+            dd = inp.det_vel[cols] - inp.track_vel[rows]
+            yield o + 1, np.sqrt(dd[:, 0] ** 2 + dd[:, 1] ** 2)
+            yield o + 2, np.ones(k)
+        elif nv:
+            dd = inp.det_vel[cols[has_v]] - inp.track_vel[rows[has_v]]
+            dv = np.zeros(k)
+            dv[has_v] = np.sqrt(dd[:, 0] ** 2 + dd[:, 1] ** 2)
+            yield o + 1, dv
+            yield o + 2, has_v.astype(np.float64)
+    a = len(MOTION_FEATURES)
+    if (on[a] or on[a + 1]) and inp.track_emb is not None and inp.det_emb is not None:
+        yield a, (inp.track_emb[rows] * inp.det_emb[cols]).sum(axis=1)
+        yield a + 1, np.ones(k)
+    if on[a + 2]:
+        yield a + 2, np.abs(np.log(np.maximum(inp.det_sizes[cols], 1e-6) / np.maximum(inp.track_sizes[rows], 1e-6))
+                            ).sum(axis=1)
+    if on[a + 3]:
+        yield a + 3, 1.0 - np.abs(np.cos(inp.det_yaw[cols] - inp.track_yaw[rows]))
+    if (on[a + 4] or on[a + 5]) and inp.det_prior_id is not None:
+        tp, dp = inp.track_prior_id[rows], inp.det_prior_id[cols]
+        both = (tp >= 0) & (dp >= 0)
+        yield a + 4, (both & (tp == dp)).astype(np.float64)
+        yield a + 5, (both & (tp != dp)).astype(np.float64)
+    if on[a + 6] and inp.det_prior_sim is not None:
+        yield a + 6, inp.det_prior_sim[cols]
+    if on[a + 7] and inp.det_prior_only is not None:
+        yield a + 7, inp.det_prior_only[cols]
+    if on[a + 8]:
+        yield a + 8, np.tanh(inp.det_scores[cols] / 4.0)
+
+
 def pair_features(rows: np.ndarray, cols: np.ndarray, inp: PairInputs, motion_scale: float = 1.0,
                   active: np.ndarray | None = None) -> np.ndarray:
     """``(K, len(FEATURES))`` features of the pairs (module docstring), NumPy over all pairs at once.
@@ -139,53 +191,27 @@ def pair_features(rows: np.ndarray, cols: np.ndarray, inp: PairInputs, motion_sc
     ``active`` (bool over :data:`FEATURES`, default all): columns to compute; the others stay 0
     (a head's zero coefficients need no feature).
     """
-    k = len(rows)
-    f = np.zeros((k, len(FEATURES)))
-    if k == 0:
+    f = np.zeros((len(rows), len(FEATURES)))
+    if len(rows) == 0:
         return f
     on = [True] * len(FEATURES) if active is None else np.asarray(active, dtype=bool).tolist()
-    nr = len(RBF_CENTRES)
-    if any(on[:1 + nr]):
-        dc = inp.det_centres[cols] - inp.track_centres[rows]
-        d = np.sqrt(dc[:, 0] ** 2 + dc[:, 1] ** 2) / motion_scale
-        f[:, 0] = d
-        if any(on[1:1 + nr]):
-            f[:, 1:1 + nr] = np.exp(-2.0 * (d[:, None] - _RBF[None, :]) ** 2)
-    o = 1 + nr
-    if on[o]:
-        f[:, o] = inp.giou
-    if on[o + 1] or on[o + 2]:
-        has_v = ~np.isnan(inp.det_vel[cols, 0])
-        nv = np.count_nonzero(has_v)
-        if nv == k:  # every pair has a prior velocity: no masking
-            dd = inp.det_vel[cols] - inp.track_vel[rows]
-            f[:, o + 1] = np.sqrt(dd[:, 0] ** 2 + dd[:, 1] ** 2)
-            f[:, o + 2] = 1.0
-        elif nv:
-            dd = inp.det_vel[cols[has_v]] - inp.track_vel[rows[has_v]]
-            f[has_v, o + 1] = np.sqrt(dd[:, 0] ** 2 + dd[:, 1] ** 2)
-            f[:, o + 2] = has_v
-    a = len(MOTION_FEATURES)
-    if (on[a] or on[a + 1]) and inp.track_emb is not None and inp.det_emb is not None:
-        f[:, a] = (inp.track_emb[rows] * inp.det_emb[cols]).sum(axis=1)
-        f[:, a + 1] = 1.0
-    if on[a + 2]:
-        f[:, a + 2] = np.abs(np.log(np.maximum(inp.det_sizes[cols], 1e-6) / np.maximum(inp.track_sizes[rows], 1e-6))
-                             ).sum(axis=1)
-    if on[a + 3]:
-        f[:, a + 3] = 1.0 - np.abs(np.cos(inp.det_yaw[cols] - inp.track_yaw[rows]))
-    if on[a + 4] or on[a + 5]:
-        tp, dp = inp.track_prior_id[rows], inp.det_prior_id[cols]
-        both = (tp >= 0) & (dp >= 0)
-        f[:, a + 4] = both & (tp == dp)
-        f[:, a + 5] = both & (tp != dp)
-    if on[a + 6]:
-        f[:, a + 6] = inp.det_prior_sim[cols]
-    if on[a + 7]:
-        f[:, a + 7] = inp.det_prior_only[cols]
-    if on[a + 8]:
-        f[:, a + 8] = np.tanh(inp.det_scores[cols] / 4.0)
+    for col, v in _columns(rows, cols, inp, motion_scale, on):
+        f[:, col] = v
     return f
+
+
+def pair_logits(rows: np.ndarray, cols: np.ndarray, inp: PairInputs, head: AssociationHead,
+                active: list[bool] | None = None) -> np.ndarray:
+    """``head.logits(pair_features(...))`` from the head's active columns only, without the ``(K, F)``
+    feature matrix (the tracker's per-frame path; the sum runs over the columns in feature order,
+    so it can differ from the matrix product in the last bits). ``active``: ``head.active_list`` if
+    the caller keeps it."""
+    out = None
+    coef = head.coef
+    for col, v in _columns(rows, cols, inp, head.motion_scale, active if active is not None else head.active_list):
+        term = v @ coef[col] if isinstance(col, slice) else coef[col] * v
+        out = head.intercept + term if out is None else out + term  # intercept first: the order of a running sum
+    return np.full(len(rows), head.intercept) if out is None else out
 
 
 @dataclass
@@ -212,6 +238,11 @@ class AssociationHead:
         """Bool over :data:`FEATURES`: the columns with a non-zero coefficient."""
         return self.coef != 0
 
+    @property
+    def active_list(self) -> list[bool]:
+        """:attr:`active` as a list of bools."""
+        return (self.coef != 0).tolist()
+
     def logits(self, features: np.ndarray) -> np.ndarray:
         """``(K,)`` logits of ``(K, F)`` features."""
         return features @ self.coef + self.intercept
@@ -227,8 +258,11 @@ class AssociationHead:
 
     @classmethod
     def load(cls, path: str | Path) -> AssociationHead:
-        """Read a head written by :meth:`save` (``allow_pickle=False``)."""
+        """Read a head written by :meth:`save` (``allow_pickle=False``; sizes checked before decompression)."""
+        from ..io.npz import npz_shapes
+
         path = Path(path)
+        npz_shapes(path, ("coef", "header"), "association head", max_bytes=10_000_000)
         try:
             with np.load(path, allow_pickle=False) as z:
                 coef, header = z["coef"], str(z["header"])

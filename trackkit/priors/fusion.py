@@ -22,7 +22,10 @@ a paired detection becomes ``w_d * det + w_p * prior`` with the normalised inver
 weights ``w_d ∝ alpha / sigma_det^2`` and ``w_p ∝ beta * sim / max(sigma_j, sigma_floor)^2`` (eq. 4
 with the learnable scalars replaced by the two sources' stated uncertainties; yaw is averaged on
 the circle after resolving the box's pi ambiguity). The detection's score is kept, plus
-``score_boost * sim`` (scores stay in the detector's units).
+``score_boost * sim`` (scores stay in the detector's units), plus — with ``score_evidence`` set to the
+detector's score space — the prior's evidence ``sim * max(0, logit(rho_j))`` in log-odds: a detection
+that a reliable source confirms is more likely real than one the detector alone reports, and scores
+are what a score-ordered evaluation (AB3DMOT's sAMOTA recall sweep) ranks tracks by.
 
 Priors that no detection explains (best ``sim < explain``) become *candidates* when their
 reliability ``rho_j = exp(-sigma_j / reliability_sigma) * exp(-age_j / reliability_age) * h_j`` is at
@@ -77,6 +80,8 @@ __all__ = [
     "fuse_priors",
     "prior_reliability",
     "prior_similarity",
+    "prior_table",
+    "stream_tables",
 ]
 
 SOURCE_DETECTION, SOURCE_PRIOR, SOURCE_BOTH = 0, 1, 2
@@ -96,6 +101,11 @@ class PriorFusionConfig:
             inverse-variance normalisation).
         sigma_floor: smallest prior std used in the weights (a stated sigma of 0 is not trusted blindly).
         score_boost: added to a fused detection's score per unit similarity (detector units).
+        score_evidence: ``"none"``, ``"logit"`` or ``"probability"`` — the space of the detector's
+            scores; unless ``"none"``, a detection paired with a prior of reliability ``rho`` adds the
+            prior's evidence ``sim * max(0, logit(rho))`` to its log-odds (:func:`_with_evidence`), so
+            the tracker's track scores (and an evaluator's score-ordered recall sweep) rank objects
+            that a reliable source confirms above those only the detector reports.
         explain: a prior whose best similarity to any detection is below this is "unexplained".
         candidates: emit candidates from unexplained priors.
         reliability_sigma, reliability_age, min_reliability: candidate gate (module docstring).
@@ -123,6 +133,7 @@ class PriorFusionConfig:
     beta: float = 1.0
     sigma_floor: float = 0.05
     score_boost: float = 0.0
+    score_evidence: str = "none"
     explain: float = 0.05
     candidates: bool = True
     reliability_sigma: float = 1.0
@@ -136,6 +147,11 @@ class PriorFusionConfig:
     calib_decay: float = 0.95
     calib_clip: float = 50.0
     frame: str = "camera"
+
+    def __post_init__(self) -> None:
+        if self.score_evidence not in ("none", "logit", "probability"):
+            raise InputError(f"unknown score_evidence {self.score_evidence!r}; choose none, logit or probability",
+                             field="score_evidence")
 
 
 class AgreementHistory:
@@ -155,6 +171,9 @@ class AgreementHistory:
         self._hits = np.zeros(0, dtype=np.int64)
         self.res_sum = 0.0  # decayed sum of the normalised residuals of paired priors
         self.res_n = 0.0  # decayed number of pairs
+        # factor table [0, f(0), ..., f(nd - 1), 0] of the dense ids for one tau (None: rebuild)
+        self._fac: np.ndarray | None = None
+        self._fac_tau = 0.0
 
     def calibration(self, prior_pairs: float) -> float:
         """``kappa``: observed / stated variance of the source's paired priors, ``(n0 + S) / (n0 + N)``
@@ -165,6 +184,11 @@ class AgreementHistory:
         """Decay the residual sums by ``decay`` (one frame) and add this frame's normalised residuals."""
         self.res_sum = decay * self.res_sum + float(np.add.reduce(e))  # np.sum's value without its wrapper
         self.res_n = decay * self.res_n + len(e)
+
+    def decay_residuals(self, decay: float) -> None:
+        """:meth:`add_residuals` of a frame without pairs (the same values, no array)."""
+        self.res_sum = decay * self.res_sum + 0.0
+        self.res_n = decay * self.res_n + 0
 
     def reset(self) -> None:
         self.__init__()
@@ -197,7 +221,19 @@ class AgreementHistory:
         return out
 
     def factor(self, ids: np.ndarray, tau: float) -> np.ndarray:
-        return 1.0 - np.exp(-self.lookup(ids) / tau)
+        """``1 - exp(-hits / tau)`` per id (:meth:`lookup`'s values): one clipped take of ``ids + 1`` from
+        a cached table with a 0 at both ends (negative and not yet seen ids read a 0), kept in step by
+        :meth:`add`; ids beyond ``DENSE_MAX`` from the sorted store."""
+        if self._fac is None or self._fac_tau != tau:
+            fac = np.zeros(len(self._dense) + 2)
+            fac[1:-1] = 1.0 - np.exp(-self._dense / tau)
+            self._fac, self._fac_tau = fac, tau
+        ids = np.asarray(ids, dtype=np.int64)
+        out = self._fac.take(ids + 1, mode="clip")
+        if len(self._ids):
+            k = np.minimum(np.searchsorted(self._ids, ids), len(self._ids) - 1)
+            out = np.where(self._ids[k] == ids, 1.0 - np.exp(-self._hits[k] / tau), out)
+        return out
 
     def add(self, ids: np.ndarray) -> None:
         """One more hit for each (distinct, >= 0) id in ``ids``."""
@@ -206,6 +242,8 @@ class AgreementHistory:
             return
         if np.count_nonzero(ids.astype(np.uint64) < min(len(self._dense), self.DENSE_MAX)) == len(ids):  # no growth
             self._dense[ids] += 1  # buffered: a repeated id counts once
+            if self._fac is not None:
+                self._fac[ids + 1] = 1.0 - np.exp(-self._dense[ids] / self._fac_tau)
             return
         lo, hi = ids.min(), ids.max()
         if lo >= 0 and hi < self.DENSE_MAX:
@@ -213,7 +251,10 @@ class AgreementHistory:
                 grown = np.zeros(max(int(hi) + 1, 2 * len(self._dense)), dtype=np.int64)
                 grown[:len(self._dense)] = self._dense
                 self._dense = grown
+                self._fac = None
             self._dense[ids] += 1  # buffered: a repeated id counts once
+            if self._fac is not None:
+                self._fac[ids + 1] = 1.0 - np.exp(-self._dense[ids] / self._fac_tau)
             return
         ids = ids[ids >= 0]
         small = ids < self.DENSE_MAX
@@ -276,6 +317,9 @@ class FusedDetections:
                    np.full(n, -1, dtype=np.int64), np.zeros(n), np.zeros(n), np.full((n, 2), np.nan), np.zeros(n))
 
 
+_HALF_PI = 0.5 * np.pi
+
+
 def _wrap(a: np.ndarray) -> np.ndarray:
     return (a + np.pi) % (2.0 * np.pi) - np.pi
 
@@ -304,6 +348,20 @@ def _pair_sim(d2: np.ndarray, s2: np.ndarray, dcls: np.ndarray, pcls: np.ndarray
     return sim
 
 
+def _pair_sim_log(d2: np.ndarray, s2: np.ndarray, dcls: np.ndarray, pcls: np.ndarray, dlog: np.ndarray,
+                  plog: np.ndarray, cfg: PriorFusionConfig) -> np.ndarray:
+    """:func:`_pair_sim` of ``K`` pairs from log sizes already taken: ``dlog``, ``plog`` ``(K, 3)`` (the
+    prior's from its :func:`prior_table`); the same operations, so the same bits (``max(s2, 1e-12)`` is
+    ``s2`` when ``det_sigma >= 1e-6``: every ``s2`` includes ``det_sigma^2``)."""
+    sim = np.exp(-0.5 * d2 / (s2 if cfg.det_sigma >= 1e-6 else np.maximum(s2, 1e-12)))  # s2 >= det_sigma^2
+    if cfg.class_mismatch != 1.0:
+        sim *= np.where(dcls == pcls, 1.0, cfg.class_mismatch)
+    x = np.abs(dlog - plog)
+    logr = x[:, 0] + x[:, 1] + x[:, 2]  # explicit left-to-right sum, as _pair_sim
+    sim *= np.exp(-logr / cfg.size_scale)
+    return sim
+
+
 def prior_similarity(dets_boxes: np.ndarray, dets_classes: np.ndarray, priors: ObjectList,
                      cfg: PriorFusionConfig | None = None) -> np.ndarray:
     """``(N, M)`` similarity in ``[0, 1]`` of detections ``(N, 7)`` and priors (module docstring)."""
@@ -321,28 +379,49 @@ def prior_similarity(dets_boxes: np.ndarray, dets_classes: np.ndarray, priors: O
                      p[None, :, 3:6], cfg)
 
 
-def _gated_similarity(d: np.ndarray, dc: np.ndarray, priors: ObjectList, cfg: PriorFusionConfig, floor: float):
-    """The pairs whose similarity can reach ``floor`` and their exact similarity.
+# rows of a prior table (:func:`prior_table`): detection-independent terms of the fusion of one list
+_T_SP, _T_LOG, _T_REL, _T_VARP = 0, slice(1, 4), 4, 5
+TABLE_ROWS = 6
 
-    Pre-gate: every factor of ``sim`` but the Gaussian is <= 1, so ``sim >= floor`` needs
-    ``d^2 <= -2 ln(floor) s^2`` (one dense distance test, with a margin against rounding); class and
-    size agreement are computed for the gated pairs only. Returns ``(rows, cols, sim, d2, s2, sigma_det^2,
-    d2 of the gated pairs)`` (``d2``/``s2`` dense, for the JV block).
+
+def _table(boxes: np.ndarray, sigma: np.ndarray, age, cfg: PriorFusionConfig) -> np.ndarray:
+    t = np.empty((TABLE_ROWS, len(sigma)))
+    t[_T_SP] = sigma ** 2 + (cfg.size_tol * (0.5 * np.hypot(boxes[:, 3], boxes[:, 4]))) ** 2  # as in _scales
+    t[_T_LOG] = np.log(np.maximum(boxes[:, 3:6], 1e-6)).T
+    r = np.exp(-sigma / cfg.reliability_sigma)
+    if cfg.reliability_age > 0:  # exp(-0) = 1: unpropagated rows keep prior_reliability's value exactly
+        r = r * np.exp(-np.abs(age) / cfg.reliability_age)
+    t[_T_REL] = r
+    t[_T_VARP] = np.maximum(sigma, cfg.sigma_floor) ** 2
+    return t
+
+
+def prior_table(priors: ObjectList, cfg: PriorFusionConfig | None = None) -> np.ndarray:
+    """``(6, M)`` field-major table of the detection-independent terms :func:`fuse_priors` needs for
+    ``priors``: the prior part of the scale ``sigma^2 + (size_tol r)^2``, the log sizes (3 rows), the
+    reliability without history or calibration, and the fusion variance ``max(sigma, sigma_floor)^2``.
+
+    Computed once per list (:func:`stream_tables` does a whole stream in one pass) instead of once
+    per frame: at KITTI sizes the cost of fusion is the number of NumPy calls, not their size.
     """
-    p = priors.boxes3d
-    a, b = ground_axes(cfg.frame)
-    dx = d[:, a, None] - p[:, a]
-    dz = d[:, b, None] - p[:, b]
-    d2 = dx * dx + dz * dz
-    sd, sp = _scales(d, p, priors.sigma, cfg)
-    s2 = sd[:, None] + sp
-    # flat indices (row-major, as nonzero) and 1D takes: cheaper than 2D fancy indexing at these sizes
-    k = (d2 <= _gate_factor(floor) * np.maximum(s2, 1e-12)).ravel().nonzero()[0] if floor > 0 else np.arange(d2.size)
-    r = k // d2.shape[1]
-    c = k - r * d2.shape[1]
-    d2k = d2.take(k)
-    sim = _pair_sim(d2k, s2.take(k), dc[r], priors.classes[c], d[r, 3:6], p[c, 3:6], cfg)
-    return r, c, sim, d2, s2, sd, d2k
+    cfg = cfg or PriorFusionConfig()
+    return _table(priors.boxes3d, priors.sigma, priors.age, cfg)
+
+
+def stream_tables(lists, cfg: PriorFusionConfig | None = None) -> list[np.ndarray]:
+    """:func:`prior_table` of every list of ``lists`` (e.g. an ``ObjectListStream``, in its order),
+    computed in one vectorised pass over the concatenated objects; item ``k`` is a view."""
+    cfg = cfg or PriorFusionConfig()
+    lists = list(lists)
+    if not lists:
+        return []
+    sizes = [len(lst) for lst in lists]
+    boxes = np.concatenate([lst.boxes3d for lst in lists])
+    sigma = np.concatenate([lst.sigma for lst in lists])
+    age = np.repeat(np.array([lst.age for lst in lists], dtype=np.float64), sizes)
+    t = _table(boxes, sigma, age, cfg)
+    ends = np.cumsum(sizes).tolist()
+    return [t[:, e - s:e] for s, e in zip(sizes, ends)]
 
 
 @lru_cache(maxsize=32)
@@ -368,12 +447,31 @@ def _filled(shape, value, dtype) -> np.ndarray:
     return a
 
 
+@lru_cache(maxsize=256)
+def _unpaired(n: int) -> tuple[np.ndarray, ...]:
+    """Read-only provenance arrays of ``n`` detections without a prior (shared between frames: a frame
+    whose detections no prior explains, the common case, allocates nothing)."""
+    out = (np.zeros(n, dtype=np.int8), np.arange(n, dtype=np.int64), _filled(n, -1, np.int64),
+           _filled(n, -1, np.int64), np.zeros(n), np.zeros(n), _filled((n, 2), np.nan, np.float64), np.zeros(n))
+    for a in out:
+        a.flags.writeable = False
+    return out
+
+
 def _new_detections(boxes, scores, classes, embeddings, boxes3d, index, has_2d) -> Detections:
     """Detections from arrays already checked (fusion output of validated inputs), without re-validation."""
     det = object.__new__(Detections)
     det.__dict__.update(boxes=boxes, scores=scores, classes=classes, embeddings=embeddings, boxes3d=boxes3d,
                         index=index, has_2d=has_2d)
     return det
+
+
+def _fused(dets, source, det_row, prior_index, prior_ids, similarity, reliability, velocities, agreement):
+    """:class:`FusedDetections` without the frozen dataclass's per-field ``object.__setattr__``."""
+    f = object.__new__(FusedDetections)
+    f.__dict__.update(dets=dets, source=source, det_row=det_row, prior_index=prior_index, prior_ids=prior_ids,
+                      similarity=similarity, reliability=reliability, velocities=velocities, agreement=agreement)
+    return f
 
 
 def _assign(r: np.ndarray, c: np.ndarray, s: np.ndarray, gate: float, block
@@ -395,13 +493,30 @@ def _assign(r: np.ndarray, c: np.ndarray, s: np.ndarray, gate: float, block
     return rows[a[keep]], cols[b[keep]], None
 
 
+def _with_evidence(scores: np.ndarray, sim: np.ndarray, rel: np.ndarray, space: str) -> np.ndarray:
+    """Scores of detections confirmed by a prior: the detector's log-odds plus the prior's,
+    ``sim * max(0, logit(rho))`` (independent evidence adds in log-odds; a prior no better than
+    chance, ``rho <= 1/2``, adds nothing, so a confirmed detection never scores lower than alone).
+    ``space``: ``"logit"`` (scores are log-odds, e.g. PointRCNN) or ``"probability"`` (``[0, 1]``)."""
+    rho = np.clip(rel, 0.5, 1.0 - 1e-9)  # <= 1/2 adds nothing; a reliability of 1 is not infinite evidence
+    ev = sim * np.log(rho / (1.0 - rho))
+    if space == "logit":
+        return scores + ev
+    p = np.clip(scores, 1e-9, 1.0 - 1e-9)
+    return 1.0 / (1.0 + np.exp(-(np.log(p / (1.0 - p)) + ev)))
+
+
 def fuse_priors(dets: Detections, priors: ObjectList | None, cfg: PriorFusionConfig | None = None,
-                classes: np.ndarray | None = None, history: AgreementHistory | None = None) -> FusedDetections:
+                classes: np.ndarray | None = None, history: AgreementHistory | None = None,
+                table: np.ndarray | None = None) -> FusedDetections:
     """Fuse one frame's detections with one object list (seed 000 eq. 4; module docstring).
 
     ``classes`` (optional ids) restricts the candidates from unexplained priors to those classes
     (e.g. the class a per-class tracker follows); fusion with detections is not restricted.
     ``history``: the agreement history of the source (read, then updated with this frame's pairs).
+    ``table``: :func:`prior_table` of ``priors`` for ``cfg`` if already computed (else computed here).
+    Frames in which no prior pairs with a detection and none becomes a candidate return shared
+    read-only provenance arrays (:func:`_unpaired`).
     """
     cfg = cfg or PriorFusionConfig()
     if dets.boxes3d is None:
@@ -410,104 +525,136 @@ def fuse_priors(dets: Detections, priors: ObjectList | None, cfg: PriorFusionCon
         return FusedDetections.passthrough(dets)
     if priors.frame != cfg.frame:
         raise InputError(f"priors are in frame {priors.frame!r}, fusion config in {cfg.frame!r}", field="frame")
-    n, m = len(dets), len(priors)
     d, dc = dets.boxes3d, dets.classes
-    floor = min(cfg.gate, cfg.explain) if cfg.candidates else cfg.gate
-    e = np.zeros(0, dtype=np.int64)
-    if n:
-        gr, gc, gs, d2, s2, sdet2, gd2 = _gated_similarity(d, dc, priors, cfg, floor)
-    else:
-        gr, gc, gs = e, e, np.zeros(0)
+    n, m = d.shape[0], priors.sigma.shape[0]
+    t = _table(priors.boxes3d, priors.sigma, priors.age, cfg) if table is None else table
     p = priors.boxes3d
+    r = c = gc = None  # chosen pairs; columns of the gated pairs
+    if n:
+        # pre-gate: every factor of sim but the Gaussian is <= 1, so sim >= floor needs d^2 <= -2 ln(floor) s^2
+        floor = min(cfg.gate, cfg.explain) if cfg.candidates else cfg.gate
+        a, b = ground_axes(cfg.frame)
+        da, db_ = d[:, a], d[:, b]
+        dx = da[:, None] - p[:, a]
+        dz = db_[:, None] - p[:, b]
+        d2 = dx * dx + dz * dz
+        sdet2 = (cfg.det_sigma + cfg.det_sigma_rel * np.hypot(da, db_)) ** 2  # _det_sigma(d, cfg) ** 2
+        s2 = sdet2[:, None] + t[_T_SP]
+        # flat indices (row-major, as nonzero) and 1D takes: cheaper than 2D fancy indexing at these sizes
+        if floor <= 0:
+            k = np.arange(d2.size)
+        else:
+            k = (d2 <= _gate_factor(floor) * (s2 if cfg.det_sigma >= 1e-6 else np.maximum(s2, 1e-12))
+                 ).ravel().nonzero()[0]
+        if len(k):
+            gr = k // m
+            gc = k - gr * m
+            gd2 = d2.take(k)
+            logd = np.log(np.maximum(d[:, 3:6], 1e-6))
+            gs = _pair_sim_log(gd2, s2.take(k), dc[gr], priors.classes[gc], logd[gr], t[_T_LOG].T[gc], cfg)
 
-    def block(rows, cols):  # exact dense similarity of a block (JV on conflicting pairs)
-        ix = np.ix_(rows, cols)
-        return _pair_sim(d2[ix], s2[ix], dc[rows][:, None], priors.classes[cols][None, :], d[rows][:, None, 3:6],
-                         p[cols][None, :, 3:6], cfg)
+            def block(rows, cols):  # exact dense similarity of a block (JV on conflicting pairs)
+                ix = np.ix_(rows, cols)
+                return _pair_sim(d2[ix], s2[ix], dc[rows][:, None], priors.classes[cols][None, :],
+                                 d[rows][:, None, 3:6], p[cols][None, :, 3:6], cfg)
 
+            r, c, sel = _assign(gr, gc, gs, cfg.gate, block)
+            if not len(r):
+                r = c = None
+    if r is None and not cfg.candidates:  # no pair and no candidates: reliability and history not needed
+        if history is not None and cfg.calibrate:
+            history.decay_residuals(cfg.calib_decay)
+        return _fused(dets, *_unpaired(n))
     kappa = max(1.0, history.calibration(cfg.calib_prior)) if history is not None and cfg.calibrate else 1.0
-    rel = prior_reliability(priors, cfg, kappa)
+    if history is not None and cfg.calibrate and r is None:  # after kappa: this frame's residuals come last
+        history.decay_residuals(cfg.calib_decay)
+    rel = t[_T_REL] if kappa == 1.0 else prior_reliability(priors, cfg, kappa)
     agree = None if history is None else history.factor(priors.ids, cfg.agree_tau)
     if agree is not None:
         rel = rel * agree
-    p_idx = _filled(n, -1, np.int64)
-    boxes = d
-    scores = dets.scores
-    simil = np.zeros(n)
-    reli = np.zeros(n)
-    agr = np.zeros(n)
-    agree_all = np.ones(m) if agree is None else agree
-    r, c, sel = _assign(gr, gc, gs, cfg.gate, block) if len(gr) else (e, e, None)
-    if len(r):
-        boxes = boxes.copy()
+    if r is not None:
         if sel is None:  # JV ran: the exact similarity of the chosen pairs
             s = _pair_sim(d2[r, c], s2[r, c], dc[r], priors.classes[c], d[r, 3:6], p[c, 3:6], cfg)
             d2rc = d2[r, c]
         else:  # no conflicts: the chosen pairs are gated pairs, their similarity is already known
             s, d2rc = gs[sel], gd2[sel]
-        pb = p[c]
-        db = boxes[r]
-        wd = cfg.alpha / sdet2[r]
-        var_p = np.maximum(priors.sigma[c], cfg.sigma_floor) ** 2
-        wp = cfg.beta * s / (var_p * kappa) if kappa != 1.0 else cfg.beta * s / var_p
+        # w = w_p / (w_d + w_p), w_d = alpha / sigma_det^2, w_p = beta sim h / (kappa max(sigma, floor)^2)
+        var_p = t[_T_VARP][c]
+        wp = cfg.beta * s / var_p if kappa == 1.0 else cfg.beta * s / (var_p * kappa)
         if priors.age and not cfg.fuse_stale:
             wp = wp * 0.0
         if agree is not None:
             wp = wp * agree[c]
-        w = (wp / (wd + wp))[:, None]
-        fused = db.copy()
-        fused[:, :6] = (1.0 - w) * db[:, :6] + w * pb[:, :6]
-        dyaw = _wrap(pb[:, 6] - db[:, 6])
-        dyaw = np.where(np.abs(dyaw) > np.pi / 2, _wrap(dyaw - np.pi), dyaw)  # boxes are pi-symmetric
-        fused[:, 6] = _wrap(db[:, 6] + w[:, 0] * dyaw)
+        w = wp / (cfg.alpha / sdet2[r] + wp)
+        db = d[r]
+        step = p[c] - db
+        step[:, 6] = (step[:, 6] + _HALF_PI) % np.pi - _HALF_PI  # yaw difference on the axis: boxes are pi-symmetric
+        fused = db + w[:, None] * step
+        fused[:, 6] = _wrap(fused[:, 6])
+        boxes = d.copy()
         boxes[r] = fused
-        if cfg.score_boost:
+        scores = dets.scores
+        if cfg.score_boost or cfg.score_evidence != "none":
             scores = scores.copy()
-            scores[r] += cfg.score_boost * s
+            if cfg.score_boost:
+                scores[r] += cfg.score_boost * s
+            if cfg.score_evidence != "none":
+                scores[r] = _with_evidence(scores[r], s, rel[c], cfg.score_evidence)
+        if history is not None:
+            history.add(priors.ids[c])
+            if cfg.calibrate:
+                history.add_residuals(np.minimum(d2rc / (2.0 * (sdet2[r] + var_p)), cfg.calib_clip), cfg.calib_decay)
+    cand = None
+    if cfg.candidates:
+        keep = rel >= cfg.min_reliability
+        if np.count_nonzero(keep):
+            if gc is not None:
+                keep[gc[gs >= cfg.explain]] = False  # explained: some detection has sim >= explain
+            if r is not None:
+                keep[c] = False
+            cand = keep.nonzero()[0]
+            if classes is not None and len(cand):  # the class filter on the (few) candidates only
+                cl = np.asarray(classes, dtype=np.int64).reshape(-1)
+                cand = cand[(priors.classes[cand][:, None] == cl[None, :]).any(axis=1)]
+            if not len(cand):
+                cand = None
+    if r is None and cand is None:  # nothing paired, no candidate: the detections, provenance "detection"
+        return _fused(dets, *_unpaired(n))
+    agree_all = np.ones(m) if agree is None else agree
+    kk = 0 if cand is None else len(cand)
+    source = np.zeros(n + kk, dtype=np.int8)  # SOURCE_DETECTION
+    p_idx = _filled(n + kk, -1, np.int64)
+    pids = _filled(n + kk, -1, np.int64)
+    vel = _filled((n + kk, 2), np.nan, np.float64)
+    simil = np.zeros(n + kk)
+    reli = np.zeros(n + kk)
+    agr = np.zeros(n + kk)
+    if r is not None:
+        source[r] = SOURCE_BOTH
         p_idx[r] = c
+        pids[r] = priors.ids[c]
+        vel[r] = priors.velocities[c]
         simil[r] = s
         reli[r] = rel[c]
         agr[r] = agree_all[c]
-    if history is not None and len(r):
-        history.add(priors.ids[c])
-        if cfg.calibrate:
-            history.add_residuals(np.minimum(d2rc / (2.0 * (sdet2[r] + var_p)), cfg.calib_clip), cfg.calib_decay)
-    elif history is not None and cfg.calibrate:
-        history.add_residuals(np.zeros(0), cfg.calib_decay)
-    source = np.zeros(n, dtype=np.int8)  # SOURCE_DETECTION
-    source[r] = SOURCE_BOTH
-    cand = np.zeros(0, dtype=np.int64)
-    if cfg.candidates:
-        keep = rel >= cfg.min_reliability
-        keep[gc[gs >= cfg.explain]] = False  # explained: some detection has sim >= explain
-        keep[c] = False
-        cand = keep.nonzero()[0]
-        if classes is not None and len(cand):  # the class filter on the (few) candidates only
-            cl = np.asarray(classes, dtype=np.int64).reshape(-1)
-            cand = cand[(priors.classes[cand][:, None] == cl[None, :]).any(axis=1)]
-    k = len(cand)
-    vel = _filled((n + k, 2), np.nan, np.float64)
-    vel[r] = priors.velocities[c]
-    all_idx = np.concatenate([p_idx, cand])
-    pids = _filled(n + k, -1, np.int64)
-    pids[r] = priors.ids[c]
-    if k:
-        vel[n:] = priors.velocities[cand]
-        pids[n:] = priors.ids[cand]
-        out = _new_detections(np.concatenate([dets.boxes, np.zeros((k, 4))]),
-                              np.concatenate([scores, _filled(k, cfg.prior_score, np.float64)]),
-                              np.concatenate([dets.classes, priors.classes[cand]]),
-                              None if dets.embeddings is None else np.concatenate(
-                                  [dets.embeddings, np.zeros((k, dets.embeddings.shape[1]))]),
-                              np.concatenate([boxes, priors.boxes3d[cand]]),
-                              np.concatenate([dets.index, -2 - cand]), dets.has_2d)
-        source = np.concatenate([source, _filled(k, SOURCE_PRIOR, np.int8)])
-        det_row = np.concatenate([np.arange(n, dtype=np.int64), _filled(k, -1, np.int64)])
-        simil = np.concatenate([simil, np.ones(k)])
-        reli = np.concatenate([reli, rel[cand]])
-        agr = np.concatenate([agr, agree_all[cand]])
     else:
-        out = dets if boxes is dets.boxes3d and scores is dets.scores else _new_detections(
-            dets.boxes, scores, dets.classes, dets.embeddings, boxes, dets.index, dets.has_2d)
-        det_row = np.arange(n, dtype=np.int64)
-    return FusedDetections(out, source, det_row, all_idx, pids, simil, reli, vel, agr)
+        boxes, scores = d, dets.scores
+    if cand is None:
+        out = _new_detections(dets.boxes, scores, dets.classes, dets.embeddings, boxes, dets.index, dets.has_2d)
+        return _fused(out, source, np.arange(n, dtype=np.int64), p_idx, pids, simil, reli, vel, agr)
+    source[n:] = SOURCE_PRIOR
+    p_idx[n:] = cand
+    pids[n:] = priors.ids[cand]
+    vel[n:] = priors.velocities[cand]
+    simil[n:] = 1.0
+    reli[n:] = rel[cand]
+    agr[n:] = agree_all[cand]
+    out = _new_detections(np.concatenate([dets.boxes, np.zeros((kk, 4))]),
+                          np.concatenate([scores, _filled(kk, cfg.prior_score, np.float64)]),
+                          np.concatenate([dets.classes, priors.classes[cand]]),
+                          None if dets.embeddings is None else np.concatenate(
+                              [dets.embeddings, np.zeros((kk, dets.embeddings.shape[1]))]),
+                          np.concatenate([boxes, p[cand]]),
+                          np.concatenate([dets.index, -2 - cand]), dets.has_2d)
+    det_row = np.concatenate([np.arange(n, dtype=np.int64), _filled(kk, -1, np.int64)])
+    return _fused(out, source, det_row, p_idx, pids, simil, reli, vel, agr)

@@ -278,8 +278,13 @@ class ObjectListStream:
 
     def latest(self, t: int) -> ObjectList | None:
         """The list :meth:`at` would use at frame ``t``, unpropagated (``None`` if none arrived yet)."""
+        k = self.latest_index(t)
+        return None if k < 0 else self._lists[k]
+
+    def latest_index(self, t: int) -> int:
+        """Position (in this stream's order, ``stream[k]``) of the list :meth:`latest` returns; -1 if none."""
         k = bisect.bisect_right(self._arrivals, _as_int("t", t)) - 1
-        return None if k < 0 else self._lists[self._best[k]]
+        return -1 if k < 0 else self._best[k]
 
     def at(self, t: int, sigma_growth: float | None = None) -> ObjectList:
         """The latest list usable at frame ``t`` (max stamp among ``arrival <= t``), propagated to ``t``.
