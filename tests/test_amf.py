@@ -1,6 +1,8 @@
 """AMF tracker: mode selection, reuse of LMOT, identity kept through camera jumps."""
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -10,6 +12,7 @@ from trackkit.datasets.synthetic import crowd_scene, moving_camera_scene, scenar
 from trackkit.errors import InputError
 from trackkit.trackers import make_tracker
 from trackkit.trackers.amf import AMF, AMFConfig
+from trackkit.trackers.lmot import LMOT, LMOTConfig
 
 
 def test_select_mode_threshold_is_a_ratio_of_tracks():
@@ -22,8 +25,9 @@ def test_select_mode_threshold_is_a_ratio_of_tracks():
 def test_amf_equals_lmot_when_always_normal():
     """With the mode switch and refinements off, AMF *is* LMOT's pipeline (shared stages)."""
     frames = crowd_scene(40, 60, seed=3)
-    lmot = make_tracker("lmot")
     amf = make_tracker("amf", mode_threshold=0.0, refine_motion=False, appearance="none")
+    # AMF keeps the LMOT values it was measured with (issue 14 changed LMOT's defaults): compare at those
+    lmot = LMOT(LMOTConfig(**{f.name: getattr(amf.config, f.name) for f in dataclasses.fields(LMOTConfig)}))
     for dets in frames:
         np.testing.assert_array_equal(lmot.update_array(dets), amf.update_array(dets))
 

@@ -24,9 +24,9 @@ def test_paper_values_follow_the_seed():
     assert LMOTConfig.paper(min_hits=3).reporting_streak == 3  # the delay follows min_hits
     assert cfg.new_track_thresh == 0.3
     assert cfg.freeze_lost_scale is False and cfg.fuse_score is False
-    # the defaults keep trackkit's measured choices
+    # the defaults keep trackkit's measured choices (min_hits chosen by leave-one-sequence-out, issue 14)
     default = LMOTConfig()
-    assert (default.low_thresh, default.min_hits, default.report_lost) == (0.1, 3, False)
+    assert (default.low_thresh, default.min_hits, default.report_lost) == (0.1, 2, False)
 
 
 def test_make_tracker_preset_and_overrides_on_top():

@@ -72,7 +72,8 @@ def test_lowering_min_hits_is_not_undone_by_the_streak():
     shown = [len(tracker.update_array(_frame_array(t))) > 0 for t in range(1, 5)]
     assert shown == [True, True, True, True]
     assert LMOTConfig(min_hits=1).reporting_streak == 1
-    assert LMOTConfig().reporting_streak == 3           # SORT's rule at the defaults
+    assert LMOTConfig(min_hits=3).reporting_streak == 3  # SORT's rule
+    assert LMOTConfig().reporting_streak == LMOTConfig().min_hits == 2  # the defaults (issue 14)
     assert LMOTConfig(min_hits=1, report_streak=3).reporting_streak == 3
 
 

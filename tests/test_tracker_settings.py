@@ -54,7 +54,8 @@ def test_cli_lists_all_and_json_round_trips(capsys):
     assert main(["trackers", "lmot", "--json"]) == 0
     records = json.loads(capsys.readouterr().out)
     by_name = {r["setting"]: r for r in records}
-    assert by_name["max_age"]["default"] == 30 and by_name["max_age"]["tracker"] == "lmot"
+    assert by_name["max_age"]["default"] == make_tracker("lmot").config.max_age == 10  # issue 14 default
+    assert by_name["max_age"]["tracker"] == "lmot"
     # the listed defaults build the tracker they describe
     tracker = make_tracker("lmot", **{r["setting"]: r["default"] for r in records})
     assert tracker.config == make_tracker("lmot").config

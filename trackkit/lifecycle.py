@@ -119,6 +119,11 @@ class TrackBank:
     def __len__(self) -> int:
         return int(self._i.shape[1])
 
+    @property
+    def next_id(self) -> int:
+        """The id the next born track gets (ids are given out consecutively, in birth order)."""
+        return self._next_id
+
     ids = _int_field(_IDS, "Track ids (positive, stable for a track's life).")
     classes = _int_field(_CLASSES, "Class id of each track (from its birth detection).")
     hits = _int_field(_HITS, "Matched updates after the birth detection.")

@@ -109,6 +109,12 @@ class AMFConfig(LMOTConfig):
             (:func:`~trackkit.association.adaptive.reacquire_stage`; 1.5 chosen on seeds 7-8); None: off.
     """
 
+    # LMOT's settings as AMF was built and measured on (issue 14 re-derived LMOT's own defaults on
+    # MOT15 by cross-validation; AMF's stay those of its own measurements)
+    high_thresh: float = 0.3
+    new_track_thresh: float = 0.3
+    max_age: int = 30
+    min_hits: int = 3
     mode_threshold: float = 0.6
     mode_min_tracks: int = 3
     relation_radius: float | None = None

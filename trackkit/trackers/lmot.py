@@ -8,9 +8,14 @@ Unmatched high-confidence detections start tracks; unmatched tracks stay in a lo
 tracker consumes detection files or a detector adapter.
 
 The defaults keep trackkit's measured choices where the paper is silent or they measured better
-(SORT's 3-frame confirmation, the 0.1 score floor, no output of lost tracks, frozen scale of lost
-tracks); :meth:`LMOTConfig.paper` (``make_tracker("lmot", preset="paper")``) is the paper as
-written, each interpretation named there. Both are measured on MOT15 in ``benchmarks/RESULTS.md``.
+(the 0.1 score floor, no output of lost tracks, frozen scale of lost tracks); the cascade split,
+the birth threshold, the confirmation delay and the lost buffer (``high_thresh`` 0.9,
+``new_track_thresh`` 0.7, ``min_hits`` 2, ``max_age`` 10) were chosen by leave-one-sequence-out
+cross-validation on the five MOT15 sequences with ground truth (``trackkit sweep``; selection score
+the mean of MOTA, IDF1 and HOTA; issue 14, ``benchmarks/RESULTS.md``), never on all of them at once
+and never per sequence. :meth:`LMOTConfig.paper`
+(``make_tracker("lmot", preset="paper")``) is the paper as written, each interpretation named there.
+Both are measured on MOT15 in ``benchmarks/RESULTS.md``.
 """
 from __future__ import annotations
 
@@ -42,19 +47,23 @@ class LMOTConfig:
     """LMOT association settings; defaults from seed ``002_…`` §IV-C unless noted.
 
     Attributes:
-        high_thresh: detections at or above start stage 1 (paper: 0.3).
+        high_thresh: detections at or above start stage 1 (paper: 0.3; default 0.9, chosen by
+            leave-one-sequence-out on MOT15, where every detection scores >= 0.5).
         low_thresh: detections below are not associated at all (ByteTrack's floor, not in the paper).
-        new_track_thresh: unmatched detections at or above start tracks (paper: the high ones).
+        new_track_thresh: unmatched detections at or above start tracks (paper: the high ones;
+            default 0.7, chosen with ``high_thresh``).
         match_thresh_high / match_thresh_low: JV cost limits of stage 1 / 2 (paper: 0.8 / 0.7).
-        max_age: frames an unmatched track stays in the lost buffer (paper: 30).
-        min_hits: consecutive matches after birth before a track is confirmed (SORT's 3).
+        max_age: frames an unmatched track stays in the lost buffer (paper: 30; default 10,
+            chosen by leave-one-sequence-out on MOT15).
+        min_hits: consecutive matches after birth before a track is confirmed (SORT: 3; default 2,
+            chosen by leave-one-sequence-out on MOT15).
         report_streak: a confirmed track is reported once matched in this many consecutive
             frames (after birth and again after a miss; SORT's reporting rule). ``None``
             (default) means ``min_hits``: one setting, so lowering ``min_hits`` also lowers the
-            reporting delay instead of being silently undone by it (issue 16). With the default
-            ``min_hits`` 3 and the SORT Kalman model this keeps everything but the paper's
-            association equal to SORT, so the comparison isolates LMOT's contribution; measured
-            on MOT15 in RESULTS.md. See :meth:`LMOTConfig.reporting_streak`.
+            reporting delay instead of being silently undone by it (issue 16). With ``min_hits``
+            3 (SORT's) and the SORT Kalman model everything but the paper's association equals
+            SORT, which isolates LMOT's contribution; measured on MOT15 in RESULTS.md. See
+            :meth:`LMOTConfig.reporting_streak`.
         cost: "iou" | "giou" | "diou" distance.
         fuse_score: weight IoU by detection score in stage 1 (ByteTrack's MOT17 setting; off).
         motion: Kalman model, "sort" (SORT's xysr) or "xyah" (height-proportional noise).
@@ -90,13 +99,13 @@ class LMOTConfig:
             ``e <- m e + (1 - m) e_det`` (renormalised; BoT-SORT's 0.9; used when appearance is on).
     """
 
-    high_thresh: float = 0.3
+    high_thresh: float = 0.9
     low_thresh: float = 0.1
-    new_track_thresh: float = 0.3
+    new_track_thresh: float = 0.7
     match_thresh_high: float = 0.8
     match_thresh_low: float = 0.7
-    max_age: int = 30
-    min_hits: int = 3
+    max_age: int = 10
+    min_hits: int = 2
     cost: str = "iou"
     fuse_score: bool = False
     motion: str = "sort"
@@ -182,6 +191,8 @@ class LMOTConfig:
 
 class LMOT(BoxTracker):
     """Two-stage (score cascade) tracker of LMOT, composed from the shared core."""
+
+    side_by_side = True  # all state is per track (subclasses with frame-global steps do not inherit it)
 
     def __init__(self, config: LMOTConfig | None = None) -> None:
         self.config = config or LMOTConfig()
@@ -293,10 +304,16 @@ class LMOT(BoxTracker):
     def associate(self, predicted: np.ndarray, dets: Detections, high_rows: np.ndarray, low_rows: np.ndarray):
         """LMOT's two-stage cascade; returns ``(first, second)`` :class:`~..association.cascade.Association`."""
         cfg = self.config
-        return two_stage(
-            self.cost_function(predicted, dets, cfg.fuse_score, appearance=True), np.arange(len(self.bank)),
-            high_rows, low_rows, cfg.match_thresh_high, cfg.match_thresh_low,
-            cfg.matcher, cost_fn_low=self.cost_function(predicted, dets, False))
+        cost = self.cost_function(predicted, dets, cfg.fuse_score, appearance=True)
+        cost_low = self.cost_function(predicted, dets, False)
+        if self.group_stride is None:
+            return two_stage(cost, np.arange(len(self.bank)), high_rows, low_rows, cfg.match_thresh_high,
+                             cfg.match_thresh_low, cfg.matcher, cost_fn_low=cost_low)
+        from .batched import two_stage_groups  # side by side: the cascade of each group on its own rows
+
+        s = self.group_stride
+        return two_stage_groups(cost, cost_low, self.bank.classes // s, dets.classes // s, high_rows, low_rows,
+                                cfg.match_thresh_high, cfg.match_thresh_low, cfg.matcher)
 
     def finish_frame(self, dets: Detections, unmatched_dets: np.ndarray) -> Tracks:
         """Birth from unmatched confident detections, life-cycle step, report (shared by AMF etc.)."""

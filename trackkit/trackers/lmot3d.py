@@ -9,10 +9,12 @@ so low-score detections can extend a track but never create one. The cascade is 
 thousands of boxes never build an N x M matrix); motion is the AB3DMOT model
 (:class:`~trackkit.motion.kalman3d.Box3DModel`); life cycle :class:`~trackkit.lifecycle.TrackBank`.
 
-Differences from AB3DMOT (:mod:`.ab3d`) beyond the cascade: tracks live longer in the lost
-buffer (``max_age``) but are *reported* from prediction only for ``report_lost`` frames, and the
+Differences from AB3DMOT (:mod:`.ab3d`) beyond the cascade: the lost buffer (``max_age``) and the
+frames a lost track is *reported* from prediction (``report_lost``) are separate settings, and the
 score reported for a predicted box is the last detection score minus ``lost_score_penalty`` per
-missed frame, so the evaluator's score threshold can drop coasting tracks first.
+missed frame, so the evaluator's score threshold can drop coasting tracks first. With
+``high_score=-inf`` (one assignment, every box may start a track) and ``report_lost = max_age - 1``
+it behaves as AB3DMOT (up to AB3DMOT's full-matrix assignment rule, ``AB3DConfig.assignment``).
 The per-class constants (:meth:`LMOT3DConfig.kitti`) are the only tuned values; nothing
 depends on the sequence.
 """
@@ -74,18 +76,23 @@ class LMOT3DConfig:
     def kitti(cls, class_name: str) -> LMOT3DConfig:
         """Per-class settings for the KITTI PointRCNN detections.
 
-        Affinities, thresholds and matchers are AB3DMOT's per-class choices; the cascade split
-        (``high_score`` 0, the logit of p = 0.5), the lost buffer and the number of coasting
-        frames reported were chosen per class on the 10 training sequences of the data folder
-        (``benchmarks/kitti3d.py``; see ``benchmarks/RESULTS.md``).
+        Affinities, thresholds and matchers are AB3DMOT's per-class choices. The cascade split
+        (``high_score``: -inf makes every box a stage-1 box that may start a track, as AB3DMOT),
+        ``min_hits``, the lost buffer, the coasting frames reported and their score penalty were
+        chosen per class by leave-one-sequence-out cross-validation on the 10 KITTI training
+        sequences of the data folder (``trackkit sweep --format kitti --metric sAMOTA --cv loso``,
+        3D IoU 0.25; the grids held AB3DMOT's own setting); where the folds disagreed, the point
+        chosen by most folds. CV estimates, grids and per-fold choices: ``benchmarks/RESULTS.md``
+        (issue 14). Nothing depends on the sequence.
         """
         table = {
             "Car": {"metric": "giou3d", "high_score": 0.0, "threshold_high": -0.2, "threshold_low": -0.2,
-                        "min_hits": 1, "max_age": 8, "report_lost": 1},
+                        "min_hits": 1, "max_age": 4, "report_lost": 1},
             "Pedestrian": {"metric": "giou3d", "high_score": 0.0, "threshold_high": -0.4, "threshold_low": -0.4,
-                               "matcher": "greedy", "min_hits": 1, "max_age": 4, "report_lost": 0},
+                               "matcher": "greedy", "min_hits": 3, "max_age": 4, "report_lost": 3,
+                               "lost_score_penalty": 1.0},
             "Cyclist": {"metric": "dist3d", "high_score": 0.0, "threshold_high": 2.0, "threshold_low": 2.0,
-                            "min_hits": 3, "max_age": 4, "report_lost": 1},
+                            "min_hits": 3, "max_age": 4, "report_lost": 1, "lost_score_penalty": 1.0},
         }
         if class_name not in table:
             raise InputError(f"no KITTI setting for class {class_name!r}", field="class")

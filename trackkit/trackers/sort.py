@@ -105,9 +105,28 @@ def c_of(pairs: np.ndarray, i: np.ndarray, j: np.ndarray, c: np.ndarray, n_cols:
 class SORT(BoxTracker):
     """SORT: the classic baseline, reproducible against published numbers."""
 
+    side_by_side = True  # all state is per track: groups never interact (trackkit.trackers.batched)
+
     def __init__(self, config: SORTConfig | None = None) -> None:
         super().__init__(SortBoxModel())
         self.config = config or SORTConfig()
+
+    def _assign(self, boxes: np.ndarray, predicted: np.ndarray, classes: np.ndarray, track_classes: np.ndarray,
+                emb: np.ndarray | None, track_emb: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        """SORT's association of these detections with these tracks: ``(det, track)`` pairs and the
+        unmatched detections in birth order (``emb``: embeddings when appearance is on)."""
+        cfg = self.config
+        if len(boxes) * len(predicted) >= SPARSE_MIN_PAIRS and not cfg.class_aware and emb is None:
+            return sort_assignment_sparse(boxes, predicted, cfg.iou_threshold)
+        iou = iou_matrix(boxes, predicted)
+        if emb is not None and iou.size:  # as a similarity: 1 - the fused distance (forbidden: -1)
+            dist, valid = embedding_distance(emb, track_emb)
+            fused = fuse_appearance(1.0 - iou, 1.0 - iou, dist, valid, cfg.appearance_fusion,
+                                    cfg.appearance_weight, cfg.appearance_max_distance, cfg.appearance_iou_gate)
+            iou = np.where(np.isfinite(fused), 1.0 - fused, -1.0)
+        if cfg.class_aware:
+            iou = np.where(classes[:, None] == track_classes[None, :], iou, 0.0)
+        return sort_assignment(iou, cfg.iou_threshold)
 
     def _step(self, dets: Detections, frame: np.ndarray | None) -> Tracks:
         cfg, bank = self.config, self.bank
@@ -115,19 +134,13 @@ class SORT(BoxTracker):
         appearance = cfg.appearance_fusion != "none" and dets.embeddings is not None
         if appearance:
             bank.ensure_embeddings(dets.embeddings.shape[1])
-        if len(dets) * len(predicted) >= SPARSE_MIN_PAIRS and not cfg.class_aware and not appearance:
-            pairs, unmatched = sort_assignment_sparse(dets.boxes, predicted, cfg.iou_threshold)
-        else:
-            iou = iou_matrix(dets.boxes, predicted)
-            if appearance and iou.size:  # as a similarity: 1 - the fused distance (forbidden: -1)
-                emb, valid = embedding_distance(dets.embeddings, bank.embeddings)
-                fused = fuse_appearance(1.0 - iou, 1.0 - iou, emb, valid, cfg.appearance_fusion,
-                                        cfg.appearance_weight, cfg.appearance_max_distance,
-                                        cfg.appearance_iou_gate)
-                iou = np.where(np.isfinite(fused), 1.0 - fused, -1.0)
-            if cfg.class_aware:
-                iou = np.where(dets.classes[:, None] == bank.classes[None, :], iou, 0.0)
-            pairs, unmatched = sort_assignment(iou, cfg.iou_threshold)
+        emb, track_emb = (dets.embeddings, bank.embeddings) if appearance else (None, None)
+        if self.group_stride is None:
+            pairs, unmatched = self._assign(dets.boxes, predicted, dets.classes, bank.classes, emb, track_emb)
+        else:  # side by side: each group as alone, births in each group's own order
+            from .batched import sort_groups
+
+            pairs, unmatched = sort_groups(self, dets, predicted, emb, track_emb)
         bank.update(pairs[:, 1], dets, pairs[:, 0], self.model,
                     embedding_momentum=cfg.embedding_momentum if appearance else None)
         bank.spawn(dets, unmatched, self.model)
