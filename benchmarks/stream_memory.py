@@ -1,5 +1,6 @@
 #!/usr/bin/env python
-"""Peak memory of ``trackkit track`` / ``eval`` / ``fuse`` / ``fp-train`` on long synthetic MOT streams (issue 17).
+"""Peak memory of ``trackkit track`` / ``eval`` / ``fuse`` / ``fp-train`` / ``fuse --method svm-union`` on long
+synthetic MOT streams (issue 17).
 
     python benchmarks/stream_memory.py --frames 1000,100000 --json out.json
 
@@ -17,6 +18,10 @@ Commands (``D`` = the stream folder)::
     eval     python -m trackkit eval --gt D/gt.txt --pred D/res_a.txt
     fuse     python -m trackkit fuse D/res_a.txt D/res_b.txt -o D/fused.txt
     fp-train python -m trackkit fp-train --pred D/res_a.txt --gt D/gt.txt -o D/fp.npz
+    svm-union python -m trackkit fuse D/res_a.txt D/res_b.txt --method svm-union --model D/fp.npz -o D/svm.txt
+
+``svm-union`` uses the ``fp-train`` model of the same stream (trained first, unmeasured, when ``fp-train`` is
+not among the commands run before it).
 """
 from __future__ import annotations
 
@@ -83,6 +88,8 @@ COMMANDS = {
     "eval": ["eval", "--gt", "{D}/gt.txt", "--pred", "{D}/res_a.txt"],
     "fuse": ["fuse", "{D}/res_a.txt", "{D}/res_b.txt", "-o", "{D}/fused.txt"],
     "fp-train": ["fp-train", "--pred", "{D}/res_a.txt", "--gt", "{D}/gt.txt", "-o", "{D}/fp.npz"],
+    "svm-union": ["fuse", "{D}/res_a.txt", "{D}/res_b.txt", "--method", "svm-union", "--model", "{D}/fp.npz",
+                  "-o", "{D}/svm.txt"],
 }
 
 
@@ -110,20 +117,23 @@ def main(argv: list[str] | None = None) -> int:
     root = Path(args.keep or tempfile.mkdtemp(prefix="trackkit-stream-"))
     records = []
     base: dict[str, float] = {}
-    print(f"{'command':<10}{'frames':>9}{'peak_rss_mb':>13}{'ratio':>8}  status")
+    print(f"{'command':<11}{'frames':>9}{'peak_rss_mb':>13}{'ratio':>8}  status")
     for size in sizes:
         folder = root / f"f{size}"
         folder.mkdir(parents=True, exist_ok=True)
         if not (folder / "res_b.txt").exists():
             write_stream(folder, size, args.objects, args.life, args.seed)
         for cmd in commands:
+            if cmd == "svm-union" and "fp-train" not in commands[:commands.index(cmd)]:
+                subprocess.run([sys.executable, "-m", "trackkit"] + [a.format(D=folder) for a in COMMANDS["fp-train"]],
+                               capture_output=True, check=True)  # the model it needs, not measured
             argv_c = [sys.executable, "-m", "trackkit"] + [a.format(D=folder) for a in COMMANDS[cmd]]
             rss, rc, err = peak_rss_mb(argv_c)
             base.setdefault(cmd, rss)
             rec = {"command": cmd, "frames": size, "peak_rss_mb": round(rss, 1),
                    "ratio": round(rss / base[cmd], 3), "exit": rc}
             records.append(rec)
-            print(f"{cmd:<10}{size:>9}{rss:>13.1f}{rec['ratio']:>8.2f}  {rc} {err}", flush=True)
+            print(f"{cmd:<11}{size:>9}{rss:>13.1f}{rec['ratio']:>8.2f}  {rc} {err}", flush=True)
     if args.json:
         Path(args.json).write_text(json.dumps(records, indent=1))
     return 0

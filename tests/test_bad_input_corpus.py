@@ -194,8 +194,8 @@ def test_class2_one_huge_frame_number_every_command(tmp_path_factory, capsys, fr
         Case(["fp-train", "--pred", str(res), "--gt", str(gt), "-o", str(out / "m.npz")], ("res.txt:", "frame"), out),
         Case(["viz", str(res), "--frames", str(_frames_dir(tmp / "fr", 2)), "-o", str(out / "png")],
              ("res.txt:", "frame"), out),
-        Case(["batch", str(tmp), "-o", str(out / "b"), "--workers", "1", "--no-progress"], ("det.txt:", "frame"), out,
-             status=1),
+        # its one sequence fails: every task failed, exit 2 (EXIT_FAULT); 1 is for "some failed"
+        Case(["batch", str(tmp), "-o", str(out / "b"), "--workers", "1", "--no-progress"], ("det.txt:", "frame"), out),
     ]
     root = _kitti_root(tmp / "kitti", extra_label=_LABEL.format(f=frame, i=9, x=0, z=20) + "\n",
                        extra_det=_PRCNN.format(f=frame, x=0, z=20) + "\n")

@@ -70,6 +70,127 @@ def test_batch_failure_names_sequence_keeps_others(mot15_root, tmp_path, capsys)
     assert sorted(_files(out)) == ["KITTI-17.txt", "TUD-Campus.txt"]  # the others written, no temp left
 
 
+def test_batch_exit_status_all_failed_is_2_some_failed_is_1(mot15_root, tmp_path, capsys):
+    """Every sequence failing is a fault (exit 2, EXIT_FAULT); some failing is exit 1; --help says so."""
+    from trackkit.cli import EXIT_FAULT
+
+    root = tmp_path / "root"
+    for name in ("A", "B"):
+        (root / name).mkdir(parents=True)
+        (root / name / "det.txt").write_text("1,-1,10,10,20,20,0.9,-1,-1,-1\n2,-1,10,oops,20,20,0.9,-1,-1,-1\n")
+    out = tmp_path / "out"
+    assert main(["batch", str(root), "-o", str(out), "--workers", "1", "--no-progress"]) == EXIT_FAULT
+    err = capsys.readouterr().err
+    assert "A: " in err and "B: " in err and "all 2 sequence(s) failed" in err
+    assert not list(out.iterdir())
+    _short_root(mot15_root, root, ["TUD-Campus"], 10)
+    assert main(["batch", str(root), "-o", str(out), "--workers", "1", "--no-progress"]) == 1
+    assert "2 of 3 sequence(s) failed" in capsys.readouterr().err
+    assert sorted(_files(out)) == ["TUD-Campus.txt"]
+    with pytest.raises(SystemExit):
+        main(["batch", "--help"])
+    assert "2 every sequence failed" in " ".join(capsys.readouterr().out.split())
+
+
+def test_mot_task_one_streaming_scan(mot15_root, tmp_path, monkeypatch):
+    """mot_task validates the file with one streaming scan (no whole-file read_mot) and writes the
+    bytes `trackkit track` writes."""
+    import trackkit.io.mot as mot_io
+    from trackkit.batch import mot_task
+
+    det = mot15_root / "TUD-Campus" / "det.txt"
+    assert main(["track", str(det), "-o", str(tmp_path / "track.txt")]) == 0
+    scans = []
+    real_scan = mot_io.scan_mot
+
+    def counting_scan(*a, **k):
+        scans.append(a[0])
+        return real_scan(*a, **k)
+
+    def no_read(*a, **k):
+        raise AssertionError("read_mot: the whole file read into memory")
+
+    import trackkit.trackers.run as run_mod
+
+    monkeypatch.setattr(mot_io, "scan_mot", counting_scan)
+    monkeypatch.setattr(run_mod, "scan_mot", counting_scan)  # a second scan by the tracking run counts
+    monkeypatch.setattr(mot_io, "read_mot", no_read)
+    value = mot_task("lmot", str(det), str(tmp_path / "batch.txt"))
+    assert len(scans) == 1
+    assert (tmp_path / "batch.txt").read_bytes() == (tmp_path / "track.txt").read_bytes()
+    assert value["rows"] == len((tmp_path / "track.txt").read_text().splitlines())
+
+
+def test_demo_streams_like_track(tmp_path, monkeypatch, capsys):
+    """`trackkit demo` tracks the sample by the streaming path (one scan for every tracker, no
+    whole-file read) and writes the bytes `trackkit track` writes."""
+    import trackkit.io.mot as mot_io
+    import trackkit.trackers.run as run_mod
+    from trackkit.cli.demo import SAMPLE
+
+    for name in ("sort", "lmot"):
+        assert main(["track", str(SAMPLE / "det.txt"), "--tracker", name, "-o", str(tmp_path / f"{name}.txt")]) == 0
+    scans = []
+    real_scan = mot_io.scan_mot
+
+    def counting_scan(path, kind="det", *a, **k):
+        scans.append((Path(path).name, kind))
+        return real_scan(path, kind, *a, **k)
+
+    def no_read(*a, **k):
+        raise AssertionError("read_mot: the whole detection file read into memory")
+
+    monkeypatch.setattr(mot_io, "scan_mot", counting_scan)
+    monkeypatch.setattr(mot_io, "read_mot", no_read)
+    monkeypatch.setattr(run_mod, "track_mot_file", no_read)
+    import trackkit.cli.demo as demo
+
+    monkeypatch.setattr(demo, "scan_mot", counting_scan)
+    monkeypatch.setattr(run_mod, "scan_mot", counting_scan)  # a tracker scanning the file again counts
+    assert main(["demo", "-o", str(tmp_path / "demo")]) == 0
+    assert scans.count(("det.txt", "det")) == 1
+    for name in ("sort", "lmot"):
+        got = (tmp_path / "demo" / name / f"{SAMPLE.name}.txt").read_bytes()
+        assert got == (tmp_path / f"{name}.txt").read_bytes()
+    assert "HOTA" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("case", ["empty", "beyond", "far"])
+def test_track_batch_and_side_by_side_refuse_alike(tmp_path, capsys, case):
+    """One validating rule (trackkit.io.mot.check_mot_scan) for `track`, `batch` (mot_task) and
+    `batch --side-by-side`: the same one-line error, naming the first offending line."""
+    from trackkit.batch import mot_sequence_frames, mot_task
+    from trackkit.trackers.run import track_mot_stream
+
+    seq = tmp_path / "SEQ"
+    seq.mkdir()
+    rows = [f"{f},-1,{10 + f},10,20,20,0.9,-1,-1,-1" for f in range(1, 13)]
+    if case == "empty":
+        rows = []
+    elif case == "far":
+        rows.append("900000,-1,10,10,20,20,0.9,-1,-1,-1")
+    else:
+        (seq / "seqinfo.ini").write_text("[Sequence]\nname=SEQ\nseqLength=10\n")
+    (seq / "det.txt").write_text("".join(r + "\n" for r in rows))
+    last = 10 if case == "beyond" else None
+    assert main(["track", str(seq), "-o", str(tmp_path / "t.txt")]) == 2
+    line = capsys.readouterr().err.strip().splitlines()[-1]
+    want = {"empty": "no detection rows", "beyond": "det.txt:11: frame: detection in frame 11 beyond the "
+            "sequence length 10", "far": "det.txt:13: frame: frame 900000 is far beyond"}[case]
+    assert want in line
+    msgs = []
+    for call in (lambda: mot_task("sort", str(seq / "det.txt"), str(tmp_path / "b.txt"), last_frame=last),
+                 lambda: mot_sequence_frames(str(seq / "det.txt"), last)):
+        with pytest.raises(InputError) as exc:
+            call()
+        msgs.append(str(exc.value))
+    assert msgs[0] == msgs[1] and msgs[0] in line
+    if case != "empty":  # the Python API tracks an empty file (no --allow-empty there)
+        with pytest.raises(InputError, match=want.split(": ", 2)[-1]):
+            track_mot_stream(make_tracker("sort"), seq / "det.txt", tmp_path / "s.txt", last_frame=last)
+    assert not any((tmp_path / n).exists() for n in ("t.txt", "b.txt", "s.txt"))
+
+
 def test_batch_errors_before_work(mot15_root, tmp_path, capsys):
     assert main(["batch", str(mot15_root), "-o", str(tmp_path / "o"), "--set", "nope=1"]) == 2
     assert "nope" in capsys.readouterr().err

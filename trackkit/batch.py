@@ -278,15 +278,18 @@ def mot_task(tracker: str, det: str, out: str, last_frame: int | None = None, se
              preset: str | None = None, allow_empty: bool = False, gt: str | None = None,
              gt_length: int | None = None, seq: str = "") -> dict:
     """Track one MOT detection file as ``trackkit track`` does (written atomically to ``out``);
-    with ``gt``, also evaluate it (raw per-family results, to combine across sequences)."""
-    from .io.mot import read_mot
-    from .trackers import make_tracker, track_mot_file
+    with ``gt``, also evaluate it (raw per-family results, to combine across sequences). The file is
+    validated by one streaming scan (:func:`~trackkit.io.mot.check_mot_scan`, the checks of ``trackkit
+    track``) and then tracked frame by frame (:func:`~trackkit.trackers.run.track_mot_stream`)."""
+    from .io.mot import check_mot_scan, scan_mot
+    from .trackers import make_tracker
+    from .trackers.run import track_mot_stream
 
     tr = make_tracker(tracker, preset=preset, **dict(settings or {}))
-    if not allow_empty and not len(read_mot(det, "det")):
-        raise InputError("no detection rows (empty file); pass --allow-empty to track it anyway", path=det)
-    res = track_mot_file(tr, det, out, progress=False, last_frame=last_frame)
-    value = {"rows": len(res), "tracks": len(set(res.ids.tolist())), "out": str(out)}
+    scan = scan_mot(det, "det")
+    check_mot_scan(scan, last_frame, allow_empty)
+    run = track_mot_stream(tr, det, out, progress=False, last_frame=last_frame, scan=scan)
+    value = {"rows": run.rows, "tracks": run.tracks, "out": str(out)}
     if gt is not None:
         from .eval.mot import evaluate_sequence
 
@@ -408,24 +411,12 @@ def _file_size(path: str | Path) -> float:
 
 def mot_sequence_frames(det: str, last_frame: int | None = None, allow_empty: bool = False) -> list:
     """``[(frame, Detections)]`` of every frame ``trackkit track`` tracks for ``det``, after the same
-    checks (``mot_task``'s empty file, ``track_mot_stream``'s sequence length and frame span)."""
-    import numpy as np
+    checks (:func:`~trackkit.io.mot.check_mot_scan`: empty file, sequence length, frame span)."""
+    from .io.mot import check_mot_scan, iter_mot_detections, scan_mot
 
-    from .io.mot import check_span, iter_frames, read_mot
-
-    table = read_mot(det, "det")
-    if not allow_empty and not len(table):
-        raise InputError("no detection rows (empty file); pass --allow-empty to track it anyway", path=det)
-    if len(table):
-        row = int(np.argmax(table.frames))
-        frame_max, line = int(table.frames[row]), int(table.lines[row])
-        if last_frame is not None and frame_max > last_frame:
-            raise InputError(f"detection in frame {frame_max} beyond the sequence length {last_frame} "
-                             "(seqinfo.ini seqLength)", path=table.path, line=line, field="frame")
-        lo = int(table.frames[0])  # sorted by frame
-        check_span(int(np.count_nonzero(np.diff(table.frames))) + 1, min(1, lo), frame_max, table.path, line,
-                   last_frame)
-    return [(f, part.detections()) for f, part in iter_frames(table, None, last_frame)]
+    scan = scan_mot(det, "det")
+    check_mot_scan(scan, last_frame, allow_empty)
+    return list(iter_mot_detections(scan.path, None, last_frame, scan=scan))
 
 
 def mot_side_by_side_task(tracker: str, members: Sequence[Mapping[str, Any]], settings: Mapping[str, Any] | None = None,

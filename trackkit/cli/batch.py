@@ -2,7 +2,8 @@
 
 One task per sequence (MOT) or per sequence x class (KITTI); the output files are byte-identical
 to ``trackkit track ROOT -o OUTDIR`` run serially, each written atomically. A failing sequence is
-reported on stderr and makes the exit status 1; the other sequences' files are still written.
+reported on stderr and the other sequences' files are still written; the exit status is 1 when some
+sequences failed, 2 (``EXIT_FAULT``, as for any bad input) when every one failed.
 ``--side-by-side``: one task per group of sequences (``--groups G``, default one per worker), each
 group tracked side by side by one tracker (:mod:`trackkit.trackers.batched`), the same files.
 """
@@ -14,6 +15,7 @@ import sys
 from pathlib import Path
 
 from ..errors import InputError
+from . import EXIT_FAULT
 from ._args import number
 
 
@@ -36,8 +38,9 @@ def register(sub) -> None:
         description="Track every sequence of a MOT dataset root (one task per sequence) or of a KITTI root "
                     "(--format kitti: one task per sequence and class) on a local process pool or a Dask "
                     "scheduler. Outputs are byte-identical to `trackkit track ROOT -o OUTDIR`; each file is "
-                    "written atomically. A failing sequence is reported and the others are still written "
-                    "(exit status 1).")
+                    "written atomically. A failing sequence is reported and the others are still written. "
+                    "Exit status: 0 all written, 1 some sequences failed, 2 every sequence failed (or bad "
+                    "arguments).")
     p.add_argument("root", help="dataset root (MOT: <SEQ>/det.txt or <SEQ>/det/det.txt; KITTI: pointrcnn_<Class>/)")
     p.add_argument("-o", "--output", required=True, help="output folder (one <SEQ>.txt per sequence)")
     p.add_argument("--tracker", default=None, help="tracker name (default lmot; lmot3d for kitti)")
@@ -147,6 +150,9 @@ def run(args: argparse.Namespace) -> int:
                 print(f"trackkit batch: error: {t.key}: {r.error}", file=sys.stderr)
     if failed:
         total = len(seqs) if kitti else len(tasks)
+        if failed == total:
+            print(f"trackkit batch: all {total} sequence(s) failed; nothing was written", file=sys.stderr)
+            return EXIT_FAULT
         print(f"trackkit batch: {failed} of {total} sequence(s) failed; the others were written",
               file=sys.stderr)
         return 1

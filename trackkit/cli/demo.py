@@ -7,8 +7,10 @@ import tempfile
 from pathlib import Path
 
 from ..errors import InputError
+from ..io.mot import check_mot_scan, scan_mot
 from ..paths import PACKAGE_DATA
-from ..trackers import make_tracker, track_mot_file
+from ..trackers import make_tracker
+from ..trackers.run import track_mot_stream
 
 SAMPLE = PACKAGE_DATA / "TUD-Stadtmitte"
 COLUMNS = ("MOTA", "IDF1", "HOTA", "MOTP", "IDs", "FP", "FN", "MT", "ML")
@@ -40,6 +42,8 @@ def run(args: argparse.Namespace) -> int:
     for dest in dests.values():
         check_target(dest)
     det, gt = SAMPLE / "det.txt", SAMPLE / "gt.txt"
+    scan = scan_mot(det, "det")  # one streaming validating pass, shared by every tracker
+    check_mot_scan(scan)
     print(f"trackkit demo: {SAMPLE.name} ({det})")
     # track and score in a staging folder beside OUT; the result files move in only when all succeeded
     stage = new_temp_dir(out / ".demo")
@@ -47,9 +51,9 @@ def run(args: argparse.Namespace) -> int:
         rows = []
         for name, tracker in trackers.items():
             staged = stage / name / f"{SAMPLE.name}.txt"
-            res = track_mot_file(tracker, det, staged)
+            run = track_mot_stream(tracker, det, staged, scan=scan)  # rows written as tracked
             metrics = evaluate_mot(gt, staged)
-            rows.append((name, metrics, dests[name], len(set(res.ids.tolist()))))
+            rows.append((name, metrics, dests[name], run.tracks))
         for name, dest in dests.items():
             dest.parent.mkdir(parents=True, exist_ok=True)
             os.replace(stage / name / f"{SAMPLE.name}.txt", dest)

@@ -2,6 +2,11 @@
 
 Breuers et al., seed ``003_dfee718529244d9b.txt`` §3: the classifier is trained per tracker, on boxes
 labelled TP / FP by the CLEAR matching at IoU 0.5 (:mod:`trackkit.fusion.labels`).
+
+Memory: the features and labels of every training row are held (the SVM, its subsample and the
+out-of-fold operating point need them all); the labelling and the same-frame pairs of the features are
+computed in blocks of frames (issue 17), so nothing else grows with the length of a sequence beyond the
+tables read.
 """
 from __future__ import annotations
 
@@ -22,6 +27,18 @@ from ._args import number
 def _gamma(text: str) -> float | str:
     """``--gamma``: ``scale`` or a finite number in (0, 1e6]."""
     return text if text == "scale" else number(float, 0, 1e6, lo_open=True)(text)
+
+
+def _sequence_rows(pred: str, gt: str, dets: str | None, fcfg: FeatureConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Features and TP / FP labels of one sequence's result rows; the tables read for them are freed on
+    return (only the ``(N, F)`` features and ``(N,)`` labels stay for training)."""
+    res = read_mot(pred, "result")
+    det = read_mot(dets, "det") if dets is not None else None
+    x = context_features(res.frames, res.boxes, None if det is None else det.frames,
+                         None if det is None else det.boxes, fcfg, None if det is None else det.scores,
+                         res.ids, res.scores)
+    del det
+    return x, label_mot(read_mot(gt, "gt"), res)
 
 
 def register(sub) -> None:
@@ -72,14 +89,9 @@ def run(args: argparse.Namespace) -> int:
     names = feature_names(fcfg, args.dets is not None)
     feats, labels = {}, {}
     for k in range(n):
-        res = read_mot(args.pred[k], "result")
-        gt = read_mot(args.gt[k], "gt")
-        det = read_mot(args.dets[k], "det") if args.dets is not None else None
         key = f"{k}:{args.pred[k]}"
-        feats[key] = context_features(res.frames, res.boxes, None if det is None else det.frames,
-                                      None if det is None else det.boxes, fcfg,
-                                      None if det is None else det.scores, res.ids, res.scores)
-        labels[key] = label_mot(gt, res)
+        feats[key], labels[key] = _sequence_rows(args.pred[k], args.gt[k],
+                                                 None if args.dets is None else args.dets[k], fcfg)
         print(f"{args.pred[k]}: {int((labels[key] == 1).sum())} TP, {int((labels[key] == 0).sum())} FP, "
               f"{int((labels[key] == -1).sum())} ignored")
     if args.loso:

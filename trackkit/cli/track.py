@@ -5,11 +5,9 @@ import argparse
 import sys
 from pathlib import Path
 
-import numpy as np
-
 from .._atomic import check_target
 from ..errors import InputError
-from ..io.mot import check_frame_span, find_sequences, rows_beyond, scan_mot
+from ..io.mot import check_mot_scan, find_sequences, scan_mot
 from ..trackers import available_trackers, make_tracker
 from ..trackers.run import track_mot_stream
 
@@ -127,30 +125,15 @@ def run(args: argparse.Namespace) -> int:
     # validate every input and output path before writing any output
     for _, dest, _ in jobs:
         check_target(dest)
+    scans = []
     for det, _, last in jobs:
-        scan = scan_mot(det, "det")  # a streaming validating pass: no table held (issue 17 case 8)
-        if not len(scan) and not args.allow_empty:
-            raise InputError("no detection rows (empty file); pass --allow-empty to track it anyway",
-                             path=det)
-        check_sequence_length(rows_beyond(scan, last), last, det)
-        check_frame_span(scan, last)  # a far-away frame number: an error before any output (issue 17 case 2)
-    for det, dest, last in jobs:
-        res = track_mot_stream(tracker, det, dest, progress=progress, last_frame=last)
+        scans.append(scan_mot(det, "det"))  # a streaming validating pass: no table held (issue 17 case 8)
+        # empty file, rows beyond seqLength, a far-away frame number: errors before any output
+        check_mot_scan(scans[-1], last, args.allow_empty)
+    for (det, dest, last), scan in zip(jobs, scans):
+        res = track_mot_stream(tracker, det, dest, progress=progress, last_frame=last, scan=scan)
         print(f"{det} -> {dest}: {res.rows} track boxes, {res.tracks} tracks")
     return 0
-
-
-def check_sequence_length(table, last: int | None, path: Path) -> None:
-    """Refuse detections beyond the sequence length (``seqinfo.ini`` ``seqLength``) with file:line,
-    as ``trackkit eval`` does: tracking would silently drop them (issue 17 case 9)."""
-    if last is None or not len(table):
-        return
-    frames = np.asarray(table.frames)
-    if int(frames.max()) > last:
-        row = int(np.argmax(frames > last))
-        lines = getattr(table, "lines", None)
-        raise InputError(f"frame {int(frames[row])} beyond the sequence length {last} (seqinfo.ini seqLength)",
-                         path=path, line=None if lines is None else int(lines[row]), field="frame")
 
 
 def _run_kitti(args: argparse.Namespace, settings: dict[str, str], progress: bool) -> int:

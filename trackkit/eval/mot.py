@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import itertools
 import logging
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -108,10 +108,25 @@ def detect_benchmark(gt: Any) -> str:
     return "MOT15"
 
 
-def mot_sequence(gt: Any, pred: Any, benchmark: str = "auto", num_frames: int | None = None,
-                 min_visibility: float = 0.0, name: str = "") -> MotSequence:
-    """Apply the MOTChallenge rules to gt / prediction tables (``trackkit.io.mot.MotTable`` or any
-    object with ``frames, ids, boxes (xyxy), scores, classes, visibility`` arrays)."""
+@dataclass
+class _Rows:
+    """Validated gt / prediction arrays of one sequence and its dataset rules (:func:`_checked_rows`)."""
+
+    benchmark: str
+    num_frames: int
+    g_frames: np.ndarray
+    p_frames: np.ndarray
+    g_boxes: np.ndarray
+    p_boxes: np.ndarray
+    g_ids: np.ndarray
+    p_ids: np.ndarray
+    keep_gt: np.ndarray
+    drop_cls: np.ndarray
+
+
+def _checked_rows(gt: Any, pred: Any, benchmark: str, num_frames: int | None, min_visibility: float) -> _Rows:
+    """Every whole-table check of :func:`mot_sequence` (benchmark, 1-based frames, sequence length,
+    duplicate ids), in its order, and the gt rules; shared with :func:`iter_matches`."""
     if benchmark == "auto":
         benchmark = detect_benchmark(gt)
     benchmark = benchmark.upper()
@@ -134,22 +149,73 @@ def mot_sequence(gt: Any, pred: Any, benchmark: str = "auto", num_frames: int | 
                 row = int(np.argmax(fr))
                 raise InputError(f"frame {fr[row]} beyond the sequence length {num_frames}",
                                  path=getattr(tab, "path", None), line=_line(tab, row), field="frame")
-    g_boxes = np.asarray(gt.boxes, np.float64).reshape(-1, 4)
-    p_boxes = np.asarray(pred.boxes, np.float64).reshape(-1, 4)
     g_ids = np.asarray(gt.ids, np.int64)
-    p_ids = np.asarray(pred.ids, np.int64)
     keep_gt, drop_cls = _gt_rules(gt, benchmark, min_visibility)
     # scored gt rows only: TrackEval checks ids after its preprocessing (ignored rows may repeat)
     check_unique_ids(g_frames, g_ids, getattr(gt, "lines", None), getattr(gt, "path", None) or "<gt>", care=keep_gt)
-    use_distractors = bool(drop_cls.any())
-    g_split, p_split = _split(g_frames, num_frames), _split(p_frames, num_frames)
+    return _Rows(benchmark, num_frames, g_frames, p_frames, np.asarray(gt.boxes, np.float64).reshape(-1, 4),
+                 np.asarray(pred.boxes, np.float64).reshape(-1, 4), g_ids, np.asarray(pred.ids, np.int64),
+                 keep_gt, drop_cls)
+
+
+def mot_sequence(gt: Any, pred: Any, benchmark: str = "auto", num_frames: int | None = None,
+                 min_visibility: float = 0.0, name: str = "") -> MotSequence:
+    """Apply the MOTChallenge rules to gt / prediction tables (``trackkit.io.mot.MotTable`` or any
+    object with ``frames, ids, boxes (xyxy), scores, classes, visibility`` arrays)."""
+    r = _checked_rows(gt, pred, benchmark, num_frames, min_visibility)
+    num_frames = r.num_frames
+    use_distractors = bool(r.drop_cls.any())
+    g_split, p_split = _split(r.g_frames, num_frames), _split(r.p_frames, num_frames)
     out, removed = [], []
-    for gr, pr, sim in zip(g_split, p_split, frame_ious(g_boxes, p_boxes, g_split, p_split)):
-        frame, gone = _frame_rules(gr, pr, sim, g_ids, p_ids, keep_gt, drop_cls if use_distractors else None)
+    for gr, pr, sim in zip(g_split, p_split, frame_ious(r.g_boxes, r.p_boxes, g_split, p_split)):
+        frame, gone = _frame_rules(gr, pr, sim, r.g_ids, r.p_ids, r.keep_gt,
+                                   r.drop_cls if use_distractors else None)
         if gone.size:
             removed.append(gone)
         out.append(frame)
     return assemble_sequence(out, removed, np.arange(1, num_frames + 1), name)
+
+
+def iter_matches(gt: Any, pred: Any, threshold: float = 0.5, benchmark: str = "auto",
+                 num_frames: int | None = None, min_visibility: float = 0.0, block_frames: int = 512
+                 ) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """The CLEAR matching of :func:`match_predictions`, ``block_frames`` frames with rows at a time:
+    per block ``(matched prediction rows, their raw gt ids, prediction rows removed by the rules)``.
+
+    Same checks and errors as :func:`mot_sequence`; the IoU and rule arrays of one block are computed
+    in one batch (:func:`frame_ious`) and the matching state carries over between blocks
+    (:class:`engine._ClearState`, the one the evaluator uses), so the matches are exactly the
+    in-memory ones while the per-frame lists never span the whole sequence (issue 17). Frames without
+    rows are skipped: they change no matching state.
+    """
+    if block_frames < 1:
+        raise InputError(f"block_frames must be >= 1, got {block_frames}", field="block_frames")
+    r = _checked_rows(gt, pred, benchmark, num_frames, min_visibility)
+    drop_cls = r.drop_cls if r.drop_cls.any() else None
+    g_order = np.argsort(r.g_frames, kind="stable")
+    p_order = np.argsort(r.p_frames, kind="stable")
+    g_sorted, p_sorted = r.g_frames[g_order], r.p_frames[p_order]
+    frames = np.union1d(g_sorted, p_sorted)
+    state = engine._ClearState(threshold)
+    glab, plab = engine._Labels(), engine._Labels()
+    empty = np.zeros(0, np.int64)
+    for b in range(0, len(frames), block_frames):
+        fr = frames[b:b + block_frames]
+        g_edges = np.searchsorted(g_sorted, np.append(fr, fr[-1] + 1))
+        p_edges = np.searchsorted(p_sorted, np.append(fr, fr[-1] + 1))
+        g_split = [g_order[g_edges[i]:g_edges[i + 1]] for i in range(len(fr))]
+        p_split = [p_order[p_edges[i]:p_edges[i + 1]] for i in range(len(fr))]
+        rows, gids, gone = [], [], []
+        for gr, pr, sim in zip(g_split, p_split, frame_ious(r.g_boxes, r.p_boxes, g_split, p_split)):
+            (gi, pi, sm, prow), removed = _frame_rules(gr, pr, sim, r.g_ids, r.p_ids, r.keep_gt, drop_cls)
+            if removed.size:
+                gone.append(removed)
+            state.grow(len(glab.index) + len(gi))
+            m = state.frame(glab(gi), plab(pi), np.clip(sm, 0.0, 1.0))
+            if m is not None:
+                rows.append(prow[m[1]])
+                gids.append(gi[m[0]])
+        yield (np.concatenate(rows + [empty]), np.concatenate(gids + [empty]), np.concatenate(gone + [empty]))
 
 
 def _gt_rules(gt: Any, benchmark: str, min_visibility: float) -> tuple[np.ndarray, np.ndarray]:
@@ -216,15 +282,14 @@ def match_predictions(gt: Any, pred: Any, threshold: float = 0.5, benchmark: str
         gt = read_table(gt, "gt")
     if isinstance(pred, (str, Path)):
         pred = read_table(pred, "result")
-    seq = mot_sequence(gt, pred, benchmark, num_frames, min_visibility)
     n = len(np.asarray(pred.ids))
     is_tp = np.zeros(n, bool)
     gt_id = np.full(n, -1, np.int64)
-    for (rows, cols), prow, g in zip(engine.clear_matches(seq.data, threshold), seq.pred_rows, seq.data.gt_ids):
-        is_tp[prow[cols]] = True
-        gt_id[prow[cols]] = seq.data.gt_id_values[g[rows]]
     ignored = np.zeros(n, bool)
-    ignored[seq.removed_rows] = True
+    for rows, gids, removed in iter_matches(gt, pred, threshold, benchmark, num_frames, min_visibility):
+        is_tp[rows] = True
+        gt_id[rows] = gids
+        ignored[removed] = True
     return PredictionLabels(is_tp, ignored, gt_id)
 
 

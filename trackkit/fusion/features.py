@@ -43,11 +43,14 @@ share the box's track id); it needs the track ids and the output scores:
   sees the track's full length. The seed's §3 features stop at one frame's boxes; its crowdedness
   argument does appeal to "the tracking history", and the tracker's output file is all this uses.
 
-Everything is vectorized over all boxes of all frames at once: within-frame pairs are enumerated
-with array arithmetic (``sum_f n_f^2`` pairs), never with a per-box Python loop.
+Everything is vectorized over the boxes of many frames at once: within-frame pairs are enumerated
+with array arithmetic (``sum_f n_f^2`` pairs), never with a per-box Python loop, in blocks of whole
+frames of at most ``PAIR_BLOCK`` pairs (:func:`frame_blocks`), so the temporary memory does not grow
+with the length of the sequence; the result is bit-identical to one batch over all frames.
 """
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -60,6 +63,7 @@ __all__ = [
     "FeatureConfig",
     "context_features",
     "feature_names",
+    "frame_blocks",
     "frame_pairs",
     "pairwise_iou_rows",
     "track_context",
@@ -174,9 +178,38 @@ def track_context(ids, scores) -> tuple[np.ndarray, np.ndarray]:
     return np.log(counts[inv].astype(np.float64)), mean[inv]
 
 
+#: same-frame pairs (box-box plus box-detection) computed in one batch by :func:`context_features`
+PAIR_BLOCK = 1 << 16
+
+
+def frame_blocks(frames: np.ndarray, det_frames: np.ndarray | None = None, max_pairs: int = PAIR_BLOCK
+                 ) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """Consecutive groups of whole frames with at most ``max_pairs`` same-frame pairs each (a frame
+    with more is a group alone): per group ``(rows of frames, rows of det_frames)``, each sorted by
+    frame and, within a frame, by row (stable), so pairs come in the order of one batch over all."""
+    if max_pairs < 1:
+        raise InputError(f"max_pairs must be >= 1, got {max_pairs}", field="max_pairs")
+    order = np.argsort(frames, kind="stable")
+    uniq, start, counts = np.unique(frames[order], return_index=True, return_counts=True)
+    cost = counts * counts
+    if det_frames is not None:
+        d_order = np.argsort(det_frames, kind="stable")
+        d_sorted = det_frames[d_order]
+        d_lo, d_hi = np.searchsorted(d_sorted, uniq, "left"), np.searchsorted(d_sorted, uniq, "right")
+        cost = cost + counts * (d_hi - d_lo)
+    cum = np.cumsum(cost)
+    i = 0
+    while i < len(uniq):
+        j = max(i + 1, int(np.searchsorted(cum, cum[i] - cost[i] + max_pairs, "right")))
+        rows = order[start[i]:start[j - 1] + counts[j - 1]]
+        dets = d_order[d_lo[i]:d_hi[j - 1]] if det_frames is not None else np.zeros(0, np.int64)
+        yield rows, dets
+        i = j
+
+
 def context_features(frames, boxes, det_frames=None, det_boxes=None,
                      config: FeatureConfig = FeatureConfig(), det_scores=None,
-                     ids=None, scores=None) -> np.ndarray:
+                     ids=None, scores=None, max_pairs: int = PAIR_BLOCK) -> np.ndarray:
     """Context features of tracker output boxes (seed ``003`` §3).
 
     Args:
@@ -187,6 +220,10 @@ def context_features(frames, boxes, det_frames=None, det_boxes=None,
         config: :class:`FeatureConfig`.
         det_scores: ``(D,)`` detection scores, needed with ``config.det_score``.
         ids, scores: ``(N,)`` track id and output score of every box, needed with ``config.track``.
+        max_pairs: same-frame pairs computed in one batch (:func:`frame_blocks`). The result does not
+            depend on it (bit for bit: every box's pairs are in one block, in the same order); it
+            bounds the temporary memory, which a single batch over a long sequence would grow with
+            the number of frames (issue 17).
 
     Returns:
         ``(N, F)`` float64 in input row order, columns :func:`feature_names` (``height, overlap,
@@ -196,6 +233,48 @@ def context_features(frames, boxes, det_frames=None, det_boxes=None,
     with_dets = det_frames is not None or det_boxes is not None
     if with_dets and (det_frames is None or det_boxes is None):
         raise InputError("give both det_frames and det_boxes, or neither", field="dets")
+    n = boxes.shape[0]
+    if with_dets:
+        det_frames, det_boxes = _check_boxes(det_frames, det_boxes, "det_boxes")
+        if config.det_score:
+            if det_scores is None:
+                raise InputError("det_score feature needs the detection scores", field="det_scores")
+            det_scores = np.asarray(det_scores, dtype=np.float64).reshape(-1)
+            if det_scores.shape[0] != det_boxes.shape[0]:
+                raise InputError(f"{det_scores.shape[0]} scores for {det_boxes.shape[0]} detections",
+                                 field="det_scores")
+    if config.track:
+        if ids is None or scores is None:
+            raise InputError("track features need the track ids and output scores of the boxes",
+                             field="ids" if ids is None else "scores")
+        if np.asarray(ids).reshape(-1).shape[0] != n:
+            raise InputError(f"{np.asarray(ids).reshape(-1).shape[0]} track ids for {n} boxes", field="ids")
+    h = boxes[:, 3] - boxes[:, 1]
+    overlap, crowd = np.zeros(n), np.zeros(n)
+    support = np.zeros(n) if with_dets else None
+    best = np.zeros(n) if with_dets and config.det_score else None
+    for rows, drows in frame_blocks(frames, det_frames if with_dets else None, max_pairs):
+        part = _frame_context(frames[rows], boxes[rows], config,
+                              (det_frames[drows], det_boxes[drows],
+                               det_scores[drows] if best is not None else None) if with_dets else None)
+        overlap[rows], crowd[rows] = part[0], part[1]
+        if with_dets:
+            support[rows] = part[2]
+            if best is not None:
+                best[rows] = part[3]
+    if config.height == "relative" and n:
+        med = float(np.median(h))
+        h = h / med if med > 0 else h
+    columns = [h, overlap, crowd] + ([support] if with_dets else []) + ([best] if best is not None else [])
+    if config.track:
+        columns.extend(track_context(ids, scores))
+    return np.column_stack(columns) if n else np.zeros((0, len(columns)))
+
+
+def _frame_context(frames: np.ndarray, boxes: np.ndarray, config: FeatureConfig,
+                   dets: tuple[np.ndarray, np.ndarray, np.ndarray | None] | None) -> list[np.ndarray]:
+    """``overlap``, ``crowdedness`` (and ``support``, ``det_score`` with ``dets = (frames, boxes,
+    scores or None)``) of the boxes of a group of whole frames, every same-frame pair in one batch."""
     n = boxes.shape[0]
     w = boxes[:, 2] - boxes[:, 0]
     h = boxes[:, 3] - boxes[:, 1]
@@ -217,36 +296,17 @@ def context_features(frames, boxes, det_frames=None, det_boxes=None,
     d2 = ((c[rows] - c[cols]) ** 2).sum(axis=1)
     with np.errstate(divide="ignore", invalid="ignore"):
         weight = np.where(sigma > 0, np.exp(-d2 / (2.0 * sigma ** 2)), (d2 == 0).astype(np.float64))
-    crowd = np.bincount(rows, weights=weight, minlength=n)
-
-    if config.height == "relative" and n:
-        med = float(np.median(h))
-        h = h / med if med > 0 else h
-    columns = [h, overlap, crowd]
-    if with_dets:
-        det_frames, det_boxes = _check_boxes(det_frames, det_boxes, "det_boxes")
+    out = [overlap, np.bincount(rows, weights=weight, minlength=n)]
+    if dets is not None:
+        det_frames, det_boxes, det_scores = dets
         r, q = frame_pairs(frames, det_frames)
         iou = pairwise_iou_rows(boxes[r], det_boxes[q])
         ok = iou > config.support_iou
         support = np.zeros(n)
         support[r[ok]] = 1.0
-        columns.append(support)
-        if config.det_score:
-            if det_scores is None:
-                raise InputError("det_score feature needs the detection scores", field="det_scores")
-            det_scores = np.asarray(det_scores, dtype=np.float64).reshape(-1)
-            if det_scores.shape[0] != det_boxes.shape[0]:
-                raise InputError(f"{det_scores.shape[0]} scores for {det_boxes.shape[0]} detections",
-                                 field="det_scores")
+        out.append(support)
+        if det_scores is not None:
             best = np.full(n, -np.inf)
             np.maximum.at(best, r[ok], det_scores[q[ok]])
-            columns.append(np.where(support > 0, best, 0.0))
-    if config.track:
-        if ids is None or scores is None:
-            raise InputError("track features need the track ids and output scores of the boxes",
-                             field="ids" if ids is None else "scores")
-        if np.asarray(ids).reshape(-1).shape[0] != n:
-            raise InputError(f"{np.asarray(ids).reshape(-1).shape[0]} track ids for {n} boxes", field="ids")
-        columns.extend(track_context(ids, scores))
-    return np.column_stack(columns) if n else np.zeros((0, len(columns)))
-
+            out.append(np.where(support > 0, best, 0.0))
+    return out

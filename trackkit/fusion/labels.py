@@ -18,7 +18,7 @@ import numpy as np
 
 from ..eval import engine
 from ..eval.kitti2d import KITTI_NEIGHBOUR, kitti2d_sequence
-from ..eval.mot import MotSequence, mot_sequence
+from ..eval.mot import MotSequence, iter_matches
 
 __all__ = [
     "KITTI_NEIGHBOUR",
@@ -44,9 +44,19 @@ def sequence_scores(seq: MotSequence, threshold: float = 0.5,
     return engine.evaluate_data(seq.data, tuple(metrics), threshold)
 
 
-def label_mot(gt: Any, pred: Any, threshold: float = 0.5) -> np.ndarray:
-    """TP / FP / ignored labels of a MOT result table against MOT gt (official MOTChallenge rules)."""
-    return sequence_labels(mot_sequence(gt, pred), len(np.asarray(pred.ids)), threshold)
+def label_mot(gt: Any, pred: Any, threshold: float = 0.5, block_frames: int = 512) -> np.ndarray:
+    """TP / FP / ignored labels of a MOT result table against MOT gt (official MOTChallenge rules).
+
+    Labelled ``block_frames`` frames at a time (:func:`trackkit.eval.mot.iter_matches`): the labels equal
+    :func:`sequence_labels` of the whole :func:`~trackkit.eval.mot.mot_sequence` exactly, but the
+    per-frame lists of the whole sequence are never built, so memory beyond the tables and the
+    ``(N,)`` labels is bounded by one block (issue 17).
+    """
+    labels = np.zeros(len(np.asarray(pred.ids)), np.int64)
+    for rows, _, removed in iter_matches(gt, pred, threshold, block_frames=block_frames):
+        labels[rows] = 1
+        labels[removed] = -1
+    return labels
 
 
 def label_kitti2d(gt: Any, pred: Any, cls: str, threshold: float = 0.5) -> np.ndarray:

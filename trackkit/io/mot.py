@@ -216,9 +216,13 @@ def _parse(path: Path, kind: str) -> MotTable:
     del rows
     arr = np.concatenate([b[0] for b in blocks]) if blocks else np.zeros((0, 10))
     lines = np.concatenate([b[1] for b in blocks]) if blocks else np.zeros(0, np.int64)
+    del blocks  # the parsed blocks, the whole array and its table are never all alive at once (issue 17)
     check_frame_numbers(arr[:, 0], lines, path)
-    order = np.argsort(arr[:, 0], kind="stable")
-    return _table(arr[order], lines[order], np.arange(arr.shape[0], dtype=np.int64)[order], str(path))
+    rows = np.arange(arr.shape[0], dtype=np.int64)
+    if not np.all(arr[1:, 0] >= arr[:-1, 0]):  # frames go backwards: stable sort (a sorted file is kept as is)
+        order = np.argsort(arr[:, 0], kind="stable")
+        arr, lines, rows = arr[order], lines[order], rows[order]
+    return _table(arr, lines, rows, str(path))
 
 
 def mot_table(rows, kind: str = "result", name: str = "<array>") -> MotTable:
@@ -419,6 +423,24 @@ SPAN_FACTOR = 100
 SPAN_MIN = 10_000
 
 
+def check_mot_scan(scan: MotScan, last_frame: int | None = None, allow_empty: bool = True) -> None:
+    """The checks before tracking a scanned detection file, one rule for ``trackkit track``, ``batch``
+    and :func:`~trackkit.trackers.run.track_mot_stream`: no rows is an error unless ``allow_empty``; a
+    row beyond the sequence length ``last_frame`` (``seqinfo.ini`` ``seqLength``) is an error naming
+    the first such row's line (tracking would drop it silently; ``eval`` refuses it too, issue 17
+    case 9); then :func:`check_frame_span`."""
+    if not scan.rows:
+        if not allow_empty:
+            raise InputError("no detection rows (empty file); pass --allow-empty to track it anyway",
+                             path=str(scan.path))
+        return
+    if last_frame is not None and scan.frame_max > last_frame:
+        beyond = rows_beyond(scan, last_frame)
+        raise InputError(f"detection in frame {int(beyond.frames[0])} beyond the sequence length {last_frame} "
+                         "(seqinfo.ini seqLength)", path=str(scan.path), line=int(beyond.lines[0]), field="frame")
+    check_frame_span(scan, last_frame)
+
+
 def check_frame_span(scan: MotScan, last_frame: int | None = None) -> None:
     """Refuse a frame number far beyond the rest of a scanned MOT file (:func:`check_span`)."""
     if scan.rows:
@@ -590,10 +612,11 @@ def iter_frames(table: MotTable, first: int | None = None, last: int | None = No
         yield f, table.subset(slice(a, b)) if b > a else empty
 
 
-def iter_mot_detections(path: str | Path, first: int | None = None, last: int | None = None
-                        ) -> Iterator[tuple[int, Detections]]:
-    """``(frame, Detections)`` for every frame, empty frames included; ``index`` = file data row."""
-    scan = scan_mot(path, "det")
+def iter_mot_detections(path: str | Path, first: int | None = None, last: int | None = None,
+                        scan: MotScan | None = None) -> Iterator[tuple[int, Detections]]:
+    """``(frame, Detections)`` for every frame, empty frames included; ``index`` = file data row.
+    ``scan``: the file's :func:`scan_mot` when already taken (not scanned again)."""
+    scan = scan_mot(path, "det") if scan is None else scan
     lo, hi = scan.frame_range
     first = min(1, lo) if first is None else first
     last = hi if last is None else last

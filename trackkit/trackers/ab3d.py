@@ -43,6 +43,7 @@ from ..geometry.boxes3d import (
 from ..lifecycle import LifecycleConfig, TrackBank, _float_field
 from ..motion.kalman3d import BlockBox3DModel, Box3DModel, Box3DNoise
 from . import register_tracker
+from .base import ConfigChecked
 
 __all__ = ["AB3D", "AB3DConfig", "PerClassTracker3D", "Tracker3D", "affinity_pairs", "match_pairs"]
 
@@ -243,7 +244,7 @@ _EMPTY_TRACKS = Tracks(np.zeros(0, dtype=np.int64), np.zeros((0, 4)), np.zeros(0
                        velocities=np.zeros((0, 3)))
 
 
-class Tracker3D:
+class Tracker3D(ConfigChecked):
     """Shared frame loop of the 3D trackers: predict, associate (subclass), update, birth, report.
 
     After each :meth:`update`, ``born_ids`` / ``born_rows`` are the ids of the tracks started

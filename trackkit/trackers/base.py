@@ -9,7 +9,7 @@ import functools
 import math
 import re
 import warnings
-from dataclasses import fields, replace
+from dataclasses import MISSING, fields, is_dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -116,7 +116,8 @@ _UNIT_SETTING = re.compile(r"iou|_thresh$|_thresh_|momentum")
 def _check_setting(key: str, value: Any, current: Any) -> None:
     """Range rules of every tracker setting (issue 17 case 5): NaN is never a setting; counts (int
     settings: ages, hits) are >= 0; IoU / score thresholds and momenta whose default is in [0, 1] stay
-    in [0, 1]. Raises :class:`InputError` naming the setting."""
+    in [0, 1], except that a ``*_thresh`` threshold may be -inf / inf ("every score" / "none": the
+    LMOT paper preset's ``low_thresh=-inf``). Raises :class:`InputError` naming the setting."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         return
     if isinstance(value, float) and math.isnan(value):
@@ -124,8 +125,49 @@ def _check_setting(key: str, value: Any, current: Any) -> None:
     if isinstance(current, int) and not isinstance(current, bool) and isinstance(value, int) and value < 0:
         raise InputError(f"must be >= 0, got {value}", field=key)
     if (_UNIT_SETTING.search(key) and isinstance(current, (int, float)) and not isinstance(current, bool)
-            and 0.0 <= current <= 1.0 and not 0.0 <= value <= 1.0):
+            and 0.0 <= current <= 1.0 and not 0.0 <= value <= 1.0
+            and not (math.isinf(value) and "_thresh" in key)):
         raise InputError(f"must be in [0, 1], got {value:g}", field=key)
+
+
+def check_config(config: Any) -> None:
+    """The range rules of :func:`apply_overrides` (:func:`_check_setting`) for every field of a config
+    object, each field judged against its own default: a config built in Python
+    (``SORTConfig(max_age=-1)``) is refused as ``--set max_age=-1`` is. Raises :class:`InputError`
+    naming the config and the field. Not a dataclass (or None): nothing to check."""
+    if config is None or not is_dataclass(config) or isinstance(config, type):
+        return
+    for f in fields(config):
+        if f.default is not MISSING:
+            default = f.default
+        elif f.default_factory is not MISSING:
+            default = f.default_factory()
+        else:
+            continue
+        try:
+            _check_setting(f.name, getattr(config, f.name), default)
+        except InputError as exc:
+            raise InputError(f"{exc.message} (in {type(config).__name__})", field=f.name) from None
+
+
+class ConfigChecked:
+    """Base of the tracker bases (2D :class:`BoxTracker`, 3D ``Tracker3D``): once a tracker's
+    ``__init__`` has run, its ``config`` is range-checked (:func:`check_config`), so every tracker,
+    whichever way its config was made, obeys the rules of ``--set`` (issue 17 case 5)."""
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        init = cls.__dict__.get("__init__")
+        if init is None or getattr(init, "_checks_config", False):
+            return
+
+        @functools.wraps(init)
+        def __init__(self, *args: Any, **kw: Any) -> None:
+            init(self, *args, **kw)
+            check_config(getattr(self, "config", None))
+
+        __init__._checks_config = True  # type: ignore[attr-defined]
+        cls.__init__ = __init__  # type: ignore[method-assign]
 
 
 def _literal(text: str) -> Any:
@@ -143,7 +185,7 @@ def _literal(text: str) -> Any:
     return text
 
 
-class BoxTracker:
+class BoxTracker(ConfigChecked):
     """Base of the 2D trackers: owns the bank and the frame counter, delegates one frame to ``_step``."""
 
     #: keep covariances compact in the track bank (False for trackers that warp the states)

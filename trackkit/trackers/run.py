@@ -10,11 +10,10 @@ import numpy as np
 from .._atomic import atomic_write
 from .._progress import progress_bar
 from ..core import Detections, Tracks
-from ..errors import InputError
 from ..io.mot import (
     MotScan,
     MotTable,
-    check_frame_span,
+    check_mot_scan,
     empty_table,
     fill_frames,
     format_mot_rows,
@@ -61,19 +60,20 @@ class TrackRun:
 
 def track_mot_stream(tracker, det_path: str | Path, out_path: str | Path | None = None,
                      progress: bool | None = None, last_frame: int | None = None,
-                     on_frame: Callable[[int, Tracks], None] | None = None) -> TrackRun:
+                     on_frame: Callable[[int, Tracks], None] | None = None,
+                     scan: MotScan | None = None) -> TrackRun:
     """:func:`track_mot_file` in memory bounded by the number of frames (issue 17).
 
     One validating pass (:func:`~trackkit.io.mot.scan_mot`: every input error, with file:line, before
     any output), then the detections are streamed frame by frame (:func:`~trackkit.io.mot.iter_mot_frames`;
     a file whose frame numbers go backwards is read whole instead) and each frame's result rows are
-    written as they are tracked. ``on_frame(frame, tracks)`` sees every frame's output.
+    written as they are tracked. ``on_frame(frame, tracks)`` sees every frame's output. ``scan``: the
+    file's :func:`~trackkit.io.mot.scan_mot` when the caller already took it (and checked it with
+    :func:`~trackkit.io.mot.check_mot_scan`); the file is then not scanned again.
     """
-    scan = scan_mot(det_path, "det")
-    if last_frame is not None and scan.rows and scan.frame_max > last_frame:
-        raise InputError(f"detection in frame {scan.frame_max} beyond the sequence length {last_frame} "
-                         "(seqinfo.ini seqLength)", path=str(scan.path), line=scan.frame_max_line, field="frame")
-    check_frame_span(scan, last_frame)
+    if scan is None:
+        scan = scan_mot(det_path, "det")
+        check_mot_scan(scan, last_frame)
     tracker.reset()
     lo, hi = scan.frame_range
     first, last = min(1, lo), (hi if last_frame is None else last_frame)
