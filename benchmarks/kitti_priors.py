@@ -40,7 +40,6 @@ time, and keeps the best of each (``ratio`` = pctrack fps / lmot3d fps).
 from __future__ import annotations
 
 import argparse
-import contextlib
 import dataclasses
 import sys
 import tempfile
@@ -197,44 +196,22 @@ def run_one(root: Path, seqs, classes, tables, streams, make, out_dir: Path):
 
 
 def evaluate(root: Path, pred: Path, seqs, classes, fixed_means: bool = False) -> dict:
-    """The METRICS per class; ``fixed_means`` adds ``sAMOTA_fixed_means`` (diagnostic, see
-    :func:`_fixed_means`)."""
-    def run():
+    """The METRICS per class; ``fixed_means`` adds ``sAMOTA_fixed_means``: the evaluator with each
+    track's mean score computed once (``KittiConfig(track_means="exact")``) instead of AB3DMOT's
+    per-pass recomputation, whose ulp drift can drop a long track at its own threshold (quirk 7 of
+    :mod:`trackkit.eval.kitti`). A diagnostic, reported beside sAMOTA, never instead of it."""
+    def run(means: str):
         return evaluate_kitti(root / "label", pred, classes=",".join(classes), seqs=seqs,
-                              config=KittiConfig(similarity="iou3d", threshold=0.25), per_sequence=False)
+                              config=KittiConfig(similarity="iou3d", threshold=0.25, track_means=means),
+                              per_sequence=False)
 
-    res = run()
+    res = run("ab3dmot")
     out = {c: {k: res["combined"][c].get(_KEYS.get(k, k)) for k in METRICS} for c in classes}
     if fixed_means:
-        with _fixed_means():
-            fixed = run()
+        fixed = run("exact")
         for c in classes:
             out[c]["sAMOTA_fixed_means"] = fixed["combined"][c]["sAMOTA"]
     return out
-
-
-@contextlib.contextmanager
-def _fixed_means():
-    """Diagnostic only: the evaluator with each track's mean score computed once, not recomputed (and
-    drifting by a few ulps) in every pass. AB3DMOT's evaluator, which :mod:`trackkit.eval.kitti`
-    reproduces on purpose (its quirk 7), recomputes the means; since every recall threshold *is* some
-    track's mean, a long track whose mean drifts below its own value is dropped at its own threshold,
-    and the recall points it spans score 0 (on PointRCNN Pedestrian a 100-row track spans 3-4 points,
-    10 sAMOTA). Reported beside sAMOTA, never instead of it."""
-    import trackkit.eval.kitti as ek
-
-    orig = ek._track_scores
-
-    def once(seq, state):
-        if seq.name not in state:
-            state[seq.name] = {t: sum(v) / float(len(v)) for t, v in seq.tr_track_rows.items()}
-        return state[seq.name]
-
-    ek._track_scores = once
-    try:
-        yield
-    finally:
-        ek._track_scores = orig
 
 
 def fps_check(tables, seqs, c, streams, detector, repeats: int, heads=None) -> dict:

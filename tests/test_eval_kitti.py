@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from trackkit.errors import InputError
 from trackkit.eval.kitti import KittiConfig, evaluate_kitti, recall_thresholds
 
 # AB3DMOT's evaluator on reference/ab3dmot_train (../shared/data/README.md)
@@ -114,3 +115,50 @@ def test_valid_flag_is_sticky_across_passes():
     assert (only_high.tp, only_high.fp) == (1, 0)  # track 2 alone is matched -> flagged valid
     again = kitti._run_pass([seq], valid, cfg, -np.inf, state)
     assert (again.tp, again.fp) == (1, 1)         # same input as the first pass, now an FP
+
+
+def test_exact_track_means_remove_the_drift(tmp_path):
+    """Quirk 7: the mean of 20 rows of 2.3 drifts below its first-pass value (the recall threshold)
+    when recomputed, so AB3DMOT's evaluator drops the only track at its own threshold and every
+    recall point scores 0; ``track_means="exact"`` keeps it (a perfect tracker, sAMOTA 100)."""
+    m1 = sum([2.3] * 20) / 20
+    assert sum([m1] * 20) / 20 < m1  # the drift this test is about
+    gt = [(f, 1, "Car", 0, 0, B2, CAR) for f in range(20)]
+    pred = [(f, 10, "Car", 0, 0, B2, CAR, 2.3) for f in range(20)]
+    drift = _eval(gt, pred, tmp_path)
+    exact = _eval(gt, pred, tmp_path, track_means="exact")
+    m0 = sum([1.1] * 20) / 20
+    assert sum([m0] * 20) / 20 == m0  # no drift
+    steady = _eval(gt, [(f, 10, "Car", 0, 0, B2, CAR, 1.1) for f in range(20)], tmp_path)
+    assert drift["sAMOTA"] == pytest.approx(0.0)
+    assert steady["sAMOTA"] > 40.0
+    assert exact["sAMOTA"] == pytest.approx(steady["sAMOTA"])
+    assert exact["MOTA"] == pytest.approx(100.0)
+    assert _eval(gt, [r[:7] + (1.1,) for r in pred], tmp_path, track_means="exact")["sAMOTA"] == steady["sAMOTA"]
+    with pytest.raises(InputError, match="track_means"):
+        KittiConfig(track_means="mean")
+
+
+def test_cli_exact_means(tmp_path):
+    from trackkit.cli import main
+
+    rows_gt = [f"{f} 1 Car 0 0 0 {' '.join(map(str, B2))} 1.5 1.6 4 0 1.5 10 0\n" for f in range(20)]
+    rows_pr = [f"{f} 10 Car 0 0 0 {' '.join(map(str, B2))} 1.5 1.6 4 0 1.5 10 0 2.3\n" for f in range(20)]
+    (tmp_path / "gt").mkdir()
+    (tmp_path / "pr").mkdir()
+    (tmp_path / "gt" / "0000.txt").write_text("".join(rows_gt))
+    (tmp_path / "pr" / "0000.txt").write_text("".join(rows_pr))
+    out = {}
+    for flag in ([], ["--exact-means"]):
+        js = tmp_path / f"out{len(flag)}.json"
+        assert main(["eval", "--format", "kitti", "--gt", str(tmp_path / "gt"), "--pred", str(tmp_path / "pr"),
+                     "--classes", "Car", "--quiet", "--json", str(js), *flag]) == 0
+        out[len(flag)] = js.read_text()
+    import json
+
+    def samota(text):
+        d = json.loads(text)
+        return d["combined"]["Car"]["sAMOTA"] if "combined" in d else d["Car"]["sAMOTA"]
+
+    assert samota(out[0]) == pytest.approx(0.0)
+    assert samota(out[1]) > 40.0

@@ -311,3 +311,40 @@ def test_pair_logits_equal_head_on_features(mode):
                                    rtol=0, atol=1e-12)
         np.testing.assert_allclose(pair_logits(rows, cols, without, h), h.logits(pair_features(rows, cols, no_prior)),
                                    rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("mode", ["unified", "motion", "appearance"])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_box_pair_logits_equal_pair_logits_bitwise(mode, seed):
+    """The tracker's per-frame logits from (., 7) boxes are :func:`pair_logits` of the PairInputs built
+    from the same boxes, bit for bit (default and random heads; some detections without a prior velocity)."""
+    from trackkit.association.prior import (
+        FEATURES,
+        AssociationHead,
+        PairInputs,
+        box_pair_logits,
+        default_head,
+        pair_logits,
+    )
+
+    rng = np.random.default_rng(seed)
+    t, n, k = 6, 8, 20
+    tracks = np.column_stack([rng.normal(0, 5, (t, 3)), rng.uniform(0.5, 4, (t, 3)), rng.uniform(-3, 3, t)])
+    dets = np.column_stack([rng.normal(0, 5, (n, 3)), rng.uniform(0.5, 4, (n, 3)), rng.uniform(-3, 3, n)])
+    rows, cols = rng.integers(0, t, k), rng.integers(0, n, k)
+    giou = rng.uniform(-1, 1, k)
+    tvel, dvel = rng.normal(size=(t, 2)), rng.normal(size=(n, 2))
+    dvel[rng.random(n) < 0.4] = np.nan
+    tpid, dpid = rng.integers(-1, 3, t).astype(np.float64), rng.integers(-1, 3, n)
+    psim, ponly, sc = rng.random(n), (rng.random(n) < 0.3).astype(np.float64), rng.normal(size=n)
+    g = [0, 2]
+    inp = PairInputs(tracks[:, g], tvel, tracks[:, 3:6], tracks[:, 6], tpid, dets[:, g], dvel, dets[:, 3:6],
+                     dets[:, 6], dpid, psim, ponly, sc, giou)
+    fitted = AssociationHead(np.where(rng.random(len(FEATURES)) < 0.3, 0.0, rng.normal(size=len(FEATURES))),
+                             0.3, mode, 1.5)
+    for head in (default_head(mode), fitted):
+        ref = pair_logits(rows, cols, inp, head)
+        got = box_pair_logits(rows, cols, tracks, dets, giou, head, "camera", track_vel=tvel, det_vel=dvel,
+                              track_prior_id=tpid, det_prior_id=dpid, det_prior_sim=psim, det_prior_only=ponly,
+                              det_scores=sc)
+        assert np.array_equal(got, ref)

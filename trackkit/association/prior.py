@@ -42,7 +42,7 @@ from .._atomic import atomic_write
 from ..errors import InputError
 
 __all__ = ["APPEARANCE_FEATURES", "FEATURES", "MODES", "MOTION_FEATURES", "RBF_CENTRES", "AssociationHead",
-           "PairInputs", "aligned_giou_pairs", "default_head", "fit_head", "pair_features", "pair_logits",
+           "PairInputs", "aligned_giou_pairs", "box_pair_logits", "default_head", "fit_head", "pair_features", "pair_logits",
            "row_softmax"]
 
 MODES = ("motion", "appearance", "unified")
@@ -212,6 +212,69 @@ def pair_logits(rows: np.ndarray, cols: np.ndarray, inp: PairInputs, head: Assoc
         term = v @ coef[col] if isinstance(col, slice) else coef[col] * v
         out = head.intercept + term if out is None else out + term  # intercept first: the order of a running sum
     return np.full(len(rows), head.intercept) if out is None else out
+
+
+def box_pair_logits(rows: np.ndarray, cols: np.ndarray, tracks: np.ndarray, dets: np.ndarray, giou: np.ndarray | None,
+                    head: AssociationHead, frame: str = "camera", *, track_vel: np.ndarray | None = None,
+                    det_vel: np.ndarray | None = None, track_prior_id: np.ndarray | None = None,
+                    det_prior_id: np.ndarray | None = None, det_prior_sim: np.ndarray | None = None,
+                    det_prior_only: np.ndarray | None = None, det_scores: np.ndarray | None = None) -> np.ndarray:
+    """:func:`pair_logits` of the :class:`PairInputs` built from ``(., 7)`` boxes (predicted ``tracks``,
+    ``dets``; ground plane of ``frame``), bit for bit, with fewer NumPy calls: one row gather per side
+    and one difference give the centre offset and the yaw difference, velocities without a prior
+    (NaN rows of ``det_vel``) are zeroed by one ``where`` instead of masked gathers, and the terms of
+    zero coefficients are not computed (adding ``0 * v`` leaves the running sum's bits unchanged).
+    The tracker's per-frame path (PC-Track); no embeddings (their terms need :func:`pair_logits`)."""
+    k = len(rows)
+    c = head.coef.tolist()
+    out = head.intercept
+    if k == 0:
+        return np.zeros(0)
+    a0, a1 = (0, 2) if frame == "camera" else (0, 1)
+    t = tracks.take(rows, axis=0)
+    d = dets.take(cols, axis=0)
+    diff = d - t
+    nr = len(RBF_CENTRES)
+    if any(c[:1 + nr]):
+        dist = np.sqrt(diff[:, a0] ** 2 + diff[:, a1] ** 2)
+        if head.motion_scale != 1.0:  # x / 1.0 is x
+            dist = dist / head.motion_scale
+        if c[0]:
+            out = out + c[0] * dist
+        if any(c[1:1 + nr]):
+            out = out + np.exp(-2.0 * (dist[:, None] - _RBF[None, :]) ** 2) @ head.coef[1:1 + nr]
+    o = 1 + nr
+    if c[o] and giou is not None:
+        out = out + c[o] * giou
+    if (c[o + 1] or c[o + 2]) and det_vel is not None and track_vel is not None:
+        dv = det_vel.take(cols, axis=0)
+        has_v = dv[:, 0] == dv[:, 0]  # not NaN
+        if np.count_nonzero(has_v):
+            dd = dv - track_vel.take(rows, axis=0)
+            if c[o + 1]:
+                out = out + c[o + 1] * np.where(has_v, np.sqrt(dd[:, 0] ** 2 + dd[:, 1] ** 2), 0.0)
+            if c[o + 2]:
+                out = out + c[o + 2] * has_v
+    a = len(MOTION_FEATURES)
+    if c[a + 2]:
+        out = out + c[a + 2] * np.add.reduce(np.abs(np.log(np.maximum(d[:, 3:6], 1e-6) / np.maximum(t[:, 3:6], 1e-6))),
+                                             axis=1)  # .sum(axis=1)'s values without the method's wrapper
+    if c[a + 3]:
+        out = out + c[a + 3] * (1.0 - np.abs(np.cos(diff[:, 6])))
+    if (c[a + 4] or c[a + 5]) and det_prior_id is not None and track_prior_id is not None:
+        tp, dp = track_prior_id.take(rows), det_prior_id.take(cols)
+        both = (tp >= 0) & (dp >= 0)
+        if c[a + 4]:
+            out = out + c[a + 4] * (both & (tp == dp))
+        if c[a + 5]:
+            out = out + c[a + 5] * (both & (tp != dp))
+    if c[a + 6] and det_prior_sim is not None:
+        out = out + c[a + 6] * det_prior_sim.take(cols)
+    if c[a + 7] and det_prior_only is not None:
+        out = out + c[a + 7] * det_prior_only.take(cols)
+    if c[a + 8] and det_scores is not None:
+        out = out + c[a + 8] * np.tanh(det_scores.take(cols) / 4.0)
+    return np.full(k, out) if isinstance(out, float) else out
 
 
 @dataclass

@@ -49,6 +49,9 @@ def register(sub) -> None:
     p.add_argument("--iou2d", type=number(float, 0, 1, lo_open=True), default=None,
                    help="KITTI: evaluate 2D boxes at this IoU (e.g. 0.5) instead of 3D")
     p.add_argument("--bev", type=number(float, 0, 1, lo_open=True), default=None, help="KITTI: evaluate BEV IoU at this threshold")
+    p.add_argument("--exact-means", action="store_true",
+                   help="KITTI: each track's mean score computed once, not recomputed per pass as AB3DMOT "
+                        "(whose ulp drift can drop a track at its own threshold; default: AB3DMOT's)")
     p.add_argument("--score-first", action="store_true",
                    help="sot: also score each tracklet's first (initialisation) frame; default skipped, "
                         "as trackkit.sot.run.evaluate_runs and benchmarks/kitti_sot.py")
@@ -120,6 +123,8 @@ def _run_kitti(args) -> dict:
         cfg = KittiConfig(similarity="bev", threshold=args.bev)
     else:
         cfg = KittiConfig(similarity="iou3d", threshold=args.iou3d)
+    if getattr(args, "exact_means", False):
+        cfg.track_means = "exact"
     gt, pred = Path(args.gt), Path(args.pred)
     if gt.is_file() and not pred.is_file():
         raise InputError("file mode: --pred must be a result file when --gt is a file", path=pred)

@@ -35,6 +35,12 @@ Quirks of AB3DMOT's evaluator reproduced on purpose (so numbers match its publis
    that appearance is ignored.
 5. The first recall point (recall 0) is dropped; a best MOTA <= 0 keeps every track.
 6. DontCare regions are tested with the 2D box also in 3D evaluation (KITTI has no 3D DontCare).
+7. Each track's mean score is recomputed in every pass from the previous pass's means
+   (``sum([m] * n) / n``), so it drifts by a few ulps per pass. Every recall threshold *is* some
+   track's mean, so a long track whose mean drifts below its own value is dropped at its own
+   threshold and the recall points it spans score 0 (several sAMOTA points on PointRCNN
+   Pedestrian / Cyclist). ``KittiConfig(track_means="exact")`` (``trackkit eval --format kitti
+   --exact-means``) computes each mean once instead: a stable diagnostic, not AB3DMOT's number.
 
 Deliberate differences: the sequence length is the last frame of gt *or* predictions (AB3DMOT
 reads it from a seqmap and silently skips predictions past the end); Hungarian ties are broken
@@ -67,8 +73,11 @@ class KittiConfig:
     max_occlusion: int = 2
     min_height: float = 25.0
     recall_points: int = NUM_RECALL_POINTS
+    track_means: str = "ab3dmot"         # "ab3dmot" (quirk 7: recomputed, drifting) | "exact" (computed once)
 
     def __post_init__(self) -> None:
+        if self.track_means not in ("ab3dmot", "exact"):
+            raise InputError(f"track_means must be ab3dmot or exact, got {self.track_means!r}", field="track_means")
         if self.similarity not in ("iou3d", "iou2d", "bev"):
             raise InputError(f"similarity must be iou3d, iou2d or bev, got {self.similarity!r}", field="similarity")
         if self.threshold is not None and not (0.0 < float(self.threshold) <= 1.0):
@@ -262,11 +271,14 @@ class PassResult:
                     "MT": self.mt, "PT": self.pt, "ML": self.ml}
 
 
-def _track_scores(seq: _Seq, state: dict) -> dict[int, float]:
+def _track_scores(seq: _Seq, state: dict, means: str = "ab3dmot") -> dict[int, float]:
     """Each track's mean score *as AB3DMOT recomputes it in every pass* (quirk 7): the first pass
     averages the raw scores and overwrites every row with the mean; later passes average those
-    overwritten rows again, so ``sum([m] * n) / n`` drifts from ``m`` by a few ulps per pass."""
+    overwritten rows again, so ``sum([m] * n) / n`` drifts from ``m`` by a few ulps per pass.
+    ``means="exact"``: the first pass's means, kept for every pass (no drift)."""
     prev = state.get(seq.name)
+    if prev is not None and means == "exact":
+        return prev
     if prev is None:
         cur = {t: sum(v) / float(len(v)) for t, v in seq.tr_track_rows.items()}
     else:
@@ -285,7 +297,7 @@ def _run_pass(seqs: Sequence[_Seq], valid: np.ndarray, cfg: KittiConfig, thresho
     mt = pt = ml = 0
     for seq in seqs:
         fl = seq.flat
-        cur = _track_scores(seq, state)
+        cur = _track_scores(seq, state, cfg.track_means)
         track_score = np.array([cur[t] for t in fl["tracks"].tolist()])
         keep = ~(track_score[fl["p_track"]] < threshold)
         g_start, p_start = fl["g_start"], fl["p_start"]

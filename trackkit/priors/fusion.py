@@ -193,6 +193,16 @@ class AgreementHistory:
     def reset(self) -> None:
         self.__init__()
 
+    def reserve(self, max_id: int) -> None:
+        """Grow the dense store to hold ids ``0 .. max_id`` now (e.g. a stream's largest id) rather than
+        while tracking; counts are unchanged."""
+        n = min(int(max_id) + 1, self.DENSE_MAX)
+        if n > len(self._dense):
+            grown = np.zeros(n, dtype=np.int64)
+            grown[:len(self._dense)] = self._dense
+            self._dense = grown
+            self._fac = None
+
     @property
     def ids(self) -> np.ndarray:
         """Sorted ids with at least one hit."""
@@ -240,7 +250,7 @@ class AgreementHistory:
         ids = np.asarray(ids, dtype=np.int64)
         if len(ids) == 0:
             return
-        if np.count_nonzero(ids.astype(np.uint64) < min(len(self._dense), self.DENSE_MAX)) == len(ids):  # no growth
+        if np.count_nonzero(ids.view(np.uint64) < min(len(self._dense), self.DENSE_MAX)) == len(ids):  # no growth
             self._dense[ids] += 1  # buffered: a repeated id counts once
             if self._fac is not None:
                 self._fac[ids + 1] = 1.0 - np.exp(-self._dense[ids] / self._fac_tau)
@@ -348,6 +358,12 @@ def _pair_sim(d2: np.ndarray, s2: np.ndarray, dcls: np.ndarray, pcls: np.ndarray
     return sim
 
 
+@lru_cache(maxsize=32)
+def _class_factors(mismatch: float) -> np.ndarray:
+    """``[class_mismatch, 1.0]``: the class factor indexed by ``class equal`` (a take, not a ``where``)."""
+    return np.array([mismatch, 1.0])
+
+
 def _pair_sim_log(d2: np.ndarray, s2: np.ndarray, dcls: np.ndarray, pcls: np.ndarray, dlog: np.ndarray,
                   plog: np.ndarray, cfg: PriorFusionConfig) -> np.ndarray:
     """:func:`_pair_sim` of ``K`` pairs from log sizes already taken: ``dlog``, ``plog`` ``(K, 3)`` (the
@@ -355,10 +371,10 @@ def _pair_sim_log(d2: np.ndarray, s2: np.ndarray, dcls: np.ndarray, pcls: np.nda
     ``s2`` when ``det_sigma >= 1e-6``: every ``s2`` includes ``det_sigma^2``)."""
     sim = np.exp(-0.5 * d2 / (s2 if cfg.det_sigma >= 1e-6 else np.maximum(s2, 1e-12)))  # s2 >= det_sigma^2
     if cfg.class_mismatch != 1.0:
-        sim *= np.where(dcls == pcls, 1.0, cfg.class_mismatch)
+        sim *= _class_factors(cfg.class_mismatch).take((dcls == pcls).view(np.int8))  # where(==, 1, mismatch)
     x = np.abs(dlog - plog)
     logr = x[:, 0] + x[:, 1] + x[:, 2]  # explicit left-to-right sum, as _pair_sim
-    sim *= np.exp(-logr / cfg.size_scale)
+    sim *= np.exp(-logr if cfg.size_scale == 1.0 else -logr / cfg.size_scale)  # x / 1.0 is x
     return sim
 
 
@@ -498,7 +514,8 @@ def _with_evidence(scores: np.ndarray, sim: np.ndarray, rel: np.ndarray, space: 
     ``sim * max(0, logit(rho))`` (independent evidence adds in log-odds; a prior no better than
     chance, ``rho <= 1/2``, adds nothing, so a confirmed detection never scores lower than alone).
     ``space``: ``"logit"`` (scores are log-odds, e.g. PointRCNN) or ``"probability"`` (``[0, 1]``)."""
-    rho = np.clip(rel, 0.5, 1.0 - 1e-9)  # <= 1/2 adds nothing; a reliability of 1 is not infinite evidence
+    # <= 1/2 adds nothing; a reliability of 1 is not infinite evidence (np.clip's values, without its wrapper)
+    rho = np.minimum(np.maximum(rel, 0.5), 1.0 - 1e-9)
     ev = sim * np.log(rho / (1.0 - rho))
     if space == "logit":
         return scores + ev
@@ -535,9 +552,10 @@ def fuse_priors(dets: Detections, priors: ObjectList | None, cfg: PriorFusionCon
         floor = min(cfg.gate, cfg.explain) if cfg.candidates else cfg.gate
         a, b = ground_axes(cfg.frame)
         da, db_ = d[:, a], d[:, b]
-        dx = da[:, None] - p[:, a]
-        dz = db_[:, None] - p[:, b]
-        d2 = dx * dx + dz * dz
+        gp = slice(a, b + 1, b - a)  # the ground-plane columns (a < b) as a view
+        dxz = d[:, None, gp] - p[None, :, gp]
+        dxz *= dxz
+        d2 = np.add.reduce(dxz, axis=2)  # dx * dx + dz * dz (one addition per element: the same bits)
         sdet2 = (cfg.det_sigma + cfg.det_sigma_rel * np.hypot(da, db_)) ** 2  # _det_sigma(d, cfg) ** 2
         s2 = sdet2[:, None] + t[_T_SP]
         # flat indices (row-major, as nonzero) and 1D takes: cheaper than 2D fancy indexing at these sizes
@@ -547,11 +565,11 @@ def fuse_priors(dets: Detections, priors: ObjectList | None, cfg: PriorFusionCon
             k = (d2 <= _gate_factor(floor) * (s2 if cfg.det_sigma >= 1e-6 else np.maximum(s2, 1e-12))
                  ).ravel().nonzero()[0]
         if len(k):
-            gr = k // m
-            gc = k - gr * m
+            gr, gc = np.divmod(k, m)
             gd2 = d2.take(k)
             logd = np.log(np.maximum(d[:, 3:6], 1e-6))
-            gs = _pair_sim_log(gd2, s2.take(k), dc[gr], priors.classes[gc], logd[gr], t[_T_LOG].T[gc], cfg)
+            gs = _pair_sim_log(gd2, s2.take(k), dc.take(gr), priors.classes.take(gc), logd.take(gr, axis=0),
+                               t[_T_LOG].T.take(gc, axis=0), cfg)
 
             def block(rows, cols):  # exact dense similarity of a block (JV on conflicting pairs)
                 ix = np.ix_(rows, cols)
@@ -579,15 +597,17 @@ def fuse_priors(dets: Detections, priors: ObjectList | None, cfg: PriorFusionCon
         else:  # no conflicts: the chosen pairs are gated pairs, their similarity is already known
             s, d2rc = gs[sel], gd2[sel]
         # w = w_p / (w_d + w_p), w_d = alpha / sigma_det^2, w_p = beta sim h / (kappa max(sigma, floor)^2)
-        var_p = t[_T_VARP][c]
-        wp = cfg.beta * s / var_p if kappa == 1.0 else cfg.beta * s / (var_p * kappa)
+        var_p = t[_T_VARP].take(c)
+        bs = s if cfg.beta == 1.0 else cfg.beta * s  # 1.0 * s is s
+        wp = bs / var_p if kappa == 1.0 else bs / (var_p * kappa)
         if priors.age and not cfg.fuse_stale:
             wp = wp * 0.0
         if agree is not None:
-            wp = wp * agree[c]
-        w = wp / (cfg.alpha / sdet2[r] + wp)
-        db = d[r]
-        step = p[c] - db
+            wp = wp * agree.take(c)
+        sdet2r = sdet2.take(r)
+        w = wp / (cfg.alpha / sdet2r + wp)
+        db = d.take(r, axis=0)
+        step = p.take(c, axis=0) - db
         step[:, 6] = (step[:, 6] + _HALF_PI) % np.pi - _HALF_PI  # yaw difference on the axis: boxes are pi-symmetric
         fused = db + w[:, None] * step
         fused[:, 6] = _wrap(fused[:, 6])
@@ -599,11 +619,11 @@ def fuse_priors(dets: Detections, priors: ObjectList | None, cfg: PriorFusionCon
             if cfg.score_boost:
                 scores[r] += cfg.score_boost * s
             if cfg.score_evidence != "none":
-                scores[r] = _with_evidence(scores[r], s, rel[c], cfg.score_evidence)
+                scores[r] = _with_evidence(scores.take(r), s, rel.take(c), cfg.score_evidence)
         if history is not None:
-            history.add(priors.ids[c])
+            history.add(priors.ids.take(c))
             if cfg.calibrate:
-                history.add_residuals(np.minimum(d2rc / (2.0 * (sdet2[r] + var_p)), cfg.calib_clip), cfg.calib_decay)
+                history.add_residuals(np.minimum(d2rc / (2.0 * (sdet2r + var_p)), cfg.calib_clip), cfg.calib_decay)
     cand = None
     if cfg.candidates:
         keep = rel >= cfg.min_reliability
@@ -623,25 +643,24 @@ def fuse_priors(dets: Detections, priors: ObjectList | None, cfg: PriorFusionCon
     agree_all = np.ones(m) if agree is None else agree
     kk = 0 if cand is None else len(cand)
     source = np.zeros(n + kk, dtype=np.int8)  # SOURCE_DETECTION
-    p_idx = _filled(n + kk, -1, np.int64)
-    pids = _filled(n + kk, -1, np.int64)
+    ints = _filled((2, n + kk), -1, np.int64)  # one allocation each for the int and float rows
+    p_idx, pids = ints[0], ints[1]
     vel = _filled((n + kk, 2), np.nan, np.float64)
-    simil = np.zeros(n + kk)
-    reli = np.zeros(n + kk)
-    agr = np.zeros(n + kk)
+    floats = np.zeros((3, n + kk))
+    simil, reli, agr = floats[0], floats[1], floats[2]
     if r is not None:
         source[r] = SOURCE_BOTH
         p_idx[r] = c
-        pids[r] = priors.ids[c]
-        vel[r] = priors.velocities[c]
+        pids[r] = priors.ids.take(c)
+        vel[r] = priors.velocities.take(c, axis=0)
         simil[r] = s
-        reli[r] = rel[c]
-        agr[r] = agree_all[c]
+        reli[r] = rel.take(c)
+        agr[r] = agree_all.take(c)
     else:
         boxes, scores = d, dets.scores
     if cand is None:
         out = _new_detections(dets.boxes, scores, dets.classes, dets.embeddings, boxes, dets.index, dets.has_2d)
-        return _fused(out, source, np.arange(n, dtype=np.int64), p_idx, pids, simil, reli, vel, agr)
+        return _fused(out, source, _unpaired(n)[1], p_idx, pids, simil, reli, vel, agr)  # det_row: shared arange
     source[n:] = SOURCE_PRIOR
     p_idx[n:] = cand
     pids[n:] = priors.ids[cand]

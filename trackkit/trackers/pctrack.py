@@ -45,9 +45,9 @@ from ..association.prior import (
     AssociationHead,
     PairInputs,
     aligned_giou_pairs,
+    box_pair_logits,
     default_head,
     pair_features,
-    pair_logits,
     row_softmax,
 )
 from ..core import Detections, Tracks
@@ -227,6 +227,8 @@ class PCTrack(LMOT3D):
         self.stream = stream
         self._tables = None if stream is None else stream_tables(stream, self.config.fusion)
         self._tables_cfg = self.config.fusion
+        if stream is not None and stream.n_objects:  # the agreement history's store sized once, not while tracking
+            self.history.reserve(max(int(lst.ids.max()) for lst in stream if len(lst)))
 
     def _prior_at(self, t: int) -> tuple[ObjectList | None, np.ndarray | None]:
         """``stream.at(t)`` and its prior table when precomputed (the list is used at its own stamp)."""
@@ -234,12 +236,12 @@ class PCTrack(LMOT3D):
         if k < 0:
             return None, None
         lst = self.stream[k]
-        prior = lst.propagate(t, self.config.sigma_growth)
-        if prior is not lst:
-            return prior, None
+        sg = self.config.sigma_growth
+        if lst.stamp != t or (sg is not None and float(sg) != lst.sigma_growth):  # ObjectList.propagate's no-op test
+            return lst.propagate(t, sg), None
         if self._tables_cfg is not self.config.fusion:  # the fusion config was replaced after set_priors
             self.set_priors(self.stream)
-        return prior, self._tables[k]
+        return lst, self._tables[k]
 
     @property
     def head(self) -> AssociationHead:
@@ -307,29 +309,28 @@ class PCTrack(LMOT3D):
                 giou = giou3d_pairs(predicted, dets.boxes3d, i, j, cfg.frame)
             else:
                 giou = aligned_giou_pairs(predicted, dets.boxes3d, i, j, cfg.frame)
-        a, b = ground_axes(cfg.frame)
-        gp = slice(a, b + 1, b - a)  # the ground-plane columns as a view (a < b), not a fancy-index copy
         prior_only = fused.source == SOURCE_PRIOR
-        if np.count_nonzero(fused.source):  # some detection has a prior: its velocity, id, similarity
-            vel = det_vel = None
-            if on[_DVEL] or on[_DVEL + 1]:
-                vel = self.model.velocities(self.bank.x)[:, gp]
-                # a prior's velocity is used only once its source id has a record of agreeing with detections
-                det_vel = np.where((fused.agreement >= 0.5)[:, None], fused.velocities, np.nan)
-            inp = PairInputs(predicted[:, gp], vel, predicted[:, 3:6], predicted[:, 6], self.bank.prior_id,
-                             dets.boxes3d[:, gp], det_vel, dets.boxes3d[:, 3:6], dets.boxes3d[:, 6],
-                             fused.prior_ids, fused.similarity * (fused.source == 2) if on[_PSIM] else None,
-                             prior_only.astype(np.float64) if on[_PSIM + 1] else None, dets.scores, giou)
-        else:  # no detection has a prior: the prior features are 0 (PairInputs' None)
-            inp = PairInputs(predicted[:, gp], None, predicted[:, 3:6], predicted[:, 6], None,
-                             dets.boxes3d[:, gp], None, dets.boxes3d[:, 3:6], dets.boxes3d[:, 6],
-                             None, None, None, dets.scores, giou)
         if record:
+            a, b = ground_axes(cfg.frame)
+            gp = slice(a, b + 1, b - a)  # the ground-plane columns as a view (a < b), not a fancy-index copy
+            inp = self._pair_inputs(fused, dets, predicted, giou, gp, prior_only)
             feats = pair_features(i, j, inp, head.motion_scale)
             self.recorder(feats, self.bank.ids[i], j, fused)
             logit = head.logits(feats)
-        else:
-            logit = pair_logits(i, j, inp, head, on)
+        elif np.count_nonzero(fused.source):  # some detection has a prior: its velocity, id, similarity
+            vel = det_vel = None
+            if on[_DVEL] or on[_DVEL + 1]:
+                a, b = ground_axes(cfg.frame)
+                vel = self.model.velocities(self.bank.x)[:, a:b + 1:b - a]
+                # a prior's velocity is used only once its source id has a record of agreeing with detections
+                det_vel = np.where((fused.agreement >= 0.5)[:, None], fused.velocities, np.nan)
+            logit = box_pair_logits(i, j, predicted, dets.boxes3d, giou, head, cfg.frame, track_vel=vel,
+                                    det_vel=det_vel, track_prior_id=self.bank.prior_id, det_prior_id=fused.prior_ids,
+                                    det_prior_sim=fused.similarity * (fused.source == 2) if on[_PSIM] else None,
+                                    det_prior_only=prior_only.astype(np.float64) if on[_PSIM + 1] else None,
+                                    det_scores=dets.scores)
+        else:  # no detection has a prior: the prior features are 0
+            logit = box_pair_logits(i, j, predicted, dets.boxes3d, giou, head, cfg.frame, det_scores=dets.scores)
         prob = row_softmax(logit, j, n_d, cfg.null_logit)
         ok = prob >= cfg.match_threshold  # eq. 8's row-normalised affinity gates the pairs
         if np.count_nonzero(prior_only):
@@ -337,9 +338,24 @@ class PCTrack(LMOT3D):
             # detection (a list older than the detector's own last sighting adds nothing: with a
             # delay it would keep tracks alive after the object has gone)
             ok &= (fused.source[j] != SOURCE_PRIOR) | (self._prior_age < self.frame_count - self.bank.det_frame[i])
-        i, j, logit = i[ok], j[ok], logit[ok]
+        if np.count_nonzero(ok) < len(ok):
+            i, j, logit = i[ok], j[ok], logit[ok]
         cost = -logit  # ... and the assignment maximises the summed logits of the admitted pairs
         return cascade_pairs(i, j, cost, high, keep, n_t, n_d, np.inf, np.inf, cfg.matcher)
+
+    def _pair_inputs(self, fused: FusedDetections, dets: Detections, predicted: np.ndarray, giou, gp,
+                     prior_only: np.ndarray) -> PairInputs:
+        """The :class:`PairInputs` of a frame (the recorder's full feature matrix)."""
+        if not np.count_nonzero(fused.source):  # no detection has a prior: the prior features are 0
+            return PairInputs(predicted[:, gp], None, predicted[:, 3:6], predicted[:, 6], None,
+                              dets.boxes3d[:, gp], None, dets.boxes3d[:, 3:6], dets.boxes3d[:, 6],
+                              None, None, None, dets.scores, giou)
+        # a prior's velocity is used only once its source id has a record of agreeing with detections
+        det_vel = np.where((fused.agreement >= 0.5)[:, None], fused.velocities, np.nan)
+        return PairInputs(predicted[:, gp], self.model.velocities(self.bank.x)[:, gp], predicted[:, 3:6],
+                          predicted[:, 6], self.bank.prior_id, dets.boxes3d[:, gp], det_vel, dets.boxes3d[:, 3:6],
+                          dets.boxes3d[:, 6], fused.prior_ids, fused.similarity * (fused.source == 2),
+                          prior_only.astype(np.float64), dets.scores, giou)
 
 
 def detection_gt_ids(frames: Sequence[Detections], labels, class_id: int, max_dist: float = 1.5,
