@@ -324,3 +324,86 @@ def test_a_pair_alone_gets_the_same_giou_bits(frame):
     together = b3.giou3d_pairs(a, b, i, j, frame)
     alone = np.array([b3.giou3d_pairs(a, b, i[k:k + 1], j[k:k + 1], frame)[0] for k in range(len(i))])
     assert np.array_equal(alone, together)
+
+
+def _rel_pairs(a, b, frame):
+    """The :func:`_rel_corners` array of all pairs of ``a`` x ``b`` and its pair count."""
+    import trackkit.geometry.boxes3d as b3
+
+    i, j = np.divmod(np.arange(len(a) * len(b)), len(b))
+    G = b3._gather(b3._features(np.concatenate([a, b]), frame), len(a), i, j)
+    return b3._rel_corners(G, len(i)), len(i)
+
+
+@pytest.mark.parametrize("frame", FRAMES)
+@settings(max_examples=60, deadline=None)
+@given(sets=_box_sets())
+def test_broadcast_kernels_equal_the_gathered_reference_bit_for_bit(frame, sets):
+    """The large-block kernels (96 distinct hull tests; clipping operands by broadcasting) give the
+    reference kernels' bits on every pair, also with touching, flipped and repeated boxes (the tie rules)."""
+    import trackkit.geometry.boxes3d as b3
+
+    a, b = sets
+    if len(b) == 0:
+        return
+    S, k = _rel_pairs(a, b, frame)
+    SA, SB = S[..., :k], S[..., k:]
+    assert np.array_equal(b3._hull_pairs(SA, SB), b3._hull_part(S, k))
+    clip = np.maximum(b3._clip_half(SA, SB, True) + b3._clip_half(SB, SA, False), 0.0)
+    assert np.array_equal(clip, b3._clip_area(S, k) if k <= b3._GATHER_MAX else clip)
+    old = b3._GATHER_MAX
+    try:
+        b3._GATHER_MAX = 10**9  # every block through the gathered-operand kernels
+        assert np.array_equal(clip, b3._clip_area(S, k))
+        assert np.array_equal(b3._hull_pairs(SA, SB), b3._hull_area(S, k))
+    finally:
+        b3._GATHER_MAX = old
+
+
+@pytest.mark.parametrize("frame", FRAMES)
+def test_broadcast_kernels_on_kitti_like_scenes(frame):
+    import trackkit.geometry.boxes3d as b3
+
+    rng = np.random.default_rng(17)
+    a, b = _kitti_like_scene(rng, 70, spread=40.0)
+    S, k = _rel_pairs(a, b, frame)
+    SA, SB = S[..., :k], S[..., k:]
+    hull = b3._hull_pairs(SA, SB)
+    assert np.array_equal(hull, b3._hull_part(S, k))
+    old = b3._GATHER_MAX
+    try:
+        b3._GATHER_MAX = 10**9
+        assert np.array_equal(np.maximum(b3._clip_half(SA, SB, True) + b3._clip_half(SB, SA, False), 0.0),
+                              b3._clip_area(S, k))
+    finally:
+        b3._GATHER_MAX = old
+
+
+@pytest.mark.parametrize("grouped", [False, True])
+def test_giou_candidates_grid_path_equals_the_sweep(grouped):
+    """Above 4096 boxes the GIoU candidates come from a grid over the corner means with the smaller
+    windows; the pairs, their order and their values equal the AABB sweep's, for several thresholds."""
+    import trackkit.geometry.boxes3d as b3
+
+    rng = np.random.default_rng(23)
+    n = 2600
+    side = float(np.sqrt(n * 7.7 / 0.05))  # cars covering 5% of the ground, as benchmarks/scale.py
+    a = np.column_stack([rng.uniform(0, side, n), np.full(n, 1.0), rng.uniform(0, side, n),
+                         rng.uniform(3.5, 5.0, n), rng.uniform(1.6, 2.0, n), rng.uniform(1.4, 1.7, n),
+                         rng.uniform(-np.pi, np.pi, n)])
+    b = a + rng.normal(0, 1, a.shape) * [0.8, 0.05, 0.8, 0.1, 0.05, 0.05, 0.1]
+    b[::5] = a[::5]  # exact copies: the tie rules
+    b = b[rng.permutation(n)][:-7]
+    groups = (rng.integers(0, 3, len(a)), rng.integers(0, 3, len(b))) if grouped else None
+    assert len(a) + len(b) > b3._GRID_MIN_BOXES
+    for t in (-0.6, -0.2, 0.3):
+        got = b3.giou3d_candidates(a, b, t, groups=groups)
+        old = b3._GRID_MIN_BOXES
+        try:
+            b3._GRID_MIN_BOXES = 10**9  # the sweep, and the AABB-window candidate search
+            ref = b3.giou3d_candidates(a, b, t, groups=groups)
+        finally:
+            b3._GRID_MIN_BOXES = old
+        assert len(got[0]) > len(a) // (6 if grouped else 2)  # enough pairs to compare (3 groups: fewer)
+        for x, y in zip(got, ref, strict=True):
+            assert np.array_equal(x, y)

@@ -374,15 +374,9 @@ def _rel_corners(G: np.ndarray, k: int) -> np.ndarray:
     return S
 
 
-def _columns(S: np.ndarray, s: int, e: int, k: int) -> np.ndarray:
-    """Pairs ``s:e`` of a :func:`_rel_corners` array over ``k`` pairs (both halves)."""
-    e = min(e, k)
-    return np.concatenate([S[..., s:e], S[..., k + s:k + e]], axis=-1)
-
-
 _DIRECT_PAIRS = 25  # up to this many pairs, giou3d_candidates evaluates all of them (no bound tests)
 _GATHER_MAX = 64  # up to this many pairs, operand blocks are built by one gather with a cached index
-_SUB = 2048  # pairs per kernel call (bounds the memory of the (16 | 160, pairs) operand blocks)
+_SUB = 2048  # pairs per kernel call (bounds the memory of the (96 | 160, pairs) operand blocks)
 
 
 @lru_cache(maxsize=32)
@@ -401,15 +395,52 @@ def _clip_index(k: int) -> np.ndarray:
 def _clip_operands(S: np.ndarray, k: int) -> np.ndarray:
     """``(10, 4 * 4 * 2k)`` rows over (edge j of Q, edge i of P, column): ``Pu_i, Pv_i, dv_i, du_i,
     ey_j, ex_j, ex_j, ey_j, Qu_j, Qv_j`` (``d`` edges of P, ``e`` of Q; Q is the pair's other quad)."""
-    if k <= _GATHER_MAX:
-        return S.reshape(-1).take(_clip_index(k))
-    out = np.empty((10, 4, 4, 2 * k))
-    Q = np.concatenate([S[..., k:], S[..., :k]], axis=-1)[:, :, None]  # (9, 2, 1, 2k): edge j on axis 0
-    for r, (src, c) in enumerate(((S[0:4], 0), (S[0:4], 1), (S[5:9], 1), (S[5:9], 0))):
-        out[r] = src[:, c]
-    for r, (src, c) in enumerate(((Q[5:9], 1), (Q[5:9], 0), (Q[5:9], 0), (Q[5:9], 1), (Q[0:4], 0), (Q[0:4], 1))):
-        out[4 + r] = src[:, c]
-    return out.reshape(10, -1)
+    return S.reshape(-1).take(_clip_index(k))
+
+
+def _seq_sum(x: np.ndarray) -> np.ndarray:
+    """Sum over axis 0 of ``(R, C)``, always sequentially over the rows: NumPy reduces a strided axis
+    row by row but sums a contiguous one (``C == 1``) pairwise, which rounds differently."""
+    return np.add.reduce(x, axis=0) if x.shape[1] != 1 else np.cumsum(x[:, 0])[-1:]
+
+
+_ONE_BITS = np.float64(1.0).view(np.int64)
+
+
+def _clip_lengths(negc0: np.ndarray, slope: np.ndarray, tol: np.ndarray, same_way) -> np.ndarray:
+    """Clipped parameter length ``(4 i, C)`` of each edge ``i`` of P in each column, from
+    ``(4 j, 4 i, C)`` blocks over the edges ``j`` of Q (axis 0 is reduced).
+
+    ``c(t) = cross(e_j, p_i(t) - q_j)``: ``negc0`` is ``-c(0)`` (overwritten), ``slope`` its slope;
+    ``same_way(cols)`` gives ``dot(e_j, d_i) > 0`` (where a shared edge may count) for those
+    columns. The lower / upper bounds ``t`` of the edges with ``slope > 0`` / ``< 0`` are selected
+    by the sign bit (branch-free, the values ``np.where`` would give); the columns with a parallel
+    edge pair (``|slope| <= tol``, or NaN) are redone with the tie rules.
+    """
+    odd = ~(np.abs(slope) > tol)
+    n_odd = np.count_nonzero(odd)
+    cols = odd.reshape(-1, odd.shape[-1]).any(axis=0).nonzero()[0] if n_odd else None
+    if n_odd:  # keep the parallel columns' operands (the division below overwrites negc0)
+        c_odd, s_odd, tol_odd = negc0[..., cols], slope[..., cols], tol[..., cols]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.divide(negc0, slope, out=negc0).view(np.int64)
+    neg = np.right_shift(slope.view(np.int64), 63)  # all ones where slope < 0
+    pos = np.invert(neg)  # slope > 0 (slope = +0 only in the columns redone below)
+    lo = np.bitwise_and(t, pos).view(np.float64).max(axis=0)  # t where slope > 0, else +0.0
+    hi = np.bitwise_and(t, neg, out=neg)
+    hi |= np.bitwise_and(pos, _ONE_BITS, out=pos)  # t where slope < 0, else 1.0
+    hi = hi.view(np.float64).min(axis=0)
+    length = np.maximum(np.minimum(hi, 1.0) - np.maximum(lo, 0.0), 0.0)
+    if n_odd:  # parallel or collinear edge pairs: the tie rules, on those columns only
+        parallel = np.abs(s_odd) <= tol_odd
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = c_odd / s_odd
+        collinear = parallel & (np.abs(c_odd) <= tol_odd)
+        outside = ((collinear & ~same_way(cols)) | (parallel & (c_odd > 0) & ~collinear)).any(axis=0)
+        lo = np.where((s_odd > 0) & ~parallel, t, 0.0).max(axis=0)
+        hi = np.where((s_odd < 0) & ~parallel, t, 1.0).min(axis=0)
+        length[..., cols] = np.where(outside, 0.0, np.maximum(np.minimum(hi, 1.0) - np.maximum(lo, 0.0), 0.0))
+    return length
 
 
 def _clip_area(S: np.ndarray, k: int) -> np.ndarray:
@@ -419,40 +450,68 @@ def _clip_area(S: np.ndarray, k: int) -> np.ndarray:
     pieces' Green's-theorem terms are summed over both halves. Tie rule for an edge lying on an
     edge of ``Q``: counted when running the same way and from A (first half), never from B, so a
     shared boundary counts once. (``np.maximum(x, 0)`` is what ``np.clip(x, 0, None)`` calls.)
+    Up to ``_GATHER_MAX`` pairs the operands come from one cached gather (fewest NumPy calls);
+    above, :func:`_clip_half` broadcasts them, with the same operations on the same values.
     """
-    if k > _SUB:
-        return np.concatenate([_clip_area(_columns(S, s, s + _SUB, k), min(_SUB, k - s))
-                               for s in range(0, k, _SUB)])
+    if k > _GATHER_MAX:
+        out = np.empty(k)
+        for s in range(0, k, _SUB):
+            e = min(s + _SUB, k)
+            SA, SB = S[..., s:e], S[..., k + s:k + e]
+            np.add(_clip_half(SA, SB, True), _clip_half(SB, SA, False), out=out[s:e])
+        return np.maximum(out, 0.0, out=out)
     g = _clip_operands(S, k)
     n4 = 8 * k  # one (edge i, column) block
     cross = g[0, :n4] * g[2, :n4] - g[1, :n4] * g[3, :n4]  # cross(p_i, d_i)
     np.subtract(g[0:2], g[8:10], out=g[0:2])
     m = g[0:4] * g[4:8]
-    # c(t) = cross(e_j, p_i(t) - q_j) at t = 0 (negated) and its slope
-    negc0 = m[0] - m[1]
-    slope = m[2] - m[3]
     a = np.abs(g[2:6])  # |dv|, |du|, |ey|, |ex|
     elen = a[3] + a[2]
     tol = (1e-10 * elen) * ((elen + a[1]) + a[0])
-    parallel = np.abs(slope) <= tol
-    if np.count_nonzero(parallel):  # parallel or collinear edge pairs: the tie rules
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = negc0 / slope
-        collinear = parallel & (np.abs(negc0) <= tol)
-        same_way = (g[5] * g[3] + g[4] * g[2]) > 0  # dot(e_j, d_i) > 0
-        same_way.reshape(4, 4, 2 * k)[..., k:] = False  # edges from B never count a shared edge
-        outside = ((collinear & ~same_way) | (parallel & (negc0 > 0) & ~collinear)).reshape(4, n4).any(axis=0)
-        lo = np.where((slope > 0) & ~parallel, t, 0.0).reshape(4, n4).max(axis=0)
-        hi = np.where((slope < 0) & ~parallel, t, 1.0).reshape(4, n4).min(axis=0)
-        length = np.where(outside, 0.0, np.maximum(np.minimum(hi, 1.0) - np.maximum(lo, 0.0), 0.0))
-    else:  # no zero slope: the division is defined everywhere
-        t = negc0 / slope
-        lo = np.where(slope > 0, t, 0.0).reshape(4, n4).max(axis=0)
-        hi = np.where(slope < 0, t, 1.0).reshape(4, n4).min(axis=0)
-        length = np.maximum(np.minimum(hi, 1.0) - np.maximum(lo, 0.0), 0.0)
-    length *= cross
-    both = 0.5 * np.add.reduce(length.reshape(4, 2 * k), axis=0)  # sequential over the 4 edges
+
+    def same_way(cols):  # dot(e_j, d_i) > 0; edges from B never count a shared edge
+        sw = ((g[5] * g[3] + g[4] * g[2]) > 0).reshape(4, 4, 2 * k)
+        sw[..., k:] = False
+        return sw[..., cols]
+
+    blocks = (4, 4, 2 * k)  # (edge j of Q, edge i of P, column)
+    length = _clip_lengths((m[0] - m[1]).reshape(blocks), (m[2] - m[3]).reshape(blocks), tol.reshape(blocks),
+                           same_way)
+    length *= cross.reshape(4, 2 * k)
+    both = 0.5 * np.add.reduce(length, axis=0)  # sequential over the 4 edges
     return np.maximum(both[:k] + both[k:], 0.0)
+
+
+def _clip_half(SP: np.ndarray, SQ: np.ndarray, from_a: bool) -> np.ndarray:
+    """Half of :func:`_clip_area` for the pairs of two ``(9, 2, K)`` :func:`_rel_corners` views: the
+    clipped Green's terms of P's edges, from ``(edge j of Q, edge i of P, pair)`` blocks built by
+    broadcasting (no gathered operand rows). ``from_a``: P is the pair's A quad (shared edges count)."""
+    du, dv = SP[None, 5:9, 0], SP[None, 5:9, 1]  # (1, 4 i, K)
+    ex, ey = SQ[5:9, 0][:, None], SQ[5:9, 1][:, None]  # (4 j, 1, K)
+    cross = SP[0:4, 0] * SP[5:9, 1] - SP[0:4, 1] * SP[5:9, 0]  # cross(p_i, d_i)
+    c0 = np.subtract(SP[None, 0:4, 0], SQ[0:4, 0][:, None])  # p_i - q_j
+    c1 = np.subtract(SP[None, 0:4, 1], SQ[0:4, 1][:, None])
+    c0 *= ey
+    c1 *= ex
+    negc0 = np.subtract(c0, c1, out=c0)
+    slope = dv * ex
+    c1 = np.multiply(du, ey, out=c1)
+    slope -= c1
+    elen = np.abs(ex) + np.abs(ey)
+    tol = elen + np.abs(du)
+    tol += np.abs(dv)
+    tol *= 1e-10 * elen
+
+    def same_way(cols):
+        if from_a:
+            return (ex[..., cols] * du[..., cols] + ey[..., cols] * dv[..., cols]) > 0
+        return np.zeros((4, 4, len(cols)), dtype=bool)
+
+    length = _clip_lengths(negc0, slope, tol, same_way)
+    length *= cross
+    both = _seq_sum(length)
+    both *= 0.5
+    return both
 
 
 def _hull_tables():
@@ -551,11 +610,76 @@ def _hull_area(S: np.ndarray, k: int) -> np.ndarray:
     Degenerate configurations are resolved so each piece of the boundary counts once: a point
     on an edge's line must lie within the edge (so only maximal collinear edges count), and
     corners of B that coincide with corners of A are dropped (identical or touching boxes).
-    These tie rules apply only to the pairs with such points.
+    These tie rules apply only to the pairs with such points. Up to ``_GATHER_MAX`` pairs:
+    :func:`_hull_part` on one cached gather; above: :func:`_hull_pairs` per ``_SUB`` block.
     """
-    if k <= _SUB:
+    if k <= _GATHER_MAX:
         return _hull_part(S, k)
-    return np.concatenate([_hull_part(_columns(S, s, s + _SUB, k), min(_SUB, k - s)) for s in range(0, k, _SUB)])
+    out = np.empty(k)
+    for s in range(0, k, _SUB):
+        e = min(s + _SUB, k)
+        out[s:e] = _hull_pairs(S[..., s:e], S[..., k + s:k + e])
+    return out
+
+
+_PRV = [3, 0, 1, 2]  # the corner (and the edge) before corners 0-3
+_WRAP = [3, 0, 1, 2, 3]  # corners prv(0), 0, 1, 2, 3
+_NXT = [1, 2, 3, 0]  # the corner after corners 0-3
+
+
+def _hull_pairs(SA: np.ndarray, SB: np.ndarray) -> np.ndarray:
+    """:func:`_hull_part` for the pairs of two ``(9, 2, K)`` :func:`_rel_corners` views, bit for bit,
+    from the 96 distinct cross products of the 160 tests (no gathered operand rows).
+
+    Each test ``cross(p_j - p_i, p_t - p_i)`` of :func:`_hull_tables` is, exactly (IEEE negation and
+    commutativity), plus or minus one of ``cross(u, D[a, b])`` for ``D[a, b] = B_b - A_a`` and ``u``
+    an edge of A at or before ``a`` (X1, Y1) or of B at or before ``b`` (X2, V), or of
+    ``cross(D[a, b], D[a, prv b])`` (Z) and ``cross(D[a, b], D[prv a, b])`` (W): A's edge ``a`` needs
+    ``X1[a, :] > 0``, B's edge ``b`` ``X2[:, b] < 0``, the bridge ``a -> b`` ``Y1, Z > 0`` and
+    ``X1, Z[a, nxt b] < 0``, the bridge ``b -> a`` ``W, X2 > 0`` and ``V, W[nxt a, b] < 0``. The
+    edge sum runs in the table's order. Pairs that need the tie rules (a test within the
+    tolerance, or coinciding corners) are handed to :func:`_hull_part`.
+    """
+    k = SA.shape[-1]
+    A5, B5 = SA[_WRAP], SB[_WRAP]  # (5, 2, K)
+    D = np.empty((2, 5, 5, k))  # D[c, 1 + a, 1 + b] = B_b - A_a (index 0: corner 3)
+    np.subtract(B5[None, :, 0], A5[:, None, 0], out=D[0])
+    np.subtract(B5[None, :, 1], A5[:, None, 1], out=D[1])
+    dx, dy = D[0, 1:, 1:], D[1, 1:, 1:]  # (4 a, 4 b, K)
+    X = np.empty((6, 4, 4, k))  # X1, X2, Y1, V, Z, W
+    tmp = np.empty((4, 4, k))
+    ea, eb, pa, pb = SA[5:9, :, None], SB[None, 5:9], SA[5 + np.array(_PRV), :, None], SB[None, 5 + np.array(_PRV)]
+    for r, (ux, uy, vx, vy) in enumerate(((ea[:, 0], ea[:, 1], dx, dy), (eb[:, :, 0], eb[:, :, 1], dx, dy),
+                                          (pa[:, 0], pa[:, 1], dx, dy), (pb[:, :, 0], pb[:, :, 1], dx, dy),
+                                          (dx, dy, D[0, 1:, :-1], D[1, 1:, :-1]),
+                                          (dx, dy, D[0, :-1, 1:], D[1, :-1, 1:]))):
+        np.multiply(ux, vy, out=X[r])
+        np.multiply(uy, vx, out=tmp)
+        X[r] -= tmp
+    corners = np.abs(np.concatenate([SA[0:4], SB[0:4]]))
+    scale = corners.reshape(16, k).max(axis=0) + 1e-300
+    near = np.abs(X).reshape(96, k).min(axis=0) <= 1e-12 * scale ** 2
+    np.abs(dx, out=tmp)
+    dup = np.maximum(tmp, np.abs(dy)).reshape(16, k).min(axis=0) <= 1e-9 * scale  # A and B share a corner
+    x1, x2, y1, v, z, w = X > 0.0
+    # contribution x mask (branch-free, unlike np.where): a non-edge adds a zero of either sign, which
+    # changes no partial sum once a hull edge (cross > 0 about A's mean, inside the hull) has counted
+    out = np.empty((_NE, k))
+    nxt_a, nxt_b = SA[1:5], SB[1:5]
+    np.multiply(SA[0:4, 0] * nxt_a[:, 1] - SA[0:4, 1] * nxt_a[:, 0], x1.all(axis=1), out=out[0:8:2])
+    np.multiply(SB[0:4, 0] * nxt_b[:, 1] - SB[0:4, 1] * nxt_b[:, 0], ~x2.any(axis=0), out=out[1:8:2])
+    c = SA[0:4, None, 0] * SB[None, 0:4, 1] - SA[0:4, None, 1] * SB[None, 0:4, 0]  # cross(A_a, B_b)
+    bridges = out[8:].reshape(4, 4, 2, k)
+    np.multiply(c, y1 & ~x1 & z & ~z[:, _NXT], out=bridges[:, :, 0])
+    np.negative(c, out=c)
+    np.multiply(c, w & ~w[_NXT] & ~v & x2, out=bridges[:, :, 1])
+    area = _seq_sum(out)
+    area *= 0.5
+    ties = near | dup | ~(scale <= 1e150)  # and NaN or huge coordinates (inf x 0): the reference kernel
+    if np.count_nonzero(ties):
+        t = ties.nonzero()[0]
+        area[t] = _hull_part(np.concatenate([SA.take(t, axis=-1), SB.take(t, axis=-1)], axis=-1), len(t))
+    return area
 
 
 def _prep(a, b, frame):
@@ -663,7 +787,7 @@ def _giou_block(G: np.ndarray, k: int, ov: np.ndarray | None = None) -> np.ndarr
         inter = np.where(ov, _clip_area(S, k) * hov, 0.0)
     else:
         inter = np.zeros(k)
-        inter[ov] = _clip_area(S[..., np.concatenate([ov, ov])], n_ov) * hov[ov]
+        inter[ov] = _clip_area(S.compress(np.concatenate([ov, ov]), axis=-1), n_ov) * hov[ov]  # C order (S[..., mask] is not)
     union = G[_VOL, :k] + G[_VOL, k:] - inter
     hull = _hull_area(S, k) * span
     if np.count_nonzero(union > 0) == k and np.count_nonzero(hull > 0) == k:  # the usual case: both divisions defined
@@ -723,6 +847,51 @@ def _group_extremes(ga: np.ndarray, gb: np.ndarray, big: np.ndarray, small: np.n
     return hi[slot_a], lo[slot_a]
 
 
+def _giou_pairs_grid(fa: np.ndarray, fb: np.ndarray, margin: np.ndarray, den: np.ndarray, k: float,
+                     groups: tuple[np.ndarray, np.ndarray] | None):
+    """:func:`giou3d_candidates`' pairs ``(i, j, AABBs overlap)`` for large inputs, in
+    :func:`candidate_pairs`' order; None when the windows are too wide for a grid.
+
+    The same pairs as the sweep (AABB grown by ``margin``, then overlapping AABBs or the distance
+    bound), found on a grid over the corner means with smaller windows: a kept pair either
+    overlaps (means within the two AABB half-widths) or is close (within ``margin``, plus the
+    bound's ``1e-12 / den`` slack), so each window is the larger of the two reaches, not their
+    sum (~0.4x the area, ~2x fewer listed pairs), widened by ``1e-6`` for rounding.
+    """
+    m = fb.shape[1]
+    cen_a, cen_b = fa[_CEN], fb[_CEN]
+    half_b = (fb[10:12] - fb[8:10]).max(axis=1) / 2.0
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+        reach = np.maximum((fa[10:12] - fa[8:10]) / 2.0 + half_b[:, None], margin + 1e-12 / den)
+        reach *= 1.0 + 1e-6
+        reach += 1e-6 * (1.0 + np.abs(cen_a))
+        lo, hi = cen_a - reach, cen_a + reach
+        span = np.maximum(hi.max(axis=1), cen_b.max(axis=1)) - np.minimum(lo.min(axis=1), cen_b.min(axis=1))
+    if not (np.isfinite(lo).all() and np.isfinite(hi).all()) or float(reach.max()) * 16.0 > float(span.min()):
+        return None
+    i, j = window_pairs(lo.T, hi.T, cen_b.T)
+    inside = ((np.abs(cen_b[0, j] - cen_a[0, i]) <= reach[0, i])
+              & (np.abs(cen_b[1, j] - cen_a[1, i]) <= reach[1, i])).nonzero()[0]
+    i, j = i[inside], j[inside]
+    if groups is not None:
+        same = (groups[0][i] == groups[1][j]).nonzero()[0]
+        i, j = i[same], j[same]
+    ga, gb = fa[8:19].take(i, axis=1), fb[8:19].take(j, axis=1)  # rows _BOX .. _RIN
+    mg = margin[i]
+    # the tests of the sweep path, on the same values: grown AABBs overlap, then overlap or close
+    ok = ((gb[2] >= ga[0] - mg) & (gb[0] <= ga[2] + mg) & (gb[3] >= ga[1] - mg) & (gb[1] <= ga[3] + mg))
+    ov = ((ga[0] <= gb[2]) & (gb[0] <= ga[2]) & (ga[1] <= gb[3]) & (gb[1] <= ga[3]))
+    dc = np.square(ga[4:6] - gb[4:6])
+    d = np.sqrt(dc[0] + dc[1])
+    ok &= ov | (d * (ga[_RIN - 8] + gb[_RIN - 8]) <= k * (ga[_AREA - 8] + gb[_AREA - 8]) * (1 + 1e-9) + 1e-12)
+    keep = ok.nonzero()[0]
+    i, j = i[keep], j[keep]
+    rank = np.empty(m, dtype=np.int64)  # candidate_pairs' order: by row, then by b's umin (stable)
+    rank[np.argsort(fb[8], kind="stable")] = np.arange(m)
+    o = np.argsort(i * m + rank[j])  # keys are unique: any sort gives this order
+    return i[o], j[o], ov[keep[o]]
+
+
 def giou3d_candidates(a, b, threshold: float, frame: Frame = "camera",
                       groups: tuple[np.ndarray, np.ndarray] | None = None):
     """Sparse 3D GIoU: ``(i, j, giou)`` for every pair that can reach ``giou >= threshold``
@@ -779,6 +948,12 @@ def giou3d_candidates(a, b, threshold: float, frame: Frame = "camera",
         keep = np.flatnonzero(ok)
         i, j = i[keep], j[keep]
         return i, j, _giou_table(F, n, i, j, ov[keep])
+    found = None
+    if n + m > _GRID_MIN_BOXES and (groups is None or len(np.unique(groups[1])) <= 8):
+        found = _giou_pairs_grid(fa, fb, margin, den, k, groups)
+    if found is not None:
+        i, j, ov = found
+        return i, j, _giou_table(F, n, i, j, ov)
     i, j = candidate_pairs(np.ascontiguousarray(fa[_BOX].T), np.ascontiguousarray(fb[_BOX].T), margin=margin,
                            groups=groups)
     if len(i):
