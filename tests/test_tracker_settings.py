@@ -99,3 +99,19 @@ def test_one_name_for_reporting_lost_tracks_and_the_old_one_still_works():
         assert LMOTConfig.paper(output_lost=False).report_lost is False
     with pytest.raises(InputError, match="not both"):
         LMOTConfig(report_lost=True, output_lost=False)
+
+
+def test_set_none_resets_an_optional_setting():
+    """``--set report_streak=none`` sets an optional (``int | None``) field back to None; a plain int field
+    refuses ``none`` naming the field."""
+    from dataclasses import replace
+
+    from trackkit.errors import InputError
+    from trackkit.trackers.base import apply_overrides
+    from trackkit.trackers.lmot import LMOTConfig
+
+    cfg = apply_overrides(replace(LMOTConfig(), report_streak=3), {"report_streak": "None"})
+    assert cfg.report_streak is None
+    assert apply_overrides(cfg, {"report_streak": "4"}).report_streak == 4
+    with pytest.raises(InputError, match="max_age"):
+        apply_overrides(LMOTConfig(), {"max_age": "none"})

@@ -90,6 +90,9 @@ def apply_overrides(config: Any, overrides: dict[str, Any]) -> Any:
         if key not in known:
             raise InputError(f"unknown setting {key!r}; known: {', '.join(sorted(known))}", field=key)
         current = getattr(config, key)
+        if isinstance(value, str) and value.strip().lower() == "none" and _admits_none(known[key]):
+            typed[key] = None  # an optional field set back to None (e.g. report_streak=none: follow min_hits)
+            continue
         if isinstance(value, str) and not isinstance(current, str):
             try:
                 if isinstance(current, bool):
@@ -107,6 +110,14 @@ def apply_overrides(config: Any, overrides: dict[str, Any]) -> Any:
         _check_setting(key, value, current)
         typed[key] = value
     return replace(config, **typed)
+
+
+def _admits_none(field_: Any) -> bool:
+    """Whether a dataclass field's annotation allows None (``int | None``, ``Optional[float]``, ``None``)."""
+    t = field_.type
+    if isinstance(t, str):
+        return bool(re.search(r"\bNone\b|Optional\[", t))
+    return t is None or type(None) in getattr(t, "__args__", ())
 
 
 # settings that are probabilities, IoUs or score thresholds (when their default lies in [0, 1])
