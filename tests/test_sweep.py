@@ -172,7 +172,8 @@ def test_kitti_sweep_per_class_preset(kitti_root, tmp_path, capsys):
     preset = json.loads((out / "preset.json").read_text())
     assert preset["tracker"] == "lmot3d" and set(preset["settings"]) == {"Car.max_age"}
     assert set(preset["selected_by"]["classes"]) == {"Car"}
-    chosen = "p000" if preset["settings"]["Car.max_age"] == "2" else "p001"
+    assert type(preset["settings"]["Car.max_age"]) is int  # typed values (old files held strings)
+    chosen = "p000" if preset["settings"]["Car.max_age"] == 2 else "p001"
     assert main(["batch", str(root), "--format", "kitti", "-o", str(tmp_path / "b"), "--seqs", "0000,0003,0017",
                  "--classes", "Car", "--preset", str(out / "preset.json"), "--workers", "1"]) == 0
     assert _files(tmp_path / "b") == _files(out / chosen)

@@ -520,6 +520,36 @@ MOT_METRICS = ("HOTA", "MOTA", "IDF1")
 KITTI_METRICS = ("sAMOTA", "MOTA", "AMOTA")
 
 
+def parse_metrics(spec: str | Sequence[str] | None, allowed: Sequence[str], default: str) -> list[str]:
+    """The metrics of a selection criterion: ``"HOTA"`` or ``"MOTA,IDF1,HOTA"`` (or a list), in
+    the order given; None -> ``[default]``. Unknown or repeated metrics raise :class:`InputError`
+    (field ``--metric``)."""
+    if spec is None:
+        return [default]
+    items = spec.split(",") if isinstance(spec, str) else list(spec)
+    metrics = [str(m).strip() for m in items if str(m).strip()]
+    if not metrics:
+        raise InputError(f"give a metric or a comma list of them ({', '.join(allowed)})", field="--metric")
+    bad = [m for m in metrics if m not in allowed]
+    if bad:
+        raise InputError(f"metric must be one of {', '.join(allowed)} (or a comma list of them), got "
+                         f"{', '.join(map(repr, bad))}", field="--metric")
+    if len(set(metrics)) != len(metrics):
+        raise InputError(f"metric repeated in {','.join(metrics)!r}", field="--metric")
+    return metrics
+
+
+def criterion_name(metrics: Sequence[str]) -> str:
+    """The selection criterion's name in reports and records: the metric itself, or
+    ``"mean(MOTA,IDF1,HOTA)"`` for the unweighted mean of several."""
+    return metrics[0] if len(metrics) == 1 else f"mean({','.join(metrics)})"
+
+
+def _mean(values: Sequence[float]) -> float:
+    """Unweighted mean; NaN if any value is NaN (a NaN point never wins :func:`_argmax`)."""
+    return float(sum(values) / len(values))
+
+
 def parse_grid(items: Sequence[str] | None) -> list[tuple[str, list[str]]]:
     """``["key=v1,v2", ...]`` -> ``[(key, [v1, v2]), ...]`` (values stay strings, typed by the config)."""
     grid: list[tuple[str, list[str]]] = []
@@ -553,7 +583,11 @@ def point_label(point: Mapping[str, str]) -> str:
 
 @dataclass
 class SweepResult:
-    """Scores of every grid point, the leave-one-sequence-out selection and the chosen point."""
+    """Scores of every grid point, the leave-one-sequence-out selection and the chosen point.
+
+    ``metric`` is the selection criterion (:func:`criterion_name`): one metric, or the unweighted
+    mean of ``metrics``; with several, ``components[m]`` holds metric ``m``'s own scores of the
+    same points, with the criterion's choices (``heldout`` points, ``best``)."""
 
     tracker: str
     metric: str
@@ -567,6 +601,8 @@ class SweepResult:
     failures: dict[str, str] = field(default_factory=dict)
     seconds: float = 0.0
     classes: dict[str, SweepResult] = field(default_factory=dict)  # KITTI: one selection per class
+    metrics: list[str] = field(default_factory=list)               # the criterion's metrics
+    components: dict[str, SweepResult] = field(default_factory=dict)  # several metrics: one per metric
 
     @property
     def in_sample(self) -> float:
@@ -575,12 +611,21 @@ class SweepResult:
     def records(self) -> list[dict]:
         """JSON records ``{tracker, point, sequence, metric, value, split}``: ``fit`` for every
         point x sequence (and ``sequence: "ALL"`` over all of them), ``heldout`` for every sequence
-        scored with the point chosen on the others (and ``"ALL"``: the cross-validated estimate)."""
+        scored with the point chosen on the others (and ``"ALL"``: the cross-validated estimate).
+        With several metrics: these records for each metric (``metric: "MOTA"``, ...), then for the
+        criterion (``metric: "mean(MOTA,IDF1,HOTA)"``, the unweighted mean of the metric values of
+        the same point, sequence and split)."""
         if self.classes:
             out = []
             for cls, res in self.classes.items():
                 out += [{**r, "class": cls} for r in res.records()]
             return out
+        out = []
+        for comp in self.components.values():
+            out += comp._own_records()
+        return out + self._own_records()
+
+    def _own_records(self) -> list[dict]:
         out = []
         for i, p in enumerate(self.points):
             for s in self.sequences:
@@ -627,8 +672,45 @@ def loso_select(points: Sequence[Mapping[str, str]], sequences: Sequence[str],
     return heldout, estimate, combined, _argmax(combined)
 
 
+def _select(tracker: str, metrics: Sequence[str], points: list[dict[str, str]], names: list[str],
+            value: Callable[[int, Sequence[str]], Mapping[str, float]],
+            heldout_value: Callable[[Mapping[str, int]], Mapping[str, float]]) -> SweepResult:
+    """:func:`loso_select` on the criterion of ``metrics`` (the metric, or their unweighted mean).
+
+    ``value(point, sequences)`` gives every metric of a point over a set of sequences (a
+    dataset-level score of that set); ``heldout_value({seq: point})`` every metric of the held-out
+    choices combined. Each metric is a dataset-level score and the criterion is the mean of those
+    scores (not a mean over sequences)."""
+    name = criterion_name(metrics)
+
+    def crit(i: int, over: Sequence[str]) -> float:
+        v = value(i, over)
+        return _mean([float(v[m]) for m in metrics])
+
+    def crit_heldout(chosen: Mapping[str, int]) -> float:
+        v = heldout_value(chosen)
+        return _mean([float(v[m]) for m in metrics])
+
+    heldout, estimate, _, best = loso_select(points, names, crit, crit_heldout)
+    chosen = {s: heldout[s][0] for s in names}
+
+    def result(metric: str, score: Callable[[int, Sequence[str]], float], est: float) -> SweepResult:
+        return SweepResult(tracker, metric, points, names,
+                           {(i, s): score(i, [s]) for i in range(len(points)) for s in names},
+                           [score(i, names) for i in range(len(points))],
+                           {s: (chosen[s], score(chosen[s], [s])) for s in names}, est, best,
+                           metrics=list(metrics))
+
+    res = result(name, crit, estimate)
+    if len(metrics) > 1:
+        held = heldout_value(chosen)
+        res.components = {m: result(m, lambda i, over, m=m: float(value(i, over)[m]), float(held[m]))
+                          for m in metrics}
+    return res
+
+
 def sweep_mot(root: str | Path, gt_root: str | Path | None, out_dir: str | Path, tracker: str,
-              grid: Sequence[tuple[str, Sequence[str]]], metric: str = "HOTA",
+              grid: Sequence[tuple[str, Sequence[str]]], metric: str | Sequence[str] = "HOTA",
               settings: Mapping[str, str] | None = None, preset: str | None = None,
               seqs: Sequence[str] | None = None, workers: int | None = None, scheduler: str | None = None,
               client: Any = None, progress: bool | None = None,
@@ -636,13 +718,13 @@ def sweep_mot(root: str | Path, gt_root: str | Path | None, out_dir: str | Path,
     """Track every grid point on every sequence that has ground truth (``<OUT>/pNNN/<SEQ>.txt``),
     evaluate each with :func:`trackkit.eval.mot.evaluate_sequence` inside its task, and select by
     leave-one-sequence-out. Sequence-level results are combined the way ``trackkit eval`` combines
-    a dataset (TrackEval sums), so every score is a dataset-level score of the sequences it covers."""
+    a dataset (TrackEval sums), so every score is a dataset-level score of the sequences it covers.
+    ``metric``: one of :data:`MOT_METRICS`, or several (``"MOTA,IDF1,HOTA"`` or a list): the
+    criterion is then the unweighted mean of their dataset-level scores."""
     from .eval import engine
     from .io.mot import find_sequences
 
-    if metric not in MOT_METRICS:
-        raise InputError(f"metric for MOT must be one of {', '.join(MOT_METRICS)}, got {metric!r}",
-                         field="--metric")
+    metrics = parse_metrics(metric, MOT_METRICS, "HOTA")
     root, out_dir = Path(root), Path(out_dir)
     gt_root = Path(gt_root) if gt_root is not None else root
     if not gt_root.is_dir():
@@ -678,20 +760,19 @@ def sweep_mot(root: str | Path, gt_root: str | Path | None, out_dir: str | Path,
         raise SweepFailed(failures)
     raw = {(i, s): results[f"p{i:03d}/{s}"].value["raw"] for i in range(len(points)) for s in names}
 
-    cache: dict[tuple, float] = {}
+    cache: dict[tuple, dict[str, float]] = {}
 
-    def score(i: int, over: Sequence[str]) -> float:
-        key = (i, tuple(over))
+    def summary(pairs: Sequence[tuple[int, str]]) -> dict[str, float]:
+        key = tuple(pairs)
         if key not in cache:
-            cache[key] = float(engine.summary(engine.combine([raw[(i, s)] for s in over]))[metric])
+            res = engine.summary(engine.combine([raw[p] for p in pairs]))
+            cache[key] = {m: float(res[m]) for m in metrics}
         return cache[key]
 
-    def score_heldout(chosen: Mapping[str, int]) -> float:
-        return float(engine.summary(engine.combine([raw[(chosen[s], s)] for s in names]))[metric])
-
-    heldout, estimate, combined, best = loso_select(points, names, score, score_heldout)
-    return SweepResult(tracker, metric, points, names, {(i, s): score(i, [s]) for i in range(len(points)) for s in names},
-                       combined, heldout, estimate, best, seconds=seconds)
+    res = _select(tracker, metrics, points, names, lambda i, over: summary([(i, s) for s in over]),
+                  lambda chosen: summary([(chosen[s], s) for s in names]))
+    res.seconds = seconds
+    return res
 
 
 class SweepFailed(InputError):
@@ -715,8 +796,15 @@ def _check_point(tracker: str, preset: str | None, settings: Mapping[str, str]) 
 def typed_settings(tracker: str, preset: str | None, settings: Mapping[str, str]) -> tuple[str, dict]:
     """``(base preset name, {field: typed value})`` for a preset file: the config's own values of
     the keys set (a preset file given as ``preset`` contributes its base and settings)."""
-    from .trackers import TRACKERS, _load_optional, is_preset_file, preset_config, read_preset_file
-    from .trackers.base import apply_overrides
+    from .trackers import (
+        TRACKERS,
+        _load_optional,
+        is_preset_file,
+        preset_config,
+        preset_json_value,
+        read_preset_file,
+    )
+    from .trackers.base import apply_overrides, renamed_overrides
 
     _load_optional()
     name = tracker.partition(":")[0]
@@ -724,59 +812,72 @@ def typed_settings(tracker: str, preset: str | None, settings: Mapping[str, str]
     if preset is not None and is_preset_file(preset):
         spec = read_preset_file(preset, tracker)
         base_name, merged = spec["base"] or "default", {**spec["settings"], **merged}
-    cfg = apply_overrides(preset_config(TRACKERS[name][1], base_name, name), merged)
-    return base_name, {k: _jsonable(getattr(cfg, k)) for k in merged}
+    config_cls = TRACKERS[name][1]
+    cfg = apply_overrides(preset_config(config_cls, base_name, name), merged)
+    merged = renamed_overrides(config_cls, merged)  # deprecated names: the field's current name
+    return base_name, {k: preset_json_value(getattr(cfg, k)) for k in merged}
 
 
 def _jsonable(v: Any) -> Any:
-    if isinstance(v, tuple):
-        return [_jsonable(x) for x in v]
-    if hasattr(v, "item") and not isinstance(v, (str, bytes)):
-        return v.item()
-    return v
+    from .trackers import preset_json_value
+
+    return preset_json_value(v)
 
 
 def write_preset(path: str | Path, result: SweepResult, base: str, settings: Mapping[str, Any],
                  extra: Mapping[str, Any] | None = None) -> None:
-    """Write the chosen settings as a preset file (:func:`trackkit.trackers.read_preset_file`)."""
+    """Write the chosen settings as a preset file (:func:`trackkit.trackers.read_preset_file`).
+    ``selected_by`` records the criterion (``metric``, and ``metrics`` it averages) and, with
+    several metrics, each one's estimates under ``components``."""
     from ._atomic import write_json
     from .trackers import PRESET_FILE_FORMAT
 
     write_json(path, {
         "format": PRESET_FILE_FORMAT, "tracker": result.tracker, "base": base, "settings": dict(settings),
-        "selected_by": {"metric": result.metric, "cv": "loso", "cv_estimate": result.cv_estimate,
-                        "in_sample": result.in_sample, "sequences": result.sequences,
-                        "point": result.points[result.best], **dict(extra or {})}})
+        "selected_by": {"metric": result.metric, "metrics": result.metrics or [result.metric], "cv": "loso",
+                        "cv_estimate": result.cv_estimate, "in_sample": result.in_sample,
+                        **({"components": component_estimates(result)} if result.components else {}),
+                        "sequences": result.sequences, "point": result.points[result.best], **dict(extra or {})}})
+
+
+def component_estimates(result: SweepResult) -> dict[str, dict[str, float]]:
+    """``{metric: {cv_estimate, in_sample}}`` of a several-metric criterion's metrics."""
+    return {m: {"cv_estimate": r.cv_estimate, "in_sample": r.in_sample} for m, r in result.components.items()}
 
 
 # ----------------------------------------------------------------------------------- KITTI sweep
 
 def kitti_sequence_task(tracker: str, root: str, seq: str, classes: Sequence[str], out: str,
-                        settings: Mapping[str, str] | None = None) -> dict:
+                        settings: Mapping[str, Any] | None = None) -> dict:
     """All classes of one KITTI sequence, merged and written atomically (as ``trackkit track``)."""
     per_class = [kitti_class_task(tracker, root, seq, c, settings) for c in classes]
     return {"rows": write_kitti_sequence(out, per_class), "out": out}
 
 
-def kitti_eval_task(gt_dir: str, pred_dir: str, cls: str, seqs: Sequence[str], metric: str,
+def kitti_eval_task(gt_dir: str, pred_dir: str, cls: str, seqs: Sequence[str], metric: str | Sequence[str],
                     per_sequence: bool = False) -> dict:
-    """``metric`` of class ``cls`` over ``seqs`` (and, with ``per_sequence``, on each alone)."""
+    """``metric`` of class ``cls`` over ``seqs`` (and, with ``per_sequence``, on each alone):
+    ``{"ALL": value, SEQ: value}``; with a list of metrics, ``{"ALL": {metric: value}, ...}``."""
     from .eval.kitti import evaluate_kitti
 
     res = evaluate_kitti(gt_dir, pred_dir, classes=cls, seqs=list(seqs), per_sequence=per_sequence)
-    out = {"ALL": float(res["combined"][cls][metric])}
+
+    def pick(v: Mapping[str, Any]) -> Any:
+        return float(v[metric]) if isinstance(metric, str) else {m: float(v[m]) for m in metric}
+
+    out = {"ALL": pick(res["combined"][cls])}
     if per_sequence:
-        out.update({s: float(v[cls][metric]) for s, v in res["sequences"].items()})
+        out.update({s: pick(v[cls]) for s, v in res["sequences"].items()})
     return out
 
 
-def _kitti_settings_for(settings: Mapping[str, str], cls: str) -> dict[str, str]:
+def _kitti_settings_for(settings: Mapping[str, Any], cls: str) -> dict[str, Any]:
     """The keys of ``settings`` that apply to ``cls``: plain keys and ``cls.key``."""
     return {k: v for k, v in settings.items() if "." not in k or k.rpartition(".")[0] == cls}
 
 
 def sweep_kitti(root: str | Path, gt_dir: str | Path | None, out_dir: str | Path, tracker: str,
-                grid: Sequence[tuple[str, Sequence[str]]], metric: str = "sAMOTA",
+                grid: Sequence[tuple[str, Sequence[str]]], metric: str | Sequence[str] = "sAMOTA",
                 settings: Mapping[str, str] | None = None, preset: str | None = None,
                 seqs: Sequence[str] | None = None, classes: Sequence[str] = ("Car", "Pedestrian", "Cyclist"),
                 workers: int | None = None, scheduler: str | None = None, client: Any = None,
@@ -785,14 +886,15 @@ def sweep_kitti(root: str | Path, gt_dir: str | Path | None, out_dir: str | Path
     then the evaluations (:func:`trackkit.eval.kitti.evaluate_kitti`, per class) as tasks too.
     Selection is per class (KITTI presets are per class): ``result.classes[cls]``. sAMOTA does not
     decompose over sequences, so every "others" set is evaluated as a dataset of its own, and the
-    cross-validated estimate evaluates a folder holding each sequence's held-out choice."""
+    cross-validated estimate evaluates a folder holding each sequence's held-out choice.
+    ``metric``: one of :data:`KITTI_METRICS` or several (their unweighted mean, as :func:`sweep_mot`).
+    ``preset``: a KITTI preset file (:func:`~trackkit.trackers.kitti_run.kitti_preset_settings`)
+    whose settings sit under ``settings`` and the grid."""
     import shutil
 
     from .io.kitti import KITTI_CLASSES, kitti_sequences
 
-    if metric not in KITTI_METRICS:
-        raise InputError(f"metric for KITTI must be one of {', '.join(KITTI_METRICS)}, got {metric!r}",
-                         field="--metric")
+    metrics = parse_metrics(metric, KITTI_METRICS, "sAMOTA")
     root, out_dir = Path(root), Path(out_dir)
     gt_dir = Path(gt_dir) if gt_dir is not None else root / "label"
     if not gt_dir.is_dir():
@@ -810,11 +912,11 @@ def sweep_kitti(root: str | Path, gt_dir: str | Path | None, out_dir: str | Path
             raise InputError(f"no label file for sequence {s!r}", path=gt_dir)
     if len(names) < 2:
         raise InputError(f"leave-one-sequence-out needs at least 2 labelled sequences, got {len(names)}", path=gt_dir)
-    base = dict(settings or {})
+    base: dict[str, Any] = dict(settings or {})
     if preset:
-        from .trackers import read_preset_file
+        from .trackers.kitti_run import kitti_preset_settings
 
-        base = {**{k: str(v) for k, v in read_preset_file(preset, tracker)["settings"].items()}, **base}
+        base = {**kitti_preset_settings(preset, tracker), **base}
     points = grid_points(grid)
     from .trackers.kitti_run import _factory
 
@@ -842,19 +944,19 @@ def sweep_kitti(root: str | Path, gt_dir: str | Path | None, out_dir: str | Path
     for i in range(len(points)):
         for c in present:
             evals.append(Task(f"eval/p{i:03d}/{c}/ALL", kitti_eval_task,
-                              {"gt_dir": str(gt_dir), "pred_dir": str(pdir[i]), "cls": c, "seqs": names, "metric": metric,
-                                   "per_sequence": True}))
+                              {"gt_dir": str(gt_dir), "pred_dir": str(pdir[i]), "cls": c, "seqs": names,
+                                   "metric": list(metrics), "per_sequence": True}))
             for s in names:
                 evals.append(Task(f"eval/p{i:03d}/{c}/-{s}", kitti_eval_task,
                                   {"gt_dir": str(gt_dir), "pred_dir": str(pdir[i]), "cls": c,
-                                       "seqs": [o for o in names if o != s], "metric": metric}))
+                                       "seqs": [o for o in names if o != s], "metric": list(metrics)}))
     ev = run_tasks(evals, desc="evaluate", **engine)
     failures = {k: r.error for k, r in ev.items() if not r.ok}
     if failures:
         raise SweepFailed(failures)
     per_class: dict[str, SweepResult] = {}
     for c in present:
-        def score(i: int, over: Sequence[str], c=c) -> float:
+        def value(i: int, over: Sequence[str], c=c) -> Mapping[str, float]:
             if len(over) == len(names):
                 return ev[f"eval/p{i:03d}/{c}/ALL"].value["ALL"]
             if len(over) == 1:
@@ -862,20 +964,23 @@ def sweep_kitti(root: str | Path, gt_dir: str | Path | None, out_dir: str | Path
             (left,) = [s for s in names if s not in over]
             return ev[f"eval/p{i:03d}/{c}/-{left}"].value["ALL"]
 
-        def score_heldout(chosen: Mapping[str, int], c=c) -> float:
-            cv = out_dir / f"cv_{c}"
-            cv.mkdir(parents=True, exist_ok=True)
-            for s in names:
-                shutil.copyfile(pdir[chosen[s]] / f"{s}.txt", cv / f"{s}.txt")
-            return kitti_eval_task(str(gt_dir), str(cv), c, names, metric)["ALL"]
+        held_cache: dict[tuple, Mapping[str, float]] = {}
 
-        heldout, estimate, combined, best = loso_select(points, names, score, score_heldout)
-        per_class[c] = SweepResult(tracker, metric, points, names,
-                                   {(i, s): score(i, [s]) for i in range(len(points)) for s in names},
-                                   combined, heldout, estimate, best)
+        def heldout_value(chosen: Mapping[str, int], c=c, held_cache=held_cache) -> Mapping[str, float]:
+            key = tuple(chosen[s] for s in names)
+            if key not in held_cache:
+                cv = out_dir / f"cv_{c}"
+                cv.mkdir(parents=True, exist_ok=True)
+                for s in names:
+                    shutil.copyfile(pdir[chosen[s]] / f"{s}.txt", cv / f"{s}.txt")
+                held_cache[key] = kitti_eval_task(str(gt_dir), str(cv), c, names, list(metrics))["ALL"]
+            return held_cache[key]
+
+        per_class[c] = _select(tracker, metrics, points, names, value, heldout_value)
     seconds = time.perf_counter() - t0
     for r in per_class.values():
         r.seconds = seconds
     first = per_class[present[0]]
-    return SweepResult(tracker, metric, points, names, first.scores, first.combined, first.heldout,
-                       first.cv_estimate, first.best, seconds=seconds, classes=per_class)
+    return SweepResult(tracker, first.metric, points, names, first.scores, first.combined, first.heldout,
+                       first.cv_estimate, first.best, seconds=seconds, classes=per_class,
+                       metrics=list(metrics), components=first.components)

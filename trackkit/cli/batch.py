@@ -69,10 +69,9 @@ def preset_settings(tracker: str, preset: str | None, settings: dict[str, str], 
     file's settings become ``--set`` values (explicit ``--set`` wins)."""
     if not preset or not kitti:
         return preset, settings
-    from ..trackers import read_preset_file
+    from ..trackers.kitti_run import kitti_preset_settings
 
-    spec = read_preset_file(preset, tracker)
-    return None, {**{k: str(v) for k, v in spec["settings"].items()}, **settings}
+    return None, {**kitti_preset_settings(preset, tracker), **settings}
 
 
 def run(args: argparse.Namespace) -> int:

@@ -5,6 +5,11 @@ Every grid point is tracked on every sequence with ground truth and evaluated wi
 and those held-out results, combined, are the cross-validated estimate reported next to the best
 in-sample score (the in-sample maximum over the grid is optimistic by construction). The point
 chosen on all sequences is written as a preset file that ``--preset FILE`` loads.
+
+``--metric MOTA,IDF1,HOTA`` selects by the unweighted mean of several metrics (each a
+dataset-level score of the sequences it covers); the records then hold each metric's values and
+the criterion's, named ``mean(MOTA,IDF1,HOTA)``. Preset files store typed JSON values (numbers,
+bools, null; ``"inf"`` / ``"-inf"`` for infinities).
 """
 from __future__ import annotations
 
@@ -23,7 +28,8 @@ def register(sub) -> None:
                     "or Dask), evaluate every point on every sequence, and select by leave-one-sequence-out "
                     "cross-validation. Reports the cross-validated estimate next to the best in-sample score; "
                     "writes the chosen settings as a preset file: `trackkit batch --preset FILE`, `trackkit track "
-                    "--set preset=FILE`, `make_tracker(name, preset=FILE)`.")
+                    "--preset FILE` (with --format kitti for a KITTI sweep's per-class preset), "
+                    "`make_tracker(name, preset=FILE)`.")
     p.add_argument("root", help="dataset root with detections (MOT or KITTI --format kitti)")
     p.add_argument("--gt", default=None,
                    help="ground-truth root (MOT: <SEQ>/gt/gt.txt or <SEQ>/gt.txt; KITTI: label folder); "
@@ -38,21 +44,32 @@ def register(sub) -> None:
     p.add_argument("--set", dest="settings", action="append", metavar="KEY=VALUE",
                    help="fixed overrides under every grid point (repeatable)")
     p.add_argument("--preset", default=None, metavar="NAME|FILE", help="starting preset (named or file)")
-    p.add_argument("--metric", default=None, choices=("HOTA", "MOTA", "IDF1", "sAMOTA"),
-                   help="selection metric (default HOTA for MOT, sAMOTA for KITTI)")
+    p.add_argument("--metric", default=None, metavar="M[,M...]",
+                   help="selection metric: HOTA, MOTA or IDF1 (MOT; default HOTA), sAMOTA, MOTA or AMOTA "
+                        "(KITTI; default sAMOTA); a comma list (e.g. MOTA,IDF1,HOTA) selects by the "
+                        "unweighted mean of those metrics, reported and recorded as mean(MOTA,IDF1,HOTA)")
     p.add_argument("--cv", default="loso", choices=("loso",), help="cross-validation scheme (leave one sequence out)")
     p.add_argument("--seqs", help="comma-separated sequences (default: all with detections and ground truth)")
     p.add_argument("--classes", default=None, help="KITTI classes (default Car,Pedestrian,Cyclist)")
     p.add_argument("--preset-out", default=None, metavar="FILE", help="preset file to write (default OUTDIR/preset.json)")
     p.add_argument("--json", default=None, metavar="OUT",
-                   help="records {tracker, point, sequence, metric, value, split: fit|heldout} (default OUTDIR/sweep.json)")
+                   help="records {tracker, point, sequence, metric, value, split: fit|heldout}, one per metric "
+                        "and, for a comma list, one for the mean criterion (default OUTDIR/sweep.json)")
     add_engine_arguments(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from .._atomic import write_json
-    from ..batch import _kitti_settings_for, parse_grid, sweep_kitti, sweep_mot, typed_settings, write_preset
+    from ..batch import (
+        _kitti_settings_for,
+        component_estimates,
+        parse_grid,
+        sweep_kitti,
+        sweep_mot,
+        typed_settings,
+        write_preset,
+    )
     from .track import parse_settings
 
     settings = parse_settings(args.settings)
@@ -66,7 +83,15 @@ def run(args: argparse.Namespace) -> int:
     metric = args.metric or ("sAMOTA" if kitti else "HOTA")
     engine = {"workers": args.workers, "scheduler": args.scheduler, "progress": args.progress}
     if kitti:
+        from ..trackers.kitti_run import kitti_preset_settings, typed_kitti_settings
+
         classes = [c.strip() for c in (args.classes or "Car,Pedestrian,Cyclist").split(",") if c.strip()]
+        if args.preset:
+            from ..trackers import is_preset_file
+
+            if not is_preset_file(args.preset):
+                raise InputError(f"--format kitti takes a KITTI preset file (written by `trackkit sweep --format "
+                                 f"kitti`), not the named preset {args.preset!r}", field="--preset")
         res = sweep_kitti(args.root, args.gt, out, tracker, grid, metric, settings, args.preset, seqs, classes,
                           **engine)
         preset_settings = dict(settings)
@@ -75,11 +100,10 @@ def run(args: argparse.Namespace) -> int:
             preset_settings.update({(k if "." in k else f"{cls}.{k}"): v for k, v in chosen.items()})
         base = "kitti"
         if args.preset:
-            from ..trackers import read_preset_file
-
-            spec = read_preset_file(args.preset, tracker)
-            preset_settings = {**spec["settings"], **preset_settings}
+            preset_settings = {**kitti_preset_settings(args.preset, tracker), **preset_settings}
+        preset_settings = typed_kitti_settings(tracker, preset_settings, list(res.classes))
         extra = {"classes": {c: {"cv_estimate": r.cv_estimate, "in_sample": r.in_sample,
+                                 **({"components": component_estimates(r)} if r.components else {}),
                                  "point": r.points[r.best]} for c, r in res.classes.items()}}
     else:
         res = sweep_mot(args.root, args.gt, out, tracker, grid, metric, settings, args.preset, seqs, **engine)
@@ -92,12 +116,20 @@ def run(args: argparse.Namespace) -> int:
     write_json(json_path, res.records())
     print(f"preset -> {preset_path}; records -> {json_path}")
     print(f"use it: trackkit batch ROOT -o OUT{' --format kitti' if kitti else ''} --tracker {tracker} "
-          f"--preset {preset_path}" + ("" if kitti else f"  (or trackkit track ... --set preset={preset_path})"))
+          f"--preset {preset_path}  (or trackkit track ...{' --format kitti' if kitti else ''} --preset "
+          f"{preset_path})")
     return 0
 
 
 def _fmt(v: float) -> str:
     return "  nan" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:6.2f}"
+
+
+def _criterion_text(r) -> str:
+    if len(r.metrics) > 1:
+        return (f"selection criterion {r.metric}: the unweighted mean of {', '.join(r.metrics)} (each a "
+                f"dataset-level score of the sequences it covers)")
+    return f"selection criterion {r.metric}"
 
 
 def _print_report(res) -> None:
@@ -106,14 +138,21 @@ def _print_report(res) -> None:
     parts = res.classes.items() if res.classes else [("", res)]
     for cls, r in parts:
         head = f" [{cls}]" if cls else ""
+        comps = list(r.components.values())
         print(f"sweep {r.tracker}{head}: {len(r.points)} points x {len(r.sequences)} sequences, "
-              f"metric {r.metric}, {res.seconds:.1f} s")
+              f"{_criterion_text(r)}, {res.seconds:.1f} s")
+        if comps:
+            print("        " + " ".join(f"{c.metric:>6}" for c in comps) + f"  {'mean':>6}")
         for i, p in enumerate(r.points):
             mark = "*" if i == r.best else " "
-            print(f" {mark} p{i:03d} {_fmt(r.combined[i])}  {point_label(p)}")
-        print("  leave-one-sequence-out (point chosen on the other sequences, scored on this one):")
+            cols = "".join(f"{_fmt(c.combined[i])} " for c in comps)
+            print(f" {mark} p{i:03d} {cols}{_fmt(r.combined[i])}  {point_label(p)}")
+        print(f"  leave-one-sequence-out (point chosen on the other sequences by {r.metric}, scored on this one):")
         for s in r.sequences:
             i, v = r.heldout[s]
             print(f"    {s:<20} p{i:03d} {_fmt(v)}  (in-sample best on it {_fmt(max(r.scores[(j, s)] for j in range(len(r.points))))})")
+        for c in comps:
+            print(f"  {c.metric}: cross-validated estimate {_fmt(c.cv_estimate).strip()}  vs  in-sample "
+                  f"{_fmt(c.in_sample).strip()} (at the chosen p{c.best:03d})")
         print(f"  {r.metric}: cross-validated estimate {_fmt(r.cv_estimate).strip()}  vs  best in-sample "
               f"{_fmt(r.in_sample).strip()} (p{r.best:03d} {point_label(r.points[r.best])})")

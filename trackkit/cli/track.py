@@ -52,8 +52,10 @@ def register(sub) -> None:
                    help=f"tracker name ({', '.join(available_trackers())}); default lmot (lmot3d for kitti)")
     p.add_argument("--set", dest="settings", action="append", metavar="KEY=VALUE",
                    help="override a tracker config field, e.g. --set max_age=10 (repeatable)")
-    p.add_argument("--preset", default=None,
-                   help="start from a config preset instead of the defaults, e.g. paper (2D trackers)")
+    p.add_argument("--preset", default=None, metavar="NAME|FILE",
+                   help="start from a config preset instead of the defaults: a named preset (paper; 2D "
+                        "trackers) or a preset file written by `trackkit sweep` (--format kitti: the per-class "
+                        "KITTI preset file a KITTI sweep writes; --set values apply on top)")
     p.add_argument("--help-settings", nargs="?", const="", default=None, metavar="TRACKER",
                    action=_HelpSettings,
                    help="list the settings of TRACKER (or of --tracker given before it) with defaults and exit")
@@ -81,12 +83,14 @@ def register(sub) -> None:
 def run(args: argparse.Namespace) -> int:
     settings = parse_settings(args.settings)
     if args.preset:
-        if args.format == "kitti":
-            raise InputError("--preset is for the 2D trackers; KITTI runs use each class's KITTI preset",
-                             field="--preset")
-        settings["preset"] = args.preset
+        _check_preset_format(args.preset, args.format)
+        if args.format != "kitti":
+            settings["preset"] = args.preset
     progress = not args.no_progress and sys.stderr.isatty()
     if getattr(args, "video", None) or getattr(args, "frames", None):
+        if args.preset and args.format == "kitti":
+            raise InputError("--preset with --format kitti is for KITTI detection files, not --video / --frames",
+                             field="--preset")
         from ..detectors.pipeline import run_detector_tracking
 
         return int(run_detector_tracking(args) or 0)
@@ -136,6 +140,31 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_preset_format(preset: str, fmt: str) -> None:
+    """Refuse a ``--preset`` that cannot mean anything for ``--format fmt``: a named preset (or a 2D
+    preset file) for KITTI input, whose classes start from their KITTI presets; a per-class KITTI
+    preset file for MOT input."""
+    from ..trackers import is_kitti_preset, is_preset_file, read_preset_file
+
+    if not is_preset_file(preset):
+        if fmt == "kitti":
+            raise InputError(f"--format kitti takes a KITTI preset file (written by `trackkit sweep --format "
+                             f"kitti`), not the named preset {preset!r}: each class starts from its KITTI preset",
+                             field="--preset")
+        return
+    try:
+        spec = read_preset_file(preset)
+    except InputError:
+        return  # the loader reports the bad file with its own message
+    if fmt == "kitti" and spec.get("base") not in ("kitti", None):
+        raise InputError(f"--format kitti takes a per-class KITTI preset file (base 'kitti', written by "
+                         f"`trackkit sweep --format kitti`); this one has base {spec.get('base')!r}, a 2D "
+                         f"preset for tracker {spec.get('tracker')!r}", path=preset, field="--preset")
+    if fmt != "kitti" and is_kitti_preset(spec):
+        raise InputError("a per-class KITTI preset file (base 'kitti', Class.key settings) needs --format kitti",
+                         path=preset, field="--preset")
+
+
 def _run_kitti(args: argparse.Namespace, settings: dict[str, str], progress: bool) -> int:
     try:
         from ..trackers.kitti_run import track_kitti_path
@@ -148,6 +177,10 @@ def _run_kitti(args: argparse.Namespace, settings: dict[str, str], progress: boo
     tracker = args.tracker or ("pctrack" if priors or prior_mode else "lmot3d")
     if prior_mode:
         settings = {**settings, "prior_mode": prior_mode}
+    if args.preset:  # the preset file's settings under the explicit --set values, as `trackkit batch`
+        from ..trackers.kitti_run import kitti_preset_settings
+
+        settings = {**kitti_preset_settings(args.preset, tracker), **settings}
     if not args.allow_empty:
         _refuse_empty_kitti(Path(args.dets), classes, seqs)
     return int(track_kitti_path(args.dets, args.output, tracker=tracker,

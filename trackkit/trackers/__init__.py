@@ -65,7 +65,11 @@ def is_preset_file(preset: Any) -> bool:
 
 def read_preset_file(path: Any, tracker: str = "") -> dict:
     """A preset file written by ``trackkit sweep``: JSON ``{"format": "trackkit-preset/1",
-    "tracker": NAME, "base": "default"|"paper", "settings": {field: value}, ...}``.
+    "tracker": NAME, "base": "default"|"paper", "settings": {field: value}, ...}`` (``"base": "kitti"``
+    and ``Class.key`` settings for a per-class KITTI preset:
+    :func:`~trackkit.trackers.kitti_run.kitti_preset_settings`). Values are typed JSON
+    (:func:`preset_json_value`: numbers, bools, null, ``"inf"`` / ``"-inf"``); the string values of
+    older files are parsed as ``--set`` values are.
 
     Bad files raise :class:`~trackkit.errors.InputError` naming the file (and the field); a file
     for another tracker than ``tracker`` (when given) is an error too.
@@ -105,13 +109,53 @@ def read_preset_file(path: Any, tracker: str = "") -> dict:
     return {**spec, "settings": settings, "base": base}
 
 
+def preset_json_value(value: Any) -> Any:
+    """A setting's value as a preset file stores it: JSON numbers, bools, strings and null with the
+    config's own types; tuples as lists; numpy scalars as plain numbers. JSON has no infinity, so
+    a non-finite float is the string ``"inf"`` / ``"-inf"`` (which the loader parses back)."""
+    import math
+
+    if isinstance(value, (tuple, list)):
+        return [preset_json_value(v) for v in value]
+    if hasattr(value, "item") and not isinstance(value, (str, bytes)):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
+    return value
+
+
+def preset_file_value(config: Any, key: str, value: Any, path: Any, where: str) -> Any:
+    """A preset file's ``value`` for field ``key`` of ``config``, ready for :func:`apply_overrides`:
+    a list becomes a tuple for a tuple field; null is accepted only for an optional field (a field
+    whose default is None or whose type admits None). Strings (files written before values were
+    typed) pass through and are parsed as ``--set`` values are. ``where`` names the field in errors."""
+    from dataclasses import fields
+
+    current = getattr(config, key, None)
+    if isinstance(current, tuple) and isinstance(value, list):
+        return tuple(value)
+    if value is None and current is not None:
+        ftype = next((f.type for f in fields(config) if f.name == key), "")
+        if "None" not in str(ftype) and "Optional" not in str(ftype):
+            raise InputError(f"null is not a value of {key!r} ({type(current).__name__}); write a number "
+                             f"(or \"inf\" / \"-inf\")", path=path, field=where)
+    return value
+
+
+def is_kitti_preset(spec: dict) -> bool:
+    """Whether a preset file's content (:func:`read_preset_file`) is a per-class KITTI preset
+    (``base: "kitti"`` or ``Class.key`` settings), as ``trackkit sweep --format kitti`` writes."""
+    return spec.get("base") == "kitti" or any("." in k for k in spec.get("settings", {}))
+
+
 def _preset_file_config(config_cls: type, path: Any, tracker: str) -> Any:
     from dataclasses import fields
 
     spec = read_preset_file(path, tracker)
-    if spec["base"] == "kitti" or any("." in k for k in spec["settings"]):
+    if is_kitti_preset(spec):
         raise InputError("a per-class KITTI preset (Class.key settings): load it with "
-                         "`trackkit batch --format kitti --preset FILE`", path=path, field="base")
+                         "`trackkit track --format kitti --preset FILE` or `trackkit batch --format kitti "
+                         "--preset FILE`", path=path, field="base")
     base = preset_config(config_cls, spec["base"], tracker)
     known = {f.name for f in fields(base)}
     values = {}
@@ -119,10 +163,7 @@ def _preset_file_config(config_cls: type, path: Any, tracker: str) -> Any:
         if key not in known:
             raise InputError(f"unknown setting {key!r} for {config_cls.__name__}", path=path,
                              field=f"settings.{key}")
-        current = getattr(base, key)
-        if isinstance(current, tuple) and isinstance(value, list):
-            value = tuple(value)
-        values[key] = value
+        values[key] = preset_file_value(base, key, value, path, f"settings.{key}")
     try:
         return apply_overrides(base, values)
     except InputError as exc:
@@ -201,8 +242,10 @@ __all__ = [
     "SORTConfig",
     "available_trackers",
     "config_presets",
+    "is_kitti_preset",
     "make_tracker",
     "preset_config",
+    "preset_json_value",
     "read_preset_file",
     "register_tracker",
 ]

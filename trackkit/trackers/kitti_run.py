@@ -24,7 +24,7 @@ from .run3d import _concat, make_tracker_3d, track_kitti_root
 
 log = logging.getLogger(__name__)
 
-__all__ = ["track_kitti_detections", "track_kitti_path"]
+__all__ = ["kitti_preset_settings", "track_kitti_detections", "track_kitti_path", "typed_kitti_settings"]
 
 
 def _split(settings: Mapping[str, str] | None) -> dict[str, dict[str, str]]:
@@ -42,6 +42,75 @@ def _factory(tracker: str, settings: Mapping[str, str] | None):
         return make_tracker_3d(tracker, cls, **{**per.get("*", {}), **per.get(cls, {})})
 
     return make
+
+
+def _kitti_config(tracker: str, cls: str):
+    """The KITTI preset config of ``tracker`` for class ``cls`` (what :func:`make_tracker_3d` starts from)."""
+    from .run3d import _registry
+
+    reg = _registry()
+    if tracker not in reg:
+        raise InputError(f"unknown 3D tracker {tracker!r}; choose from {', '.join(sorted(reg))}", field="tracker")
+    return reg[tracker][1].kitti(cls)
+
+
+def _key_class(key: str, default: str) -> tuple[str, str]:
+    """``"Car.max_age"`` -> ``("Car", "max_age")``; a plain key -> ``(default, key)``."""
+    cls, _, name = key.rpartition(".")
+    if cls and cls not in KITTI_CLASSES:
+        raise InputError(f"unknown KITTI class {cls!r} in {key!r}; choose from {', '.join(KITTI_CLASSES)}",
+                         field=key)
+    return cls or default, name
+
+
+def typed_kitti_settings(tracker: str, settings: Mapping[str, object],
+                         classes: Sequence[str] = ("Car",)) -> dict[str, object]:
+    """``settings`` (``key`` or ``Class.key``; strings as from ``--set``) with each value as the
+    config types it, in preset-file form (:func:`~trackkit.trackers.preset_json_value`): what
+    ``trackkit sweep --format kitti`` writes. Each key is typed on its own class's KITTI preset
+    config (a plain key on ``classes[0]``'s; the field types are the same for every class)."""
+    from . import preset_json_value
+    from .base import apply_overrides, renamed_overrides
+
+    out: dict[str, object] = {}
+    for key, value in settings.items():
+        cls, name = _key_class(key, classes[0] if classes else "Car")
+        base = _kitti_config(tracker, cls)
+        cfg = apply_overrides(base, {name: value})
+        (field_name,) = renamed_overrides(type(base), {name: value})
+        out[key] = preset_json_value(getattr(cfg, field_name))
+    return out
+
+
+def kitti_preset_settings(path: str | Path, tracker: str = "lmot3d") -> dict[str, object]:
+    """The settings of a per-class KITTI preset file (``trackkit sweep --format kitti`` writes it;
+    :func:`~trackkit.trackers.read_preset_file`) as ``--set``-style overrides for
+    :func:`track_kitti_path` / ``trackkit batch``: ``{key | Class.key: value}``, every value checked
+    against its class's KITTI preset config. Typed values (numbers, bools, null, ``"inf"``) and the
+    string values of older files both load. Bad files raise :class:`InputError` naming the file and
+    ``settings.KEY``; a base other than ``kitti`` (a 2D preset) is refused: each class starts from
+    its KITTI preset."""
+    from . import preset_file_value, read_preset_file
+    from .base import apply_overrides
+
+    spec = read_preset_file(path, tracker)
+    if spec["base"] not in ("kitti", None):
+        raise InputError(f"a KITTI run starts from each class's KITTI preset; base must be 'kitti', got "
+                         f"{spec['base']!r}", path=path, field="base")
+    out: dict[str, object] = {}
+    for key, value in spec["settings"].items():
+        where = f"settings.{key}"
+        try:
+            cls, name = _key_class(key, "Car")
+            base = _kitti_config(tracker, cls)
+            value = preset_file_value(base, name, value, path, where)
+            apply_overrides(base, {name: value})
+        except InputError as exc:
+            if exc.path is not None:
+                raise
+            raise InputError(exc.message, path=path, field=where) from None
+        out[key] = value
+    return out
 
 
 def track_kitti_detections(det_path: str | Path, out_path: str | Path, tracker: str = "lmot3d",
