@@ -26,7 +26,9 @@ while tracking, the scene's frames still held (without the reset, or off Linux:
 ``tracking_peak_rss_mb`` is null and ``peak_rss_mb`` the whole run's peak). The scene is generated before timing; ``--warmup`` frames are run
 untimed, then ``--frames`` frames, each ``update`` timed with the process CPU clock
 (``time.process_time``: time other jobs on a shared machine take counts far less than with a wall
-clock). One BLAS thread. ``us_per_frame`` = mean over the timed frames; ``growth`` = the time
+clock); ``sys_us_per_frame`` is the kernel's part of it and ``minflt_per_frame`` the page faults
+(fresh pages for large temporaries: the allocator hands freed memory back to the OS and faults it
+in again on the next frame). One BLAS thread. ``us_per_frame`` = mean over the timed frames; ``growth`` = the time
 ratio to the previous size divided by the size ratio (1.0 = linear).
 
 Trackers: ``make_tracker(name)`` / ``make_tracker_3d(name)`` with default settings.
@@ -176,10 +178,15 @@ def measure(name: str, n: int, frames: int, warmup: int, seed: int, jump_every: 
     gc.collect()
     scene_rss = _rss_mb()
     reset = _reset_peak()  # from here VmHWM is the peak while tracking (scene held + tracker)
+    import resource
+
     tracker = _make(name)
     times = []
     reported = abnormal = 0
+    ru0 = resource.getrusage(resource.RUSAGE_SELF)
     for t, dets in enumerate(scene):
+        if t == warmup:
+            ru0 = resource.getrusage(resource.RUSAGE_SELF)
         t0 = time.process_time()
         tracks = tracker.update(dets)
         dt = time.process_time() - t0
@@ -187,11 +194,14 @@ def measure(name: str, n: int, frames: int, warmup: int, seed: int, jump_every: 
             times.append(dt)
             reported += len(tracks)
             abnormal += int(getattr(tracker, "last_mode", 0))  # amf: MotionMode.ABNORMAL == 1
+    ru1 = resource.getrusage(resource.RUSAGE_SELF)
     times_us = np.asarray(times) * 1e6
     rec = {"tracker": name, "n_objects": n, "us_per_frame": round(float(times_us.mean()), 1),
            "peak_rss_mb": round(_rss_mb(), 1), "scene_rss_mb": round(scene_rss, 1),
            "tracking_peak_rss_mb": round(_hwm_mb(), 1) if reset and _hwm_mb() is not None else None,
            "p50_us": round(float(np.median(times_us)), 1), "max_us": round(float(times_us.max()), 1),
+           "sys_us_per_frame": round((ru1.ru_stime - ru0.ru_stime) * 1e6 / max(frames, 1), 1),
+           "minflt_per_frame": round((ru1.ru_minflt - ru0.ru_minflt) / max(frames, 1), 1),
            "dets_per_frame": round(float(np.mean([len(d) for d in scene[warmup:]])), 1),
            "tracks_per_frame": round(reported / max(frames, 1), 1),
            "frames": frames, "warmup": warmup, "dim": "3d" if name in TRACKERS_3D else "2d"}
@@ -253,8 +263,8 @@ def main(argv=None) -> int:
                   file=sys.stderr, flush=True)
     print(f"scale: {args.frames} timed frames after {args.warmup} warm-up, CPU time, seed {args.seed}, "
           f"2D camera jump every {args.jump_every} frames; load average {os.getloadavg()[0]:.1f}")
-    cols = ["tracker", "n_objects", "dets_per_frame", "us_per_frame", "p50_us", "growth", "peak_rss_mb",
-            "scene_rss_mb", "tracking_peak_rss_mb", "abnormal_frames"]
+    cols = ["tracker", "n_objects", "dets_per_frame", "us_per_frame", "p50_us", "sys_us_per_frame", "minflt_per_frame",
+            "growth", "peak_rss_mb", "scene_rss_mb", "tracking_peak_rss_mb", "abnormal_frames"]
     print_markdown_table([{c: r.get(c) for c in cols} for r in records], cols)
     if args.json:
         write_json(args.json, records)

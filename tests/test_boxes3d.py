@@ -228,20 +228,94 @@ def test_giou_blocking_does_not_change_results(frame, monkeypatch):
 
 
 def test_giou_candidates_sweep_path_matches_dense_path():
-    """Above 4096 pairs the candidates come from the sweep; they equal the dense test's, row by row."""
+    """Above 4096 pairs the candidates come from the sweep; row by row they are the dense test's
+    minus the far pairs the chord bound drops (each below the threshold), with the same values."""
     rng = np.random.default_rng(11)
     a, b = _kitti_like_scene(rng, 90, spread=150.0)
     assert len(a) * len(b) > 4096
+    dense = giou3d_matrix(a, b)
+    dropped = 0
     for t in (-0.5, -0.2, 0.0):
         i, j, g = giou3d_candidates(a, b, t)
-        assert np.array_equal(g, giou3d_matrix(a, b)[i, j])
+        assert np.array_equal(g, dense[i, j])
         rows = np.arange(0, len(a), 2)  # a subset small enough for the dense test
         assert len(rows) * len(b) <= 4096
         si, sj, sg = giou3d_candidates(a[rows], b, t)
         sel = np.isin(i, rows)
         big = np.lexsort((j[sel], i[sel]))  # the sweep lists a row's pairs in its own order
-        assert np.array_equal(rows[si], i[sel][big]) and np.array_equal(sj, j[sel][big])
-        assert np.array_equal(sg, g[sel][big])
+        sweep = np.stack([i[sel][big], j[sel][big]])
+        small = np.stack([rows[si], sj])
+        kept = (small[:, None, :] == sweep[:, :, None]).all(axis=0).any(axis=0)  # small pairs in the sweep's
+        assert kept.sum() == sweep.shape[1]  # the sweep's pairs are a subset, in the same order
+        assert np.array_equal(small[:, kept], sweep) and np.array_equal(sg[kept], g[sel][big])
+        assert (sg[~kept] < t).all()  # every dropped pair is below the threshold
+        dropped += int((~kept).sum())
+    assert dropped > 0  # the chord bound did drop pairs
+
+
+def _chord_scene(rng, n, side_by_side):
+    """Car-sized boxes spread so many pairs are near but AABB-disjoint; ``side_by_side``: pairs offset
+    across their common heading (the chord through the centre is the box length, not its width)."""
+    yaw = rng.uniform(-np.pi, np.pi, n)
+    a = np.column_stack([rng.uniform(0, 40, n), rng.uniform(1.0, 2.0, n), rng.uniform(0, 40, n),
+                         rng.uniform(3.2, 4.8, n), rng.uniform(1.5, 1.9, n), rng.uniform(1.3, 1.7, n), yaw])
+    b = a.copy()
+    if side_by_side:  # across the heading (BEV normal of the heading in the camera frame: (sin, cos))
+        off = rng.uniform(1.0, 8.0, n) * rng.choice([-1.0, 1.0], n)
+        b[:, 0] += off * np.sin(yaw)
+        b[:, 2] += off * np.cos(yaw)
+        b[:, 6] += rng.normal(0, 0.05, n)
+    else:
+        b[:, [0, 2]] += rng.uniform(-8, 8, (n, 2))
+        b[:, 6] = rng.uniform(-np.pi, np.pi, n)
+    return a, b
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), t=st.sampled_from([-0.9, -0.5, -0.2, 0.0, 0.3]),
+       side_by_side=st.booleans(), frame=st.sampled_from(FRAMES))
+def test_chord_bound_drops_only_pairs_below_the_threshold(seed, t, side_by_side, frame):
+    """The chord filter of the large-input paths: every AABB-disjoint pair it drops has a GIoU below
+    the threshold (the dense kernel, all pairs); the pairs it keeps keep their order."""
+    import trackkit.geometry.boxes3d as b3
+
+    rng = np.random.default_rng(seed)
+    a, b = _chord_scene(rng, 30, side_by_side)
+    n = len(a)
+    F = b3._features(np.concatenate([a, b]), frame)
+    fa, fb = F[:, :n], F[:, n:]
+    i, j = np.divmod(np.arange(n * len(b)), len(b))
+    box_a, box_b = fa[b3._BOX].take(i, axis=1), fb[b3._BOX].take(j, axis=1)
+    ov = (box_a[0] <= box_b[2]) & (box_b[0] <= box_a[2]) & (box_a[1] <= box_b[3]) & (box_b[1] <= box_a[3])
+    k = max(1.0 / (1.0 + t) - 0.5, 0.0)
+    keep = b3._chord_filter(fa, fb, i, j, k, np.arange(len(i)), ov)
+    assert np.all(np.diff(keep) > 0) and ov[keep].sum() == ov.sum()  # in order; overlapping pairs all kept
+    drop = np.ones(len(i), dtype=bool)
+    drop[keep] = False
+    g = giou3d_matrix(a, b, frame)[i, j]
+    assert (g[drop] < t).all()
+
+
+@settings(max_examples=12, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), t=st.sampled_from([-0.5, -0.2, 0.0]), grid=st.booleans())
+def test_large_input_candidates_never_miss_a_pair_above_threshold(seed, t, grid):
+    """The sweep (above 4096 pairs) and the grid (above ``_GRID_MIN_BOXES`` boxes) paths, with the
+    chord filter: no pair at or above the threshold is missed, and the values are the dense kernel's."""
+    import trackkit.geometry.boxes3d as b3
+
+    rng = np.random.default_rng(seed)
+    n = 560 if grid else 80
+    a, b = _chord_scene(rng, n, bool(seed % 2))
+    offset = b[:, [0, 2]] - a[:, [0, 2]]
+    a[:, [0, 2]] *= np.sqrt(n / 30.0)  # the density of _chord_scene(30): a few neighbours each
+    b[:, [0, 2]] = a[:, [0, 2]] + offset
+    assert len(a) * len(b) > 4096 and (len(a) + len(b) > b3._GRID_MIN_BOXES) == grid
+    i, j, g = giou3d_candidates(a, b, t)
+    dense = giou3d_matrix(a, b)
+    assert np.array_equal(g, dense[i, j])
+    kept = np.zeros_like(dense, dtype=bool)
+    kept[i, j] = True
+    assert not (dense >= t)[~kept].any()
 
 
 @pytest.mark.parametrize("frame", FRAMES)
@@ -381,7 +455,7 @@ def test_broadcast_kernels_on_kitti_like_scenes(frame):
 
 @pytest.mark.parametrize("grouped", [False, True])
 def test_giou_candidates_grid_path_equals_the_sweep(grouped):
-    """Above 4096 boxes the GIoU candidates come from a grid over the corner means with the smaller
+    """Above ``_GRID_MIN_BOXES`` boxes the GIoU candidates come from a grid over the corner means with the smaller
     windows; the pairs, their order and their values equal the AABB sweep's, for several thresholds."""
     import trackkit.geometry.boxes3d as b3
 
@@ -407,3 +481,41 @@ def test_giou_candidates_grid_path_equals_the_sweep(grouped):
         assert len(got[0]) > len(a) // (6 if grouped else 2)  # enough pairs to compare (3 groups: fewer)
         for x, y in zip(got, ref, strict=True):
             assert np.array_equal(x, y)
+
+
+@pytest.mark.parametrize("frame", FRAMES)
+def test_overlap_first_layout_gives_the_same_bits(frame, monkeypatch):
+    """With the AABB overlaps known (the large-input paths), the pairs are regrouped overlap-first,
+    gathered straight from the table (:func:`_pairs_direct`) and the overlapping ones clipped on views
+    of the corner array; the values equal the reference layout's (:func:`_gather`, overlaps found in
+    the block, clipped pairs copied out) bit for bit, also for pairs whose AABBs overlap but heights
+    do not, for exact copies (tie rules) and across chunks."""
+    import trackkit.geometry.boxes3d as b3
+
+    rng = np.random.default_rng(29)
+    a, b = _kitti_like_scene(rng, 60, spread=40.0)
+    b[::4, 1] += 5.0 if frame == "camera" else 0.0  # height-disjoint partners (camera: y is the height axis)
+    if frame == "lidar":
+        b[::4, 2] += 5.0
+    n = len(a)
+    i, j = np.divmod(np.arange(n * len(b)), len(b))
+    F = b3._features(np.concatenate([a, b]), frame)
+    box_a, box_b = F[b3._BOX, :n].take(i, axis=1), F[b3._BOX, n:].take(j, axis=1)
+    ov = (box_a[0] <= box_b[2]) & (box_b[0] <= box_a[2]) & (box_a[1] <= box_b[3]) & (box_b[1] <= box_a[3])
+    assert 256 < ov.sum() < len(i) and (ov & (j % 4 == 0)).any()
+    ref = b3._giou_table(F, n, i, j)  # ov found per block: the compress path
+    seen = []
+    kernel = b3._giou_kernel
+
+    def spy(h, vol, S, k, ov):
+        seen.append(not np.any(np.diff(ov.astype(np.int8)) > 0))  # the overlapping pairs are a prefix
+        return kernel(h, vol, S, k, ov)
+
+    monkeypatch.setattr(b3, "_giou_kernel", spy)
+    assert np.array_equal(b3._giou_table(F, n, i, j, ov), ref)
+    assert seen and all(seen)
+    for chunk, sub in [(1000, 64), (600, 100), (1 << 15, 2048)]:
+        monkeypatch.setattr(b3, "_CHUNK", chunk)
+        monkeypatch.setattr(b3, "_SUB", sub)
+        assert np.array_equal(b3._giou_table(F, n, i, j, ov), ref)
+    np.testing.assert_allclose(ref, giou3d_matrix(a, b, frame).ravel(), rtol=0, atol=0)

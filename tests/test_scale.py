@@ -195,7 +195,9 @@ def test_scale_benchmark_writes_records(tmp_path):
     assert [(x["tracker"], x["n_objects"]) for x in recs] == [
         (t, n) for t in ("sort", "lmot", "amf", "lmot3d", "ab3d") for n in (60, 120)]
     for x in recs:
-        assert {"tracker", "n_objects", "us_per_frame", "peak_rss_mb", "growth", "dets_per_frame"} <= set(x)
+        assert {"tracker", "n_objects", "us_per_frame", "peak_rss_mb", "growth", "dets_per_frame",
+                "sys_us_per_frame", "minflt_per_frame"} <= set(x)
+        assert 0 <= x["sys_us_per_frame"] and 0 <= x["minflt_per_frame"]
         assert x["us_per_frame"] > 0 and x["peak_rss_mb"] > 0 and x["scene_rss_mb"] > 0
         assert x["tracking_peak_rss_mb"] is None or 0 < x["tracking_peak_rss_mb"] <= x["peak_rss_mb"] + 1
         assert 0.5 * x["n_objects"] < x["dets_per_frame"] < 1.5 * x["n_objects"]  # realistic counts

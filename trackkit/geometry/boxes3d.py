@@ -274,7 +274,8 @@ def candidate_pairs(box_a: np.ndarray, box_b: np.ndarray, margin: float | np.nda
     return i[ok], j[ok]
 
 
-_GRID_MIN_BOXES = 4096  # candidate_pairs: a grid beyond this many boxes (a sweep visits a growing strip)
+_GRID_MIN_BOXES = 1024  # the grid beyond this many boxes: a sweep visits a strip that grows with the scene
+# (synthetic scale scenes: grid and sweep cost the same at ~600 boxes, the grid 2x less at ~2,000)
 
 
 def _candidate_pairs_grid(box_a, box_b, margin, groups, order):
@@ -454,12 +455,7 @@ def _clip_area(S: np.ndarray, k: int) -> np.ndarray:
     above, :func:`_clip_half` broadcasts them, with the same operations on the same values.
     """
     if k > _GATHER_MAX:
-        out = np.empty(k)
-        for s in range(0, k, _SUB):
-            e = min(s + _SUB, k)
-            SA, SB = S[..., s:e], S[..., k + s:k + e]
-            np.add(_clip_half(SA, SB, True), _clip_half(SB, SA, False), out=out[s:e])
-        return np.maximum(out, 0.0, out=out)
+        return _clip_views(S[..., :k], S[..., k:])
     g = _clip_operands(S, k)
     n4 = 8 * k  # one (edge i, column) block
     cross = g[0, :n4] * g[2, :n4] - g[1, :n4] * g[3, :n4]  # cross(p_i, d_i)
@@ -480,6 +476,18 @@ def _clip_area(S: np.ndarray, k: int) -> np.ndarray:
     length *= cross.reshape(4, 2 * k)
     both = 0.5 * np.add.reduce(length, axis=0)  # sequential over the 4 edges
     return np.maximum(both[:k] + both[k:], 0.0)
+
+
+def _clip_views(SA: np.ndarray, SB: np.ndarray) -> np.ndarray:
+    """:func:`_clip_area` of the pairs of two ``(9, 2, K)`` :func:`_rel_corners` views (A quads, B
+    quads), by :func:`_clip_half` per ``_SUB`` block (the views may be slices of a larger ``S``)."""
+    k = SA.shape[-1]
+    out = np.empty(k)
+    for s in range(0, k, _SUB):
+        e = min(s + _SUB, k)
+        a, b = SA[..., s:e], SB[..., s:e]
+        np.add(_clip_half(a, b, True), _clip_half(b, a, False), out=out[s:e])
+    return np.maximum(out, 0.0, out=out)
 
 
 def _clip_half(SP: np.ndarray, SQ: np.ndarray, from_a: bool) -> np.ndarray:
@@ -768,16 +776,38 @@ def iou3d_matrix(a, b, frame: Frame = "camera") -> np.ndarray:
 def _giou_block(G: np.ndarray, k: int, ov: np.ndarray | None = None) -> np.ndarray:
     """3D GIoU of ``k`` gathered pairs ``G = [a[i] | b[j]]`` (:func:`_gather`); ``ov``: whether their
     AABBs overlap, if known."""
-    h = G[_LO:_HI + 1]
-    lo_hi, hi_lo = np.minimum(h[:, :k], h[:, k:]), np.maximum(h[:, :k], h[:, k:])
-    hov = lo_hi[1] - hi_lo[0]
-    span = hi_lo[1] - lo_hi[0]
     if ov is None:
         box = G[_BOX]
         ov = (box[0:2, :k] <= box[2:4, k:]) & (box[0:2, k:] <= box[2:4, :k])
         ov = ov[0] & ov[1]
-    ov = ov & (hov > 0)
-    S = _rel_corners(G, k)
+    return _giou_kernel(G[_LO:_HI + 1], G[_VOL], _rel_corners(G, k), k, ov)
+
+
+def _pairs_direct(F: np.ndarray, n: int, i: np.ndarray, j: np.ndarray):
+    """``(heights (2, 2k), volumes (2k,), S)`` of the pairs ``(i, j)`` straight from a
+    :func:`_features` table: the corners are gathered into ``S`` (:func:`_rel_corners`, the same
+    subtractions) and only the rows the kernel reads are gathered (large blocks: less copying than
+    :func:`_gather` of every row)."""
+    k = len(i)
+    cols = np.concatenate([i, j + n])
+    S = np.empty((9, 2, 2 * k))
+    F[_XY].take(cols, axis=1, out=S[:4].reshape(8, 2 * k), mode="clip")  # (clip: unbuffered; indices valid)
+    o = F[_CEN].take(i, axis=1)
+    S[:4, :, :k] -= o
+    S[:4, :, k:] -= o
+    S[4] = S[0]
+    np.subtract(S[1:5], S[0:4], out=S[5:9])
+    hv = F[_LO:_VOL + 1].take(cols, axis=1)  # rows _LO, _HI, _AREA, _VOL
+    return hv[0:2], hv[3], S
+
+
+def _giou_kernel(h: np.ndarray, vol: np.ndarray, S: np.ndarray, k: int, ov: np.ndarray) -> np.ndarray:
+    """3D GIoU of ``k`` pairs from their height intervals ``h (2, 2k)`` (rows lo, hi), volumes
+    ``(2k,)`` and :func:`_rel_corners` array ``S``, columns ``[A | B]``; ``ov``: AABBs overlap."""
+    lo_hi, hi_lo = np.minimum(h[:, :k], h[:, k:]), np.maximum(h[:, :k], h[:, k:])
+    hov = lo_hi[1] - hi_lo[0]
+    span = hi_lo[1] - lo_hi[0]
+    box_ov, ov = ov, ov & (hov > 0)
     n_ov = np.count_nonzero(ov)
     if n_ov == k:
         inter = _clip_area(S, k) * hov
@@ -785,10 +815,14 @@ def _giou_block(G: np.ndarray, k: int, ov: np.ndarray | None = None) -> np.ndarr
         inter = np.zeros(k)
     elif k <= 256:  # clipping every pair costs less than selecting
         inter = np.where(ov, _clip_area(S, k) * hov, 0.0)
+    elif (p := np.count_nonzero(box_ov)) > _GATHER_MAX and np.count_nonzero(box_ov[:p]) == p:
+        # the AABB-overlapping pairs come first (_giou_table): clip them on views of S (no copy)
+        inter = np.zeros(k)
+        inter[:p] = np.where(ov[:p], _clip_views(S[..., :p], S[..., k:k + p]) * hov[:p], 0.0)
     else:
         inter = np.zeros(k)
         inter[ov] = _clip_area(S.compress(np.concatenate([ov, ov]), axis=-1), n_ov) * hov[ov]  # C order (S[..., mask] is not)
-    union = G[_VOL, :k] + G[_VOL, k:] - inter
+    union = vol[:k] + vol[k:] - inter
     hull = _hull_area(S, k) * span
     if np.count_nonzero(union > 0) == k and np.count_nonzero(hull > 0) == k:  # the usual case: both divisions defined
         return inter / union - (hull - union) / hull
@@ -797,9 +831,24 @@ def _giou_block(G: np.ndarray, k: int, ov: np.ndarray | None = None) -> np.ndarr
         return iou - np.where(hull > 0, (hull - union) / hull, 0.0)
 
 
-def _giou_table(F: np.ndarray, n: int, i: np.ndarray, j: np.ndarray, ov: np.ndarray | None = None) -> np.ndarray:
-    """3D GIoU of the pairs ``(i, j)`` of a :func:`_features` table over ``concat(a, b)``."""
+def _giou_table(F: np.ndarray, n: int, i: np.ndarray, j: np.ndarray, ov: np.ndarray | None = None,
+                overlap_first: bool = False) -> np.ndarray:
+    """3D GIoU of the pairs ``(i, j)`` of a :func:`_features` table over ``concat(a, b)``; ``ov``:
+    whether their AABBs overlap, if known (``overlap_first``: those pairs come first)."""
     step = _CHUNK // 2
+    if ov is not None and not overlap_first and len(i) > 256 and np.count_nonzero(ov) < len(i):
+        # the AABB-overlapping pairs first: the blocks clip them on views, without copying S (the
+        # values do not depend on the layout); the results are put back in the pairs' order
+        perm = np.concatenate([ov.nonzero()[0], (~ov).nonzero()[0]])
+        out = np.empty(len(i))
+        out[perm] = _giou_table(F, n, i[perm], j[perm], ov[perm], overlap_first=True)
+        return out
+    if ov is not None and len(i) > 256:  # large blocks: gather only what the kernel reads
+        out = np.empty(len(i))
+        for s in range(0, len(i), step):
+            e = min(s + step, len(i))
+            out[s:e] = _giou_kernel(*_pairs_direct(F, n, i[s:e], j[s:e]), e - s, ov[s:e])
+        return out
     if len(i) <= step:
         return _giou_block(_gather(F, n, i, j), len(i), ov) if len(i) else np.zeros(0)
     out = np.empty(len(i))
@@ -876,20 +925,63 @@ def _giou_pairs_grid(fa: np.ndarray, fb: np.ndarray, margin: np.ndarray, den: np
     if groups is not None:
         same = (groups[0][i] == groups[1][j]).nonzero()[0]
         i, j = i[same], j[same]
-    ga, gb = fa[8:19].take(i, axis=1), fb[8:19].take(j, axis=1)  # rows _BOX .. _RIN
+    ga, gb = fa[_BOX].take(i, axis=1), fb[_BOX].take(j, axis=1)
     mg = margin[i]
     # the tests of the sweep path, on the same values: grown AABBs overlap, then overlap or close
     ok = ((gb[2] >= ga[0] - mg) & (gb[0] <= ga[2] + mg) & (gb[3] >= ga[1] - mg) & (gb[1] <= ga[3] + mg))
     ov = ((ga[0] <= gb[2]) & (gb[0] <= ga[2]) & (ga[1] <= gb[3]) & (gb[1] <= ga[3]))
-    dc = np.square(ga[4:6] - gb[4:6])
-    d = np.sqrt(dc[0] + dc[1])
-    ok &= ov | (d * (ga[_RIN - 8] + gb[_RIN - 8]) <= k * (ga[_AREA - 8] + gb[_AREA - 8]) * (1 + 1e-9) + 1e-12)
-    keep = ok.nonzero()[0]
+    far = (ok & ~ov).nonzero()[0]  # the distance bound decides these (the others are decided)
+    ok &= ov
+    if len(far):
+        ia, jb = i[far], j[far]
+        dc = np.square(fa[_CEN].take(ia, axis=1) - fb[_CEN].take(jb, axis=1))
+        d = np.sqrt(dc[0] + dc[1])
+        ok[far] = d * (fa[_RIN].take(ia) + fb[_RIN].take(jb)) <= k * (fa[_AREA].take(ia) + fb[_AREA].take(jb)) * (
+            1 + 1e-9) + 1e-12
+    keep = _chord_filter(fa, fb, i, j, k, ok.nonzero()[0], ov)
     i, j = i[keep], j[keep]
     rank = np.empty(m, dtype=np.int64)  # candidate_pairs' order: by row, then by b's umin (stable)
     rank[np.argsort(fb[8], kind="stable")] = np.arange(m)
     o = np.argsort(i * m + rank[j])  # keys are unique: any sort gives this order
     return i[o], j[o], ov[keep[o]]
+
+
+def _chord_filter(fa: np.ndarray, fb: np.ndarray, i: np.ndarray, j: np.ndarray, k: float, keep: np.ndarray,
+                  ov: np.ndarray) -> np.ndarray:
+    """``keep`` (indices into the pairs ``(i, j)``) without the AABB-disjoint pairs (``~ov``) that the
+    chord bound proves below the threshold (the large-input paths of :func:`giou3d_candidates`).
+
+    The inscribed-radius bound there uses ``r = min(l, w) / 2`` for the half chord through a box's
+    centre perpendicular to the centre line; the chord's true half length is
+    ``h = min(l^2 / (2 |v . e_l|), w^2 / (2 |v . e_w|))`` (``v`` the unit normal of the centre line,
+    ``e_l``, ``e_w`` the box's edge vectors), up to ``l / 2`` for boxes side by side. With
+    ``d v . e = cross(D, e)`` for the centre offset ``D``: ``d (h_a + h_b) = d^2 (q_a + q_b) / 2``,
+    ``q = min(|e_l|^2 / |cross(D, e_l)|, |e_w|^2 / |cross(D, e_w)|)``. A pair is dropped when that
+    exceeds ``k (A_a + A_b)`` by a relative ``2e-9`` (rounding of the corners; the kernel's values
+    differ from exact by ~1e-13), so every dropped pair's GIoU is below the threshold; the others
+    keep their order. Non-finite or undefined bounds (coincident centres, degenerate boxes) keep the pair.
+    """
+    far = keep[~ov[keep]]
+    if not len(far):
+        return keep
+    ia, jb = i[far], j[far]
+    xa, xb = fa[_XY].take(ia, axis=1), fb[_XY].take(jb, axis=1)
+    dc = fb[_CEN].take(jb, axis=1) - fa[_CEN].take(ia, axis=1)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        q = None
+        for x in (xa, xb):
+            el, ew = x[0:2] - x[2:4], x[0:2] - x[6:8]  # corner 0 - corner 1 (length l), corner 0 - corner 3 (w)
+            ql = (el[0] * el[0] + el[1] * el[1]) / np.abs(dc[0] * el[1] - dc[1] * el[0])
+            qw = (ew[0] * ew[0] + ew[1] * ew[1]) / np.abs(dc[0] * ew[1] - dc[1] * ew[0])
+            q = np.minimum(ql, qw) if q is None else q + np.minimum(ql, qw)
+        bound = (dc[0] * dc[0] + dc[1] * dc[1]) * q * 0.5
+        drop = (bound * (1 - 1e-9) > k * (fa[_AREA].take(ia) + fb[_AREA].take(jb)) * (1 + 1e-9) + 1e-12) & (
+            bound < np.inf)
+    if not np.count_nonzero(drop):
+        return keep
+    out = np.ones(len(ov), dtype=bool)
+    out[far[drop]] = False
+    return keep[out[keep]]
 
 
 def giou3d_candidates(a, b, threshold: float, frame: Frame = "camera",
@@ -905,7 +997,9 @@ def giou3d_candidates(a, b, threshold: float, frame: Frame = "camera",
     its chord. So a pair is evaluated only if its AABBs overlap or
     ``d (r_a + r_b) <= (A_a + A_b) (1 / (1 + threshold) - 1 / 2)``; a sweep on AABBs grown by a
     per-box bound of that distance finds them without an N x M array (small inputs: one dense
-    test). Returned pairs may include some below ``threshold``.
+    test; above ``_GRID_MIN_BOXES`` boxes a grid, :func:`_giou_pairs_grid`). Above 4096 pairs the
+    AABB-disjoint candidates also pass the tighter chord bound of :func:`_chord_filter` (about a
+    fifth fewer pairs to evaluate in crowds). Returned pairs may include some below ``threshold``.
     """
     a, b = _prep(a, b, frame)
     n, m = a.shape[0], b.shape[0]
@@ -962,5 +1056,7 @@ def giou3d_candidates(a, b, threshold: float, frame: Frame = "camera",
         dc = np.square(ga[4:6] - gb[4:6])
         d = np.sqrt(dc[0] + dc[1])
         keep = ov | (d * (ga[_RIN - 8] + gb[_RIN - 8]) <= k * (ga[_AREA - 8] + gb[_AREA - 8]) * (1 + 1e-9) + 1e-12)
-        i, j = i[keep], j[keep]
+        keep = _chord_filter(fa, fb, i, j, k, keep.nonzero()[0], ov)
+        i, j, ov = i[keep], j[keep], ov[keep]
+        return i, j, _giou_table(F, n, i, j, ov)
     return i, j, _giou_table(F, n, i, j)

@@ -217,14 +217,19 @@ class BlockBox3DModel(Box3DModel, FieldMajorDefaults):
     def predict_t(self, X: np.ndarray, P: np.ndarray) -> None:
         dt = self._dt
         D, C, V = P[:3], P[7:10], P[10:]
-        if dt == 1.0:  # the same values without the (exact) products by 1
+        if dt == 1.0:  # the same values without the (exact) products by 1, in place (no temporaries)
             X[:3] += X[7:]
-            cv = C + V
-            D[...] = (D + C) + cv + self._q_col[:3]
-        else:
-            X[:3] += X[7:] * dt
-            cv = C + V * dt
-            D[...] = (D + C * dt) + cv * dt + self._q_col[:3]
+            D += C  # D + C
+            C += V  # cv = C + V
+            D += C  # (D + C) + cv
+            D += self._q_col[:3]
+            X[3] = _wrap(X[3])
+            P[3:7] += self._q_col[3:]
+            V += self._qv_col
+            return
+        X[:3] += X[7:] * dt
+        cv = C + V * dt
+        D[...] = (D + C * dt) + cv * dt + self._q_col[:3]
         X[3] = _wrap(X[3])
         P[3:7] += self._q_col[3:]
         C[...] = cv
@@ -235,17 +240,25 @@ class BlockBox3DModel(Box3DModel, FieldMajorDefaults):
         X = X.copy()
         X[3], z[3] = self._corrected_yaws(X[3], z[3])
         D, C, V = P[:7], P[7:10], P[10:]
-        inv_s = 1.0 / (D + self._r_col)  # S = H P H^T + R is diagonal
-        kd = D * inv_s  # K[i, i]
+        # the operations of update() below, with the results written into few buffers (fewer
+        # fresh pages for large frames); every value is the same expression, so the same bits
+        inv_s = np.add(D, self._r_col)
+        np.divide(1.0, inv_s, out=inv_s)  # 1 / S, S = H P H^T + R is diagonal
         kv = C * inv_s[:3]  # K[7 + a, a]
-        y = z - X[:7]
-        X[:7] += kd * y
-        X[7:] += kv * y[:3]
+        kd = np.multiply(D, inv_s, out=inv_s)  # K[i, i]
+        y = np.subtract(z, X[:7], out=z)
+        t = kv * y[:3]
+        X[7:] += t
+        X[:7] += np.multiply(kd, y, out=y)
         X[3] = _wrap(X[3])
         out = np.empty_like(P)
-        out[:7] = D - kd * D
-        out[7:10] = ((C - kd[:3] * C) + (C - kv * D[:3])) * 0.5  # (P + P^T) / 2
-        out[10:] = V - kv * C
+        o7, oc, o_v = out[:7], out[7:10], out[10:]
+        np.subtract(D, np.multiply(kd, D, out=o7), out=o7)  # D - kd D
+        np.subtract(C, np.multiply(kd[:3], C, out=oc), out=oc)  # C - kd C
+        np.subtract(C, np.multiply(kv, D[:3], out=t), out=t)  # C - kv D
+        oc += t
+        oc *= 0.5  # (P + P^T) / 2
+        np.subtract(V, np.multiply(kv, C, out=o_v), out=o_v)  # V - kv C
         return X, out
 
     def boxes_t(self, X: np.ndarray) -> np.ndarray:
