@@ -109,14 +109,16 @@ def aligned_giou_pairs(tracks: np.ndarray, dets: np.ndarray, rows: np.ndarray, c
     the geometric-consistency feature when the base metric is not ``giou3d`` (no GIoU to reuse)."""
     if len(rows) == 0:
         return np.zeros(0)
-    t, d = tracks[rows], dets[cols]
+    # field-major (7, K) gathers: contiguous rows (strided column views cost several times more per
+    # operation at these sizes; the per-element operations, hence the bits, are those of the row-major form)
+    t, d = tracks.T.take(rows, axis=1), dets.T.take(cols, axis=1)
     if frame == "camera":
-        dx, dz, sgn = d[:, 0] - t[:, 0], d[:, 2] - t[:, 2], -1.0
-        lo_t, hi_t, lo_d, hi_d = t[:, 1] - t[:, 5], t[:, 1], d[:, 1] - d[:, 5], d[:, 1]
+        dx, dz, sgn = d[0] - t[0], d[2] - t[2], -1.0
+        lo_t, hi_t, lo_d, hi_d = t[1] - t[5], t[1], d[1] - d[5], d[1]
     else:
-        dx, dz, sgn = d[:, 0] - t[:, 0], d[:, 1] - t[:, 1], 1.0
-        lo_t, hi_t, lo_d, hi_d = t[:, 2], t[:, 2] + t[:, 5], d[:, 2], d[:, 2] + d[:, 5]
-    co, si = np.cos(t[:, 6]), np.sin(t[:, 6])
+        dx, dz, sgn = d[0] - t[0], d[1] - t[1], 1.0
+        lo_t, hi_t, lo_d, hi_d = t[2], t[2] + t[5], d[2], d[2] + d[5]
+    co, si = np.cos(t[6]), np.sin(t[6])
     u = np.abs(dx * co + sgn * dz * si)
     v = np.abs(dz * co - sgn * dx * si)
 
@@ -124,12 +126,12 @@ def aligned_giou_pairs(tracks: np.ndarray, dets: np.ndarray, rows: np.ndarray, c
         return np.maximum(0.0, np.minimum(c + hd, ht) - np.maximum(c - hd, -ht)), np.maximum(c + hd, ht) + np.maximum(
             ht, hd - c)
 
-    ou, eu = span(u, 0.5 * t[:, 3], 0.5 * d[:, 3])
-    ov, ev = span(v, 0.5 * t[:, 4], 0.5 * d[:, 4])
+    ou, eu = span(u, 0.5 * t[3], 0.5 * d[3])
+    ov, ev = span(v, 0.5 * t[4], 0.5 * d[4])
     oh = np.maximum(0.0, np.minimum(hi_t, hi_d) - np.maximum(lo_t, lo_d))
     eh = np.maximum(hi_t, hi_d) - np.minimum(lo_t, lo_d)
     inter = ou * ov * oh
-    union = t[:, 3] * t[:, 4] * t[:, 5] + d[:, 3] * d[:, 4] * d[:, 5] - inter
+    union = t[3] * t[4] * t[5] + d[3] * d[4] * d[5] - inter
     enc = np.maximum(eu * ev * eh, 1e-12)
     union = np.maximum(union, 1e-12)
     return inter / union - (enc - union) / enc
@@ -226,17 +228,19 @@ def box_pair_logits(rows: np.ndarray, cols: np.ndarray, tracks: np.ndarray, dets
     zero coefficients are not computed (adding ``0 * v`` leaves the running sum's bits unchanged).
     The tracker's per-frame path (PC-Track); no embeddings (their terms need :func:`pair_logits`)."""
     k = len(rows)
-    c = head.coef.tolist()
-    out = head.intercept
     if k == 0:
         return np.zeros(0)
+    c = head.coef.tolist()
+    out = head.intercept
     a0, a1 = (0, 2) if frame == "camera" else (0, 1)
-    t = tracks.take(rows, axis=0)
-    d = dets.take(cols, axis=0)
+    # field-major (7, K) gathers: every operand below is a contiguous row (a strided column view costs
+    # several times more per operation at these sizes; the per-element operations are the same)
+    t = tracks.T.take(rows, axis=1)
+    d = dets.T.take(cols, axis=1)
     diff = d - t
     nr = len(RBF_CENTRES)
     if any(c[:1 + nr]):
-        dist = np.sqrt(diff[:, a0] ** 2 + diff[:, a1] ** 2)
+        dist = np.sqrt(diff[a0] ** 2 + diff[a1] ** 2)
         if head.motion_scale != 1.0:  # x / 1.0 is x
             dist = dist / head.motion_scale
         if c[0]:
@@ -247,27 +251,41 @@ def box_pair_logits(rows: np.ndarray, cols: np.ndarray, tracks: np.ndarray, dets
     if c[o] and giou is not None:
         out = out + c[o] * giou
     if (c[o + 1] or c[o + 2]) and det_vel is not None and track_vel is not None:
-        dv = det_vel.take(cols, axis=0)
-        has_v = dv[:, 0] == dv[:, 0]  # not NaN
-        if np.count_nonzero(has_v):
-            dd = dv - track_vel.take(rows, axis=0)
+        dv = det_vel.T.take(cols, axis=1)
+        has_v = dv[0] == dv[0]  # not NaN
+        nv = np.count_nonzero(has_v)
+        if nv:
+            dv -= track_vel.T.take(rows, axis=1)
             if c[o + 1]:
-                out = out + c[o + 1] * np.where(has_v, np.sqrt(dd[:, 0] ** 2 + dd[:, 1] ** 2), 0.0)
+                dv *= dv
+                sp = np.sqrt(dv[0] + dv[1])
+                out = out + c[o + 1] * (sp if nv == k else np.where(has_v, sp, 0.0))
             if c[o + 2]:
                 out = out + c[o + 2] * has_v
     a = len(MOTION_FEATURES)
     if c[a + 2]:
-        out = out + c[a + 2] * np.add.reduce(np.abs(np.log(np.maximum(d[:, 3:6], 1e-6) / np.maximum(t[:, 3:6], 1e-6))),
-                                             axis=1)  # .sum(axis=1)'s values without the method's wrapper
+        q = np.maximum(d[3:6], 1e-6)
+        q /= np.maximum(t[3:6], 1e-6)
+        np.log(q, out=q)
+        np.abs(q, out=q)
+        ds = q[0] + q[1]
+        ds += q[2]  # (x0 + x1) + x2: .sum(axis=1)'s order over three columns
+        out = out + c[a + 2] * ds
     if c[a + 3]:
-        out = out + c[a + 3] * (1.0 - np.abs(np.cos(diff[:, 6])))
+        dy = np.cos(diff[6])
+        np.abs(dy, out=dy)
+        out = out + c[a + 3] * (1.0 - dy)
     if (c[a + 4] or c[a + 5]) and det_prior_id is not None and track_prior_id is not None:
         tp, dp = track_prior_id.take(rows), det_prior_id.take(cols)
-        both = (tp >= 0) & (dp >= 0)
-        if c[a + 4]:
-            out = out + c[a + 4] * (both & (tp == dp))
         if c[a + 5]:
+            both = (tp >= 0) & (dp >= 0)
+            if c[a + 4]:
+                out = out + c[a + 4] * (both & (tp == dp))
             out = out + c[a + 5] * (both & (tp != dp))
+        else:  # same id: tp == dp >= 0 (then tp >= 0 too): the same booleans with two operations fewer
+            same = tp == dp
+            same &= dp >= 0
+            out = out + c[a + 4] * same
     if c[a + 6] and det_prior_sim is not None:
         out = out + c[a + 6] * det_prior_sim.take(cols)
     if c[a + 7] and det_prior_only is not None:
@@ -388,7 +406,7 @@ def row_softmax(logits: np.ndarray, det_rows: np.ndarray, n_dets: int, null_logi
     """Eq. 8 on sparse pairs: ``P(i, j) = exp(l_ij) / (exp(null) + sum_j' exp(l_ij'))`` per detection ``i``."""
     if len(logits) == 0:
         return np.zeros(0)
-    if np.count_nonzero(np.bincount(det_rows)) == len(det_rows):
+    if (len(set(det_rows.tolist())) if len(det_rows) <= 64 else np.count_nonzero(np.bincount(det_rows))) == len(det_rows):
         # every detection has one pair (the usual case): the same values without the scatter / gather
         top1 = np.maximum(logits, float(null_logit))
         e = np.exp(logits - top1)

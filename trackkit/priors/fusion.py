@@ -55,8 +55,15 @@ size agreement only for the pairs that pass the pre-gate ``d^2 <= -2 ln(min(gate
 dense computation's). JV runs on the exact dense block of the conflicting rows and columns; without
 conflicts (the common case) the chosen pairs' similarity and distance are the pre-gated ones, not
 recomputed. At KITTI sizes (a handful of boxes) the cost is NumPy's fixed cost per call, so the hot
-path avoids reductions (``any``/``min``/``max``: ``np.count_nonzero`` instead), ``np.full`` and 2D fancy
-indexing; every such replacement is exact (the PC-Track outputs are bit-identical).
+path avoids reductions (``any``/``min``/``max``: ``np.count_nonzero`` or a Python set of a few ints
+instead), ``np.full`` and 2D fancy indexing, and runs field-major: the detections are transposed once,
+the priors' fields (box, velocity, variance, reliability) are rows of the per-list table
+(:func:`prior_table`, a whole stream at once by :func:`stream_tables`), so every operand is a contiguous
+row (an operation on a strided column view costs several times one on a contiguous row) and the chosen
+pairs' prior fields are one gather. A dense similarity of every pair was measured slower (it
+evaluates ``exp`` / ``log`` on N x M elements). Every replacement is exact: the per-element operations
+are those of the row-major formulas (``tests/test_priors_fast_paths.py``; PC-Track's KITTI outputs are
+bit-identical).
 """
 from __future__ import annotations
 
@@ -174,6 +181,8 @@ class AgreementHistory:
         # factor table [0, f(0), ..., f(nd - 1), 0] of the dense ids for one tau (None: rebuild)
         self._fac: np.ndarray | None = None
         self._fac_tau = 0.0
+        self._hf: np.ndarray | None = None  # per-hit-count factors of _fac_tau (_hit_factors)
+        self._hf_tau = 0.0
 
     def calibration(self, prior_pairs: float) -> float:
         """``kappa``: observed / stated variance of the source's paired priors, ``(n0 + S) / (n0 + N)``
@@ -230,30 +239,54 @@ class AgreementHistory:
             out = np.where(self._ids[k] == ids, self._hits[k], out)
         return out
 
-    def factor(self, ids: np.ndarray, tau: float) -> np.ndarray:
+    def factor(self, ids: np.ndarray, tau: float, out: np.ndarray | None = None) -> np.ndarray:
         """``1 - exp(-hits / tau)`` per id (:meth:`lookup`'s values): one clipped take of ``ids + 1`` from
         a cached table with a 0 at both ends (negative and not yet seen ids read a 0), kept in step by
-        :meth:`add`; ids beyond ``DENSE_MAX`` from the sorted store."""
+        :meth:`add`; ids beyond ``DENSE_MAX`` from the sorted store. ``out``: write the factors there."""
         if self._fac is None or self._fac_tau != tau:
             fac = np.zeros(len(self._dense) + 2)
             fac[1:-1] = 1.0 - np.exp(-self._dense / tau)
             self._fac, self._fac_tau = fac, tau
         ids = np.asarray(ids, dtype=np.int64)
-        out = self._fac.take(ids + 1, mode="clip")
+        res = self._fac.take(ids + 1, mode="clip", out=out)
         if len(self._ids):
             k = np.minimum(np.searchsorted(self._ids, ids), len(self._ids) - 1)
-            out = np.where(self._ids[k] == ids, 1.0 - np.exp(-self._hits[k] / tau), out)
-        return out
+            res = np.where(self._ids[k] == ids, 1.0 - np.exp(-self._hits[k] / tau), res)
+            if out is not None:
+                out[...] = res
+                res = out
+        return res
+
+    def _hit_factors(self, tau: float) -> np.ndarray:
+        """``1 - exp(-h / tau)`` for ``h = 0, 1, ...`` up to the first ``h`` whose value is exactly 1.0 (every
+        larger ``h`` rounds to 1.0 too): a clipped take of it equals the formula for any hit count."""
+        if self._hf is None or self._hf_tau != tau:
+            n = 64
+            while True:
+                hf = 1.0 - np.exp(-np.arange(n) / tau)
+                if hf[-1] == 1.0:
+                    break
+                n *= 2
+            self._hf, self._hf_tau = hf[:int(np.argmax(hf == 1.0)) + 1], tau
+        return self._hf
 
     def add(self, ids: np.ndarray) -> None:
         """One more hit for each (distinct, >= 0) id in ``ids``."""
         ids = np.asarray(ids, dtype=np.int64)
         if len(ids) == 0:
             return
-        if np.count_nonzero(ids.view(np.uint64) < min(len(self._dense), self.DENSE_MAX)) == len(ids):  # no growth
-            self._dense[ids] += 1  # buffered: a repeated id counts once
-            if self._fac is not None:
-                self._fac[ids + 1] = 1.0 - np.exp(-self._dense[ids] / self._fac_tau)
+        nd = min(len(self._dense), self.DENSE_MAX)
+        if len(ids) <= 64:  # a few ids: their range from Python ints (cheaper than two reductions)
+            lst = ids.tolist()
+            inside = min(lst) >= 0 and max(lst) < nd
+        else:
+            inside = np.count_nonzero(ids.view(np.uint64) < nd) == len(ids)
+        if inside:  # no growth
+            h = self._dense.take(ids)
+            h += 1
+            self._dense.put(ids, h)  # buffered: a repeated id counts once
+            if self._fac is not None:  # the factor of the new counts from the per-count table (the same values)
+                self._fac.put(ids + 1, self._hit_factors(self._fac_tau).take(h, mode="clip"))
             return
         lo, hi = ids.min(), ids.max()
         if lo >= 0 and hi < self.DENSE_MAX:
@@ -395,12 +428,19 @@ def prior_similarity(dets_boxes: np.ndarray, dets_classes: np.ndarray, priors: O
                      p[None, :, 3:6], cfg)
 
 
-# rows of a prior table (:func:`prior_table`): detection-independent terms of the fusion of one list
-_T_SP, _T_LOG, _T_REL, _T_VARP = 0, slice(1, 4), 4, 5
-TABLE_ROWS = 6
+# rows of a prior table (:func:`prior_table`): detection-independent terms of the fusion of one list, then
+# the rows a chosen pair gathers in one take (velocity, fusion variance) and two per-frame scratch rows
+# (reliability with the agreement factor, the agreement factor) that fuse_priors fills before that take
+_T_SP, _T_LOG, _T_REL, _T_VX, _T_VY, _T_VARP, _T_RELA, _T_AGREE = 0, slice(1, 4), 4, 5, 6, 7, 8, 9
+_T_PAIR = slice(5, 10)  # vx, vy, var_p, rel * agree, agree: the rows of a pair's provenance block
+_T_BOX0 = 10  # the 7 box fields, field-major (contiguous rows: strided column views cost several times more);
+# after the pair rows, so that one take gathers both
+_T_BOX = slice(_T_BOX0, _T_BOX0 + 7)
+TABLE_ROWS = 17
 
 
-def _table(boxes: np.ndarray, sigma: np.ndarray, age, cfg: PriorFusionConfig) -> np.ndarray:
+def _table(boxes: np.ndarray, sigma: np.ndarray, age, cfg: PriorFusionConfig, vel: np.ndarray | None = None
+           ) -> np.ndarray:
     t = np.empty((TABLE_ROWS, len(sigma)))
     t[_T_SP] = sigma ** 2 + (cfg.size_tol * (0.5 * np.hypot(boxes[:, 3], boxes[:, 4]))) ** 2  # as in _scales
     t[_T_LOG] = np.log(np.maximum(boxes[:, 3:6], 1e-6)).T
@@ -409,19 +449,25 @@ def _table(boxes: np.ndarray, sigma: np.ndarray, age, cfg: PriorFusionConfig) ->
         r = r * np.exp(-np.abs(age) / cfg.reliability_age)
     t[_T_REL] = r
     t[_T_VARP] = np.maximum(sigma, cfg.sigma_floor) ** 2
+    t[_T_VX:_T_VY + 1] = 0.0 if vel is None else vel.T
+    t[_T_RELA:_T_AGREE + 1] = 0.0
+    t[_T_BOX] = boxes.T
     return t
 
 
 def prior_table(priors: ObjectList, cfg: PriorFusionConfig | None = None) -> np.ndarray:
-    """``(6, M)`` field-major table of the detection-independent terms :func:`fuse_priors` needs for
-    ``priors``: the prior part of the scale ``sigma^2 + (size_tol r)^2``, the log sizes (3 rows), the
-    reliability without history or calibration, and the fusion variance ``max(sigma, sigma_floor)^2``.
+    """``(TABLE_ROWS, M)`` field-major table of the detection-independent terms :func:`fuse_priors` needs
+    for ``priors``: the prior part of the scale ``sigma^2 + (size_tol r)^2``, the log sizes (3 rows), the
+    reliability without history or calibration, the velocity (2 rows), the fusion variance
+    ``max(sigma, sigma_floor)^2``, two rows of scratch space that :func:`fuse_priors` overwrites every
+    frame (the reliability with the agreement factor, and the factor: the provenance of the chosen pairs
+    is then one gather) and the 7 box fields (field-major: contiguous rows).
 
     Computed once per list (:func:`stream_tables` does a whole stream in one pass) instead of once
     per frame: at KITTI sizes the cost of fusion is the number of NumPy calls, not their size.
     """
     cfg = cfg or PriorFusionConfig()
-    return _table(priors.boxes3d, priors.sigma, priors.age, cfg)
+    return _table(priors.boxes3d, priors.sigma, priors.age, cfg, priors.velocities)
 
 
 def stream_tables(lists, cfg: PriorFusionConfig | None = None) -> list[np.ndarray]:
@@ -434,8 +480,9 @@ def stream_tables(lists, cfg: PriorFusionConfig | None = None) -> list[np.ndarra
     sizes = [len(lst) for lst in lists]
     boxes = np.concatenate([lst.boxes3d for lst in lists])
     sigma = np.concatenate([lst.sigma for lst in lists])
+    vel = np.concatenate([lst.velocities for lst in lists])
     age = np.repeat(np.array([lst.age for lst in lists], dtype=np.float64), sizes)
-    t = _table(boxes, sigma, age, cfg)
+    t = _table(boxes, sigma, age, cfg, vel)
     ends = np.cumsum(sizes).tolist()
     return [t[:, e - s:e] for s, e in zip(sizes, ends)]
 
@@ -500,7 +547,10 @@ def _assign(r: np.ndarray, c: np.ndarray, s: np.ndarray, gate: float, block
     r, c = r[ok], c[ok]
     if len(r) < 2:
         return r, c, ok
-    if np.count_nonzero(np.bincount(r)) == len(r) and np.count_nonzero(np.bincount(c)) == len(c):  # all distinct
+    if len(r) <= 64:  # all distinct: a set of a few Python ints is cheaper than bincount + count_nonzero
+        if len(set(r.tolist())) == len(r) and len(set(c.tolist())) == len(c):
+            return r, c, ok
+    elif np.count_nonzero(np.bincount(r)) == len(r) and np.count_nonzero(np.bincount(c)) == len(c):
         return r, c, ok
     rows, cols = np.unique(r), np.unique(c)
     sub = block(rows, cols)
@@ -523,6 +573,17 @@ def _with_evidence(scores: np.ndarray, sim: np.ndarray, rel: np.ndarray, space: 
     return 1.0 / (1.0 + np.exp(-(np.log(p / (1.0 - p)) + ev)))
 
 
+@lru_cache(maxsize=256)
+def _blank(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Read-only templates of ``n`` rows without a prior: the int rows (prior index, id) ``-1`` and the
+    float rows (velocity x, y NaN; similarity, reliability, agreement 0) of :func:`fuse_priors`'s output."""
+    ints = _filled((2, n), -1, np.int64)
+    floats = np.zeros((5, n))
+    floats[:2] = np.nan
+    ints.flags.writeable = floats.flags.writeable = False
+    return ints, floats
+
+
 def fuse_priors(dets: Detections, priors: ObjectList | None, cfg: PriorFusionConfig | None = None,
                 classes: np.ndarray | None = None, history: AgreementHistory | None = None,
                 table: np.ndarray | None = None) -> FusedDetections:
@@ -531,9 +592,14 @@ def fuse_priors(dets: Detections, priors: ObjectList | None, cfg: PriorFusionCon
     ``classes`` (optional ids) restricts the candidates from unexplained priors to those classes
     (e.g. the class a per-class tracker follows); fusion with detections is not restricted.
     ``history``: the agreement history of the source (read, then updated with this frame's pairs).
-    ``table``: :func:`prior_table` of ``priors`` for ``cfg`` if already computed (else computed here).
-    Frames in which no prior pairs with a detection and none becomes a candidate return shared
-    read-only provenance arrays (:func:`_unpaired`).
+    ``table``: :func:`prior_table` of ``priors`` for ``cfg`` if already computed (else computed here;
+    its scratch rows are overwritten). Frames in which no prior pairs with a detection and none
+    becomes a candidate return shared read-only provenance arrays (:func:`_unpaired`).
+
+    The arithmetic runs field-major (the detections transposed once, the priors' fields as table rows):
+    at KITTI sizes an operation on a strided column view costs several times one on a contiguous row,
+    and the per-element operations are the same, so the bits are those of the row-major formulas
+    (``_pair_sim``, ``tests/test_priors_fusion.py``).
     """
     cfg = cfg or PriorFusionConfig()
     if dets.boxes3d is None:
@@ -544,41 +610,20 @@ def fuse_priors(dets: Detections, priors: ObjectList | None, cfg: PriorFusionCon
         raise InputError(f"priors are in frame {priors.frame!r}, fusion config in {cfg.frame!r}", field="frame")
     d, dc = dets.boxes3d, dets.classes
     n, m = d.shape[0], priors.sigma.shape[0]
-    t = _table(priors.boxes3d, priors.sigma, priors.age, cfg) if table is None else table
+    t = _table(priors.boxes3d, priors.sigma, priors.age, cfg, priors.velocities) if table is None else table
     p = priors.boxes3d
-    r = c = gc = None  # chosen pairs; columns of the gated pairs
+    r = c = explained = None  # chosen pairs; priors some detection explains (bool over priors)
     if n:
-        # pre-gate: every factor of sim but the Gaussian is <= 1, so sim >= floor needs d^2 <= -2 ln(floor) s^2
-        floor = min(cfg.gate, cfg.explain) if cfg.candidates else cfg.gate
         a, b = ground_axes(cfg.frame)
-        da, db_ = d[:, a], d[:, b]
-        gp = slice(a, b + 1, b - a)  # the ground-plane columns (a < b) as a view
-        dxz = d[:, None, gp] - p[None, :, gp]
-        dxz *= dxz
-        d2 = np.add.reduce(dxz, axis=2)  # dx * dx + dz * dz (one addition per element: the same bits)
-        sdet2 = (cfg.det_sigma + cfg.det_sigma_rel * np.hypot(da, db_)) ** 2  # _det_sigma(d, cfg) ** 2
+        dt = d.T.copy()  # (7, N) field-major detections: contiguous rows
+        d2 = dt[a][:, None] - t[_T_BOX0 + a]
+        d2 *= d2
+        dz = dt[b][:, None] - t[_T_BOX0 + b]
+        dz *= dz
+        d2 += dz  # dx * dx + dz * dz
+        sdet2 = (cfg.det_sigma + cfg.det_sigma_rel * np.hypot(dt[a], dt[b])) ** 2  # _det_sigma(d, cfg) ** 2
         s2 = sdet2[:, None] + t[_T_SP]
-        # flat indices (row-major, as nonzero) and 1D takes: cheaper than 2D fancy indexing at these sizes
-        if floor <= 0:
-            k = np.arange(d2.size)
-        else:
-            k = (d2 <= _gate_factor(floor) * (s2 if cfg.det_sigma >= 1e-6 else np.maximum(s2, 1e-12))
-                 ).ravel().nonzero()[0]
-        if len(k):
-            gr, gc = np.divmod(k, m)
-            gd2 = d2.take(k)
-            logd = np.log(np.maximum(d[:, 3:6], 1e-6))
-            gs = _pair_sim_log(gd2, s2.take(k), dc.take(gr), priors.classes.take(gc), logd.take(gr, axis=0),
-                               t[_T_LOG].T.take(gc, axis=0), cfg)
-
-            def block(rows, cols):  # exact dense similarity of a block (JV on conflicting pairs)
-                ix = np.ix_(rows, cols)
-                return _pair_sim(d2[ix], s2[ix], dc[rows][:, None], priors.classes[cols][None, :],
-                                 d[rows][:, None, 3:6], p[cols][None, :, 3:6], cfg)
-
-            r, c, sel = _assign(gr, gc, gs, cfg.gate, block)
-            if not len(r):
-                r = c = None
+        r, c, s, d2rc, explained = _gated_pairs(d, dt, dc, p, priors.classes, d2, s2, t, m, cfg)
     if r is None and not cfg.candidates:  # no pair and no candidates: reliability and history not needed
         if history is not None and cfg.calibrate:
             history.decay_residuals(cfg.calib_decay)
@@ -586,76 +631,80 @@ def fuse_priors(dets: Detections, priors: ObjectList | None, cfg: PriorFusionCon
     kappa = max(1.0, history.calibration(cfg.calib_prior)) if history is not None and cfg.calibrate else 1.0
     if history is not None and cfg.calibrate and r is None:  # after kappa: this frame's residuals come last
         history.decay_residuals(cfg.calib_decay)
-    rel = t[_T_REL] if kappa == 1.0 else prior_reliability(priors, cfg, kappa)
-    agree = None if history is None else history.factor(priors.ids, cfg.agree_tau)
-    if agree is not None:
-        rel = rel * agree
+    # the scratch rows: agreement factor (1 without a history: x * 1.0 is x) and reliability * factor
+    agree = t[_T_AGREE]
+    if history is None:
+        agree.fill(1.0)
+    else:
+        history.factor(priors.ids, cfg.agree_tau, out=agree)
+    rel = t[_T_RELA]
+    np.multiply(t[_T_REL] if kappa == 1.0 else prior_reliability(priors, cfg, kappa), agree, out=rel)
     if r is not None:
-        if sel is None:  # JV ran: the exact similarity of the chosen pairs
-            s = _pair_sim(d2[r, c], s2[r, c], dc[r], priors.classes[c], d[r, 3:6], p[c, 3:6], cfg)
-            d2rc = d2[r, c]
-        else:  # no conflicts: the chosen pairs are gated pairs, their similarity is already known
-            s, d2rc = gs[sel], gd2[sel]
+        g = t[_T_VX:].take(c, axis=1)  # the chosen priors' pair rows and boxes in one gather
+        pc = g[:5]  # (5, K): vx, vy, var_p, rel * agree, agree
+        var_p, rel_c = pc[2], pc[3]
         # w = w_p / (w_d + w_p), w_d = alpha / sigma_det^2, w_p = beta sim h / (kappa max(sigma, floor)^2)
-        var_p = t[_T_VARP].take(c)
         bs = s if cfg.beta == 1.0 else cfg.beta * s  # 1.0 * s is s
         wp = bs / var_p if kappa == 1.0 else bs / (var_p * kappa)
         if priors.age and not cfg.fuse_stale:
-            wp = wp * 0.0
-        if agree is not None:
-            wp = wp * agree.take(c)
+            wp *= 0.0
+        wp *= pc[4]
         sdet2r = sdet2.take(r)
         w = wp / (cfg.alpha / sdet2r + wp)
-        db = d.take(r, axis=0)
-        step = p.take(c, axis=0) - db
-        step[:, 6] = (step[:, 6] + _HALF_PI) % np.pi - _HALF_PI  # yaw difference on the axis: boxes are pi-symmetric
-        fused = db + w[:, None] * step
-        fused[:, 6] = _wrap(fused[:, 6])
+        db = dt.take(r, axis=1)  # (7, K) field-major
+        step = g[5:]  # (7, K) prior boxes
+        step -= db
+        yaw = step[6]  # yaw difference on the axis (boxes are pi-symmetric): (dy + pi/2) % pi - pi/2
+        yaw += _HALF_PI
+        yaw %= np.pi
+        yaw -= _HALF_PI
+        step *= w
+        step += db  # db + w * step (addition commutes: the same bits)
+        yaw += np.pi  # _wrap in place: (y + pi) % 2 pi - pi
+        yaw %= 2.0 * np.pi
+        yaw -= np.pi
         boxes = d.copy()
-        boxes[r] = fused
+        boxes[r] = step.T
         scores = dets.scores
         if cfg.score_boost or cfg.score_evidence != "none":
             scores = scores.copy()
             if cfg.score_boost:
                 scores[r] += cfg.score_boost * s
             if cfg.score_evidence != "none":
-                scores[r] = _with_evidence(scores.take(r), s, rel.take(c), cfg.score_evidence)
+                scores[r] = _with_evidence(scores.take(r), s, rel_c, cfg.score_evidence)
+        ids_c = priors.ids.take(c)
         if history is not None:
-            history.add(priors.ids.take(c))
+            history.add(ids_c)
             if cfg.calibrate:
                 history.add_residuals(np.minimum(d2rc / (2.0 * (sdet2r + var_p)), cfg.calib_clip), cfg.calib_decay)
     cand = None
     if cfg.candidates:
         keep = rel >= cfg.min_reliability
         if np.count_nonzero(keep):
-            if gc is not None:
-                keep[gc[gs >= cfg.explain]] = False  # explained: some detection has sim >= explain
-            if r is not None:
+            if explained is not None:
+                keep[explained] = False  # explained: some detection has sim >= explain
+            if r is not None and cfg.explain > cfg.gate:  # a chosen pair has sim >= gate >= explain otherwise
                 keep[c] = False
             cand = keep.nonzero()[0]
             if classes is not None and len(cand):  # the class filter on the (few) candidates only
                 cl = np.asarray(classes, dtype=np.int64).reshape(-1)
-                cand = cand[(priors.classes[cand][:, None] == cl[None, :]).any(axis=1)]
+                cand = cand[np.logical_or.reduce(priors.classes.take(cand)[:, None] == cl, axis=1)]
             if not len(cand):
                 cand = None
     if r is None and cand is None:  # nothing paired, no candidate: the detections, provenance "detection"
         return _fused(dets, *_unpaired(n))
-    agree_all = np.ones(m) if agree is None else agree
     kk = 0 if cand is None else len(cand)
     source = np.zeros(n + kk, dtype=np.int8)  # SOURCE_DETECTION
-    ints = _filled((2, n + kk), -1, np.int64)  # one allocation each for the int and float rows
+    ints_t, floats_t = _blank(n + kk)
+    ints, floats = ints_t.copy(), floats_t.copy()  # prior index, id; vx, vy, similarity, reliability, agreement
     p_idx, pids = ints[0], ints[1]
-    vel = _filled((n + kk, 2), np.nan, np.float64)
-    floats = np.zeros((3, n + kk))
-    simil, reli, agr = floats[0], floats[1], floats[2]
+    vel, simil, reli, agr = floats[:2].T, floats[2], floats[3], floats[4]
     if r is not None:
         source[r] = SOURCE_BOTH
         p_idx[r] = c
-        pids[r] = priors.ids.take(c)
-        vel[r] = priors.velocities.take(c, axis=0)
+        pids[r] = ids_c
+        floats[:, r] = pc
         simil[r] = s
-        reli[r] = rel.take(c)
-        agr[r] = agree_all.take(c)
     else:
         boxes, scores = d, dets.scores
     if cand is None:
@@ -663,11 +712,9 @@ def fuse_priors(dets: Detections, priors: ObjectList | None, cfg: PriorFusionCon
         return _fused(out, source, _unpaired(n)[1], p_idx, pids, simil, reli, vel, agr)  # det_row: shared arange
     source[n:] = SOURCE_PRIOR
     p_idx[n:] = cand
-    pids[n:] = priors.ids[cand]
-    vel[n:] = priors.velocities[cand]
+    pids[n:] = priors.ids.take(cand)
+    floats[:, n:] = t[_T_PAIR].take(cand, axis=1)
     simil[n:] = 1.0
-    reli[n:] = rel[cand]
-    agr[n:] = agree_all[cand]
     out = _new_detections(np.concatenate([dets.boxes, np.zeros((kk, 4))]),
                           np.concatenate([scores, _filled(kk, cfg.prior_score, np.float64)]),
                           np.concatenate([dets.classes, priors.classes[cand]]),
@@ -677,3 +724,49 @@ def fuse_priors(dets: Detections, priors: ObjectList | None, cfg: PriorFusionCon
                           np.concatenate([dets.index, -2 - cand]), dets.has_2d)
     det_row = np.concatenate([np.arange(n, dtype=np.int64), _filled(kk, -1, np.int64)])
     return _fused(out, source, det_row, p_idx, pids, simil, reli, vel, agr)
+
+
+def _gated_pairs(d, dt, dc, p, pcls, d2, s2, t, m, cfg):
+    """The chosen pairs of :func:`fuse_priors`: the similarity only of the pairs inside the pre-gate
+    ``d^2 <= -2 ln(min(gate, explain)) s^2`` (every factor of sim but the Gaussian is <= 1, so no pair
+    outside reaches either threshold), then :func:`_assign`. Returns ``(rows, cols, sim, d2, explained)``
+    (None when nothing pairs; ``explained``: bool over priors, None without candidates)."""
+    floor = min(cfg.gate, cfg.explain) if cfg.candidates else cfg.gate
+    # flat indices (row-major, as nonzero) and 1D takes: cheaper than 2D fancy indexing
+    if floor <= 0:
+        k = np.arange(d2.size)
+    else:
+        k = (d2 <= _gate_factor(floor) * (s2 if cfg.det_sigma >= 1e-6 else np.maximum(s2, 1e-12))).ravel().nonzero()[0]
+    if not len(k):
+        return None, None, None, None, None
+    gr, gc = np.divmod(k, m)
+    gd2 = d2.take(k)
+    # _pair_sim's operations on the gated pairs, field-major (3, K) log sizes
+    s2k = s2.take(k)
+    if cfg.det_sigma < 1e-6:  # else s2 >= det_sigma^2: max(s2, 1e-12) is s2
+        s2k = np.maximum(s2k, 1e-12)
+    gs = np.exp(-0.5 * gd2 / s2k)
+    if cfg.class_mismatch != 1.0:  # times class_mismatch where the classes differ (x * 1.0 is x)
+        np.multiply(gs, cfg.class_mismatch, out=gs, where=dc.take(gr) != pcls.take(gc))
+    x = np.log(np.maximum(dt[3:6], 1e-6)).take(gr, axis=1)
+    x -= t[_T_LOG].take(gc, axis=1)
+    np.abs(x, out=x)
+    logr = x[0] + x[1]
+    logr += x[2]  # (x0 + x1) + x2, as _pair_sim
+    np.negative(logr, out=logr)
+    if cfg.size_scale != 1.0:  # x / 1.0 is x
+        logr /= cfg.size_scale
+    gs *= np.exp(logr, out=logr)
+    explained = gc[gs >= cfg.explain] if cfg.candidates else None  # the columns (the mask only if needed)
+
+    def block(rows, cols):  # exact dense similarity of a block (JV on conflicting pairs)
+        ix = np.ix_(rows, cols)
+        return _pair_sim(d2[ix], s2[ix], dc[rows][:, None], pcls[cols][None, :], d[rows][:, None, 3:6],
+                         p[cols][None, :, 3:6], cfg)
+
+    r, c, sel = _assign(gr, gc, gs, cfg.gate, block)
+    if not len(r):
+        return None, None, None, None, explained
+    if sel is None:  # JV ran: the exact similarity of the chosen pairs
+        return r, c, _pair_sim(d2[r, c], s2[r, c], dc[r], pcls[c], d[r, 3:6], p[c, 3:6], cfg), d2[r, c], explained
+    return r, c, gs[sel], gd2[sel], explained

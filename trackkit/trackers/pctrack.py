@@ -36,6 +36,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, fields
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -71,6 +72,18 @@ _GIOU, _DVEL, _PSIM = FEATURES.index("giou"), FEATURES.index("dvel"), FEATURES.i
 _ALL_FEATURES = [True] * len(FEATURES)
 
 __all__ = ["PCTrack", "PCTrackConfig", "detection_gt_ids", "fit_pctrack_head", "training_pairs"]
+
+
+@lru_cache(maxsize=32)
+def _sure_logit(null_logit: float, threshold: float) -> float:
+    """A logit above which a lone pair's row-softmax probability ``sigmoid(l - null_logit)`` is certainly
+    ``>= threshold`` (the threshold's logit plus 1e-6, many orders above the rounding of the softmax);
+    +inf when no logit can be sure (``threshold >= 1``), -inf when every pair passes (``threshold <= 0``)."""
+    if threshold <= 0.0:
+        return -np.inf
+    if threshold >= 1.0:
+        return np.inf
+    return float(null_logit) + float(np.log(threshold / (1.0 - threshold))) + 1e-6
 
 
 @dataclass
@@ -141,40 +154,44 @@ class PCTrackConfig(LMOT3DConfig):
 
 
 class _PriorBank(TrackBank3D):
-    """TrackBank3D that also keeps the source id of the prior that last updated each track."""
+    """TrackBank3D that also keeps, per track, the source id of the prior that last updated it and the
+    frame of its last update from a detection (one 2-row extra field: one write per update)."""
 
     def __init__(self, first_id: int = 1) -> None:
         TrackBank.__init__(self, Box3DModel.dim_x, embedding_dim=None, first_id=first_id,
                            cov_width=BlockBox3DModel.cov_width, det_dim=7,
-                           extra_fields={"det_boxes2d": 4, "prior_id": 1, "det_frame": 1})
+                           extra_fields={"det_boxes2d": 4, "prior": 2})
+        self._prior_row = self._layout["prior"][0].start  # prior id; the next row: det_frame
         self.current: FusedDetections | None = None
+        self.n_candidates = 0  # prior-only rows of ``current``
         self.keep_score = True
         self.frame = 0  # the tracker's frame number of the current update (for det_frame)
 
     @property
     def det_frame(self) -> np.ndarray:
         """Frame number of each track's last update from a detection (prior candidates excluded)."""
-        rows, _ = self._layout["det_frame"]
-        return self._f[rows][0]
+        return self._f[self._prior_row + 1]
 
     @property
     def prior_id(self) -> np.ndarray:
-        rows, _ = self._layout["prior_id"]
-        return self._f[rows][0]
+        return self._f[self._prior_row]
 
     def _extra(self, dets, det_rows):
         extra = super()._extra(dets, det_rows)
         cur = self.current
-        pid = (np.full(len(det_rows), -1.0) if cur is None else cur.prior_ids[det_rows].astype(np.float64))
-        extra["prior_id"] = pid[:, None]
-        df = np.empty((len(det_rows), 1))
-        df.fill(float(self.frame))
-        extra["det_frame"] = df
+        v = np.empty((2, len(det_rows)))  # field-major: the bank writes v.T.T, i.e. v, with one copy
+        if cur is None:
+            v[0].fill(-1.0)
+        else:
+            v[0] = cur.prior_ids.take(det_rows)
+        v[1].fill(float(self.frame))
+        extra["prior"] = v.T
         return extra
 
     def update(self, rows, dets, det_rows, model, embedding_momentum=None) -> None:  # type: ignore[override]
         cur = self.current
-        if cur is None or rows.size == 0 or not np.count_nonzero(cur.source[det_rows] == SOURCE_PRIOR):
+        if cur is None or rows.size == 0 or not self.n_candidates or \
+                not np.count_nonzero(cur.source[det_rows] == SOURCE_PRIOR):
             super().update(rows, dets, det_rows, model)
             return
         prior_only = cur.source[det_rows] == SOURCE_PRIOR
@@ -184,8 +201,7 @@ class _PriorBank(TrackBank3D):
         df = self.det_frame[keep_rows].copy()
         super().update(rows, dets, det_rows, model)
         self.det_boxes2d[keep_rows] = b2
-        rows_df, _ = self._layout["det_frame"]
-        self._f[rows_df, keep_rows] = df
+        self._f[self._prior_row + 1, keep_rows] = df
         if self.keep_score:
             self.scores[keep_rows] = sc
 
@@ -209,6 +225,8 @@ class PCTrack(LMOT3D):
         self._head: AssociationHead | None = None
         self._active: list[bool] = []
         self._prior_age = 0
+        self._n_cand = 0
+        self._at: list[int] = []
         self.history = AgreementHistory()
 
     config: PCTrackConfig  # type: ignore[assignment]
@@ -226,13 +244,17 @@ class PCTrack(LMOT3D):
         """
         self.stream = stream
         self._tables = None if stream is None else stream_tables(stream, self.config.fusion)
+        # the list index per frame up to the last arrival (ObjectListStream.latest_index, looked up once)
+        last = -1 if stream is None or not len(stream) else int(stream.arrivals.max())
+        self._at = [stream.latest_index(t) for t in range(last + 1)] if last < (1 << 20) else []
         self._tables_cfg = self.config.fusion
         if stream is not None and stream.n_objects:  # the agreement history's store sized once, not while tracking
             self.history.reserve(max(int(lst.ids.max()) for lst in stream if len(lst)))
 
     def _prior_at(self, t: int) -> tuple[ObjectList | None, np.ndarray | None]:
         """``stream.at(t)`` and its prior table when precomputed (the list is used at its own stamp)."""
-        k = self.stream.latest_index(t)
+        at = self._at
+        k = at[t] if 0 <= t < len(at) else self.stream.latest_index(t)
         if k < 0:
             return None, None
         lst = self.stream[k]
@@ -280,6 +302,7 @@ class PCTrack(LMOT3D):
         fused = fuse_priors(dets, priors, self.config.fusion, classes=self.bank.classes, history=self.history,
                             table=table)
         self._fused = self.bank.current = fused
+        self._n_cand = self.bank.n_candidates = len(fused.dets) - len(dets)
         self._prior_age = priors.age
         try:
             return super().update(fused.dets)
@@ -309,7 +332,7 @@ class PCTrack(LMOT3D):
                 giou = giou3d_pairs(predicted, dets.boxes3d, i, j, cfg.frame)
             else:
                 giou = aligned_giou_pairs(predicted, dets.boxes3d, i, j, cfg.frame)
-        prior_only = fused.source == SOURCE_PRIOR
+        prior_only = fused.source == SOURCE_PRIOR if self._n_cand or record else None
         if record:
             a, b = ground_axes(cfg.frame)
             gp = slice(a, b + 1, b - a)  # the ground-plane columns as a view (a < b), not a fancy-index copy
@@ -321,24 +344,37 @@ class PCTrack(LMOT3D):
             vel = det_vel = None
             if on[_DVEL] or on[_DVEL + 1]:
                 a, b = ground_axes(cfg.frame)
-                vel = self.model.velocities(self.bank.x)[:, a:b + 1:b - a]
+                # the ground-plane velocities (state rows 7:10, model.velocities) as a view of the bank's
+                # field-major rows: contiguous (2, T), no copy
+                x0 = self.bank._layout["x"][0].start + 7
+                vel = self.bank._f[x0 + a:x0 + b + 1:b - a].T
                 # a prior's velocity is used only once its source id has a record of agreeing with detections
-                det_vel = np.where((fused.agreement >= 0.5)[:, None], fused.velocities, np.nan)
+                # (field-major where: fused.velocities is a transposed view of contiguous rows)
+                det_vel = np.where(fused.agreement >= 0.5, fused.velocities.T, np.nan).T
             logit = box_pair_logits(i, j, predicted, dets.boxes3d, giou, head, cfg.frame, track_vel=vel,
                                     det_vel=det_vel, track_prior_id=self.bank.prior_id, det_prior_id=fused.prior_ids,
                                     det_prior_sim=fused.similarity * (fused.source == 2) if on[_PSIM] else None,
-                                    det_prior_only=prior_only.astype(np.float64) if on[_PSIM + 1] else None,
+                                    det_prior_only=(fused.source == SOURCE_PRIOR).astype(np.float64)
+                                    if on[_PSIM + 1] else None,
                                     det_scores=dets.scores)
         else:  # no detection has a prior: the prior features are 0
             logit = box_pair_logits(i, j, predicted, dets.boxes3d, giou, head, cfg.frame, det_scores=dets.scores)
-        prob = row_softmax(logit, j, n_d, cfg.null_logit)
-        ok = prob >= cfg.match_threshold  # eq. 8's row-normalised affinity gates the pairs
-        if np.count_nonzero(prior_only):
+        # eq. 8's row-normalised affinity gates the pairs. With one pair per detection P is
+        # sigmoid(logit - null_logit), increasing in the logit: when every logit clears the threshold's
+        # logit by a margin far above rounding (_sure_logit), every P >= match_threshold and the softmax
+        # is not needed (the same decisions, hence the same bits)
+        sure = _sure_logit(cfg.null_logit, cfg.match_threshold)
+        if len(j) <= 64 and float(np.minimum.reduce(logit)) >= sure and len(set(j.tolist())) == len(j):
+            ok = None
+        else:
+            ok = row_softmax(logit, j, n_d, cfg.null_logit) >= cfg.match_threshold
+        if self._n_cand:
             # a candidate is evidence of existence only if it was measured after the track's last
             # detection (a list older than the detector's own last sighting adds nothing: with a
             # delay it would keep tracks alive after the object has gone)
-            ok &= (fused.source[j] != SOURCE_PRIOR) | (self._prior_age < self.frame_count - self.bank.det_frame[i])
-        if np.count_nonzero(ok) < len(ok):
+            fresh = (fused.source[j] != SOURCE_PRIOR) | (self._prior_age < self.frame_count - self.bank.det_frame[i])
+            ok = fresh if ok is None else ok & fresh
+        if ok is not None and np.count_nonzero(ok) < len(ok):
             i, j, logit = i[ok], j[ok], logit[ok]
         cost = -logit  # ... and the assignment maximises the summed logits of the admitted pairs
         return cascade_pairs(i, j, cost, high, keep, n_t, n_d, np.inf, np.inf, cfg.matcher)
