@@ -4,9 +4,9 @@ Breuers et al., seed ``003_dfee718529244d9b.txt`` §3: the classifier is trained
 labelled TP / FP by the CLEAR matching at IoU 0.5 (:mod:`trackkit.fusion.labels`).
 
 Memory: the features and labels of every training row are held (the SVM, its subsample and the
-out-of-fold operating point need them all); the labelling and the same-frame pairs of the features are
-computed in blocks of frames (issue 17), so nothing else grows with the length of a sequence beyond the
-tables read.
+out-of-fold operating point need them all: ``8 F + 16`` bytes a row with the sequence index); the files
+are read a block of frames at a time (:mod:`trackkit.fusion.stream`, issue 17), so nothing else grows
+with the length of a sequence (no table of the files is built unless a file's frames go backwards).
 """
 from __future__ import annotations
 
@@ -20,6 +20,7 @@ from ..errors import InputError
 from ..fusion import FeatureConfig, FPConfig, context_features, loso_cross_validate, train_fp_classifier
 from ..fusion.features import feature_names
 from ..fusion.labels import label_mot
+from ..fusion.stream import stream_training_rows
 from ..io.mot import read_mot
 from ._args import number
 
@@ -30,8 +31,13 @@ def _gamma(text: str) -> float | str:
 
 
 def _sequence_rows(pred: str, gt: str, dets: str | None, fcfg: FeatureConfig) -> tuple[np.ndarray, np.ndarray]:
-    """Features and TP / FP labels of one sequence's result rows; the tables read for them are freed on
-    return (only the ``(N, F)`` features and ``(N,)`` labels stay for training)."""
+    """Features and TP / FP labels of one sequence's result rows. Streamed (:func:`stream_training_rows`:
+    the files a block of frames at a time, only the ``(N, F)`` features and ``(N,)`` labels held); files
+    whose frames go backwards, or any input error, take the in-memory path (which raises the error with
+    ``read_mot``'s message), whose tables are freed on return."""
+    rows = stream_training_rows(pred, gt, dets, fcfg)
+    if rows is not None:
+        return rows
     res = read_mot(pred, "result")
     det = read_mot(dets, "det") if dets is not None else None
     x = context_features(res.frames, res.boxes, None if det is None else det.frames,
@@ -103,9 +109,12 @@ def run(args: argparse.Namespace) -> int:
                   f"TP lost {r['tp_lost_pct']:.1f}%")
         print(f"  mean: FP removed {np.mean([r['fp_removed_pct'] for r in cv.values()]):.1f}%, "
               f"TP lost {np.mean([r['tp_lost_pct'] for r in cv.values()]):.1f}%")
-    X = np.concatenate(list(feats.values()))
-    y = np.concatenate(list(labels.values()))
+    # one sequence: its arrays as they are (no (N, F) copy next to them); several: concatenated, the parts freed
+    X = next(iter(feats.values())) if n == 1 else np.concatenate(list(feats.values()))
+    y = next(iter(labels.values())) if n == 1 else np.concatenate(list(labels.values()))
     groups = np.concatenate([np.full(len(v), i) for i, v in enumerate(labels.values())])
+    feats.clear()
+    labels.clear()
     model = train_fp_classifier(X, y, cfg, names, info={"trained_on": list(args.pred)}, groups=groups)
     model.save(Path(args.output))
     print(f"model ({', '.join(names)}; {model.support_vectors.shape[0]} support vectors): training FP removed "

@@ -82,29 +82,69 @@ def _fuse_streamed(args: argparse.Namespace) -> bool:
     return True
 
 
+def _svm_union_streamed(args: argparse.Namespace, scans: list, models: list[FPModel],
+                        det_paths: list[str | None]) -> bool:
+    """SVM-Union a block of frames at a time (:func:`trackkit.fusion.stream.stream_svm_union`, issue 17):
+    output byte-identical to the in-memory path, memory bounded by one block, ids and (only for models with
+    track / relative-height features) per-id sums or one height per row. False (nothing written) when a
+    file's frames go backwards, for the in-memory path. Every file is validated before writing starts."""
+    from ..fusion.stream import stream_svm_union
+
+    out = stream_svm_union(scans, models, det_paths, args.iou)
+    if out is None:
+        return False
+    rows_iter, kept, totals = out
+    ids_seen: set[int] = set()
+
+    def tracks():
+        for f, ids, boxes, scores in rows_iter:
+            ids_seen.update(ids.tolist())
+            n = len(ids)
+            yield f, Tracks(ids, boxes, scores, np.zeros(n, np.int64), np.ones(n, np.int8), np.full(n, -1, np.int64))
+
+    rows = write_mot_results(Path(args.output), tracks())
+    for k, path in enumerate(args.preds):
+        print(f"{path}: FP-SVM keeps {kept[k]} of {totals[k]} boxes")
+    print(f"{args.method} of {len(args.preds)} trackers: {rows} boxes, {len(ids_seen)} ids -> {args.output}")
+    return True
+
+
+def _load_svm_models(args: argparse.Namespace, n: int) -> tuple[list[FPModel], list[str | None]]:
+    """The FP-SVM of each PRED and the detection file each needs (None: no detection support)."""
+    if not args.model:
+        raise InputError("svm-union needs --model (train one per tracker with trackkit fp-train)", field="--model")
+    models = [FPModel.load(m) for m in _per_pred(args.model, n, "model")]
+    dets = _per_pred(args.dets, n, "dets")
+    for k, (model, dpath) in enumerate(zip(models, dets)):
+        if model.uses_support and dpath is None:
+            raise InputError(f"model {args.model[min(k, len(args.model) - 1)]} uses detection support: "
+                             "pass --dets", field="--dets")
+    return models, [d if m.uses_support else None for m, d in zip(models, dets)]
+
+
 def run(args: argparse.Namespace) -> int:
     if not 0.0 <= args.iou < 1.0:
         raise InputError(f"--iou must be in [0, 1), got {args.iou}", field="--iou")
     check_target(args.output)  # a bad -o fails before any reading
     if args.method != "svm-union" and not args.model and _fuse_streamed(args):
         return 0
+    if args.method == "svm-union":
+        # the in-memory path's order of checks: every PRED read, then the models, then their --dets
+        from ..io.mot import scan_mot
+
+        scans = [scan_mot(p, "result") for p in args.preds]
+        models, det_paths = _load_svm_models(args, len(args.preds))
+        if _svm_union_streamed(args, scans, models, det_paths):
+            return 0
     preds = [read_mot(p, "result") for p in args.preds]
     n = len(preds)
     keep = None
     if args.method == "svm-union":
-        if not args.model:
-            raise InputError("svm-union needs --model (train one per tracker with trackkit fp-train)",
-                             field="--model")
-        models = [FPModel.load(m) for m in _per_pred(args.model, n, "model")]
-        det_paths = _per_pred(args.dets, n, "dets")
         det_cache: dict[str, object] = {}
         keep = []
         for k, (res, model, dpath) in enumerate(zip(preds, models, det_paths)):
-            if model.uses_support and dpath is None:
-                raise InputError(f"model {args.model[min(k, len(args.model) - 1)]} uses detection support: "
-                                 "pass --dets", field="--dets")
             det = None
-            if dpath is not None and model.uses_support:
+            if dpath is not None:
                 det = det_cache.get(dpath) or read_mot(dpath, "det")
                 det_cache[dpath] = det
             feats = model.features(res.frames, res.boxes, None if det is None else det.frames,

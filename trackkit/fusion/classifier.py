@@ -35,6 +35,7 @@ from .features import feature_names as _feature_names
 
 __all__ = [
     "FORMAT_VERSION",
+    "DecisionStream",
     "FPConfig",
     "FPModel",
     "leave_one_sequence_out",
@@ -170,19 +171,21 @@ class FPModel:
         return bool(self.feature_config.track)
 
     def features(self, frames, boxes, det_frames=None, det_boxes=None, det_scores=None,
-                 ids=None, scores=None) -> np.ndarray:
+                 ids=None, scores=None, context=None) -> np.ndarray:
         """Context features of output boxes, computed with the configuration the model was trained on
-        (``ids`` / ``scores``: the boxes' track ids and output scores, for models with track features)."""
+        (``ids`` / ``scores``: the boxes' track ids and output scores, for models with track features;
+        ``context``: the sequence's :class:`~trackkit.fusion.features.SequenceContext` when the boxes are
+        a block of whole frames of it, see :func:`~trackkit.fusion.features.context_features`)."""
         if self.uses_support and (det_frames is None or det_boxes is None):
             raise InputError("this FP model was trained with the detection-support feature: "
                              "pass the tracker's input detections", field="dets")
-        if self.uses_track and (ids is None or scores is None):
+        if self.uses_track and (ids is None or (scores is None and context is None)):
             raise InputError("this FP model was trained with the track features: pass the track ids "
                              "and output scores of the boxes", field="ids")
         if not self.uses_support:
             det_frames = det_boxes = None
         return context_features(frames, boxes, det_frames, det_boxes, self.feature_config,
-                                det_scores if self.uses_support else None, ids, scores)
+                                det_scores if self.uses_support else None, ids, scores, context=context)
 
     def decision_function(self, X) -> np.ndarray:
         """RBF-SVM decision value per row (positive side = TP), evaluated in chunks of rows."""
@@ -190,16 +193,19 @@ class FPModel:
         if X.ndim != 2 or X.shape[1] != self.mean.shape[0]:
             raise InputError(f"expected (N, {self.mean.shape[0]}) features {list(self.feature_names)}, "
                              f"got {X.shape}", field="features")
-        z = (X - self.mean) / self.scale
         sv = self.support_vectors
         sv_sq = (sv ** 2).sum(axis=1)
         out = np.empty(X.shape[0])
-        for s in range(0, X.shape[0], _CHUNK):
-            zc = z[s:s + _CHUNK]
+        for s in range(0, X.shape[0], _CHUNK):  # scaled per chunk: no (N, F) temporaries
+            zc = (X[s:s + _CHUNK] - self.mean) / self.scale
             d2 = (zc ** 2).sum(axis=1)[:, None] + sv_sq[None, :] - 2.0 * zc @ sv.T
             np.maximum(d2, 0.0, out=d2)
             out[s:s + _CHUNK] = np.exp(-self.gamma * d2) @ self.dual_coef + self.intercept
         return out
+
+    def decision_stream(self) -> DecisionStream:
+        """A :class:`DecisionStream` of this model (decision values of rows given a block at a time)."""
+        return DecisionStream(self)
 
     def at_tp_loss(self, tp_loss: float) -> FPModel:
         """A copy whose threshold loses ``tp_loss`` of the training TPs, from the calibration table
@@ -296,6 +302,46 @@ class FPModel:
                    info=head["info"])
 
 
+class DecisionStream:
+    """:meth:`FPModel.keep` of a sequence's rows fed a block at a time, bit-identical to one call on all rows.
+
+    The BLAS products of :meth:`FPModel.decision_function` may round differently for a different number of
+    rows in a chunk (measured: ~6e-15 apart), so values of blocks cut anywhere else could put a box on the
+    other side of the threshold. Rows are therefore buffered and evaluated on exactly the chunks of one call
+    (rows ``[4096 j, 4096 (j + 1))`` of the sequence, then the rest at :meth:`finish`): at most one chunk of
+    features is held.
+    """
+
+    def __init__(self, model: FPModel) -> None:
+        self.model = model
+        self._pending: list[np.ndarray] = []
+        self._n_pending = 0
+
+    def push(self, X) -> list[np.ndarray]:
+        """Add the next rows' features ``(n, F)``; the keep masks of every chunk they complete, in row order."""
+        X = np.asarray(X, dtype=np.float64)
+        if X.ndim != 2 or X.shape[1] != self.model.mean.shape[0]:
+            raise InputError(f"expected (N, {self.model.mean.shape[0]}) features, got {X.shape}", field="features")
+        out = []
+        while X.shape[0]:
+            take = min(_CHUNK - self._n_pending, X.shape[0])
+            self._pending.append(X[:take])
+            self._n_pending += take
+            X = X[take:]
+            if self._n_pending == _CHUNK:
+                out.append(self._decide())
+        return out
+
+    def finish(self) -> list[np.ndarray]:
+        """The keep mask of the last, partial chunk (if any rows are pending)."""
+        return [self._decide()] if self._n_pending else []
+
+    def _decide(self) -> np.ndarray:
+        chunk = np.concatenate(self._pending) if len(self._pending) > 1 else self._pending[0]
+        self._pending, self._n_pending = [], 0
+        return self.model.keep(chunk)
+
+
 def _read_header(arr: np.ndarray, path: Path) -> dict:
     """The JSON header with every key the loader uses present, typed and finite (InputError naming it)."""
     if arr.dtype.kind != "U" or arr.size != 1 or len(str(arr)) > MAX_HEADER_CHARS:
@@ -384,8 +430,7 @@ def _out_of_fold_tp_decisions(X, y, groups, config: FPConfig, feature_names
     k = min(config.calibrate_folds, uniq.size)
     if k < 2:
         return None
-    fold_of = {g: i % k for i, g in enumerate(uniq)}
-    fold = np.array([fold_of[g] for g in groups])
+    fold = np.searchsorted(uniq, groups) % k  # the i-th sequence in sorted order goes to fold i % k
     out, grp = [], []
     for f in range(k):
         tr, te = fold != f, (fold == f) & (y == 1)
@@ -414,12 +459,14 @@ def train_fp_classifier(X, y, config: FPConfig = FPConfig(),
     if len(feature_names) != X.shape[1]:
         raise InputError(f"{X.shape[1]} feature columns for names {list(feature_names)}", field="features")
     valid = y >= 0
-    X, y = X[valid], y[valid]
+    all_valid = bool(valid.all())
+    if not all_valid:  # no (N, F) copy when every row is labelled
+        X, y = X[valid], y[valid]
     if groups is not None:
         groups = np.asarray(groups).reshape(-1)
         if groups.shape[0] != valid.shape[0]:
             raise InputError(f"{groups.shape[0]} groups for {valid.shape[0]} rows", field="groups")
-        groups = groups[valid]
+        groups = groups if all_valid else groups[valid]
     n_tp, n_fp = int((y == 1).sum()), int((y == 0).sum())
     if n_tp == 0 or n_fp == 0:
         raise InputError(f"training needs both TP and FP boxes (got {n_tp} TP, {n_fp} FP)", field="labels")

@@ -51,7 +51,7 @@ with the length of the sequence; the result is bit-identical to one batch over a
 from __future__ import annotations
 
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -61,6 +61,8 @@ __all__ = [
     "FEATURE_NAMES",
     "TRACK_FEATURE_NAMES",
     "FeatureConfig",
+    "SequenceContext",
+    "SequenceContextBuilder",
     "context_features",
     "feature_names",
     "frame_blocks",
@@ -178,6 +180,85 @@ def track_context(ids, scores) -> tuple[np.ndarray, np.ndarray]:
     return np.log(counts[inv].astype(np.float64)), mean[inv]
 
 
+@dataclass(frozen=True)
+class SequenceContext:
+    """The whole-sequence quantities behind the two non-per-frame features, so a sequence's features can be
+    computed a block of frames at a time (issue 17): the median output box height (``height="relative"``)
+    and, per track id, the row count and the sequential score sum (``track=True``, :func:`track_context`).
+
+    Built by one streaming pass (:class:`SequenceContextBuilder`); with it, :func:`context_features` of any
+    block of whole frames gives exactly (bit for bit) the block's rows of the features of the whole sequence.
+    """
+
+    median_height: float | None = None
+    track_ids: np.ndarray | None = None      # sorted unique ids
+    track_counts: np.ndarray | None = None   # rows per id
+    track_sums: np.ndarray | None = None     # score sum per id, accumulated in row order
+
+    def track_features(self, ids) -> tuple[np.ndarray, np.ndarray]:
+        """``track_length`` (log rows of the id) and ``track_score`` (mean score of the id) of each row."""
+        if self.track_ids is None:
+            raise InputError("this sequence context has no track statistics", field="context")
+        ids = np.asarray(ids).astype(np.int64, copy=False).reshape(-1)
+        slot = np.searchsorted(self.track_ids, ids)
+        if ids.size and (slot.max() >= len(self.track_ids) or np.any(self.track_ids[slot] != ids)):
+            raise InputError("a track id missing from the sequence context", field="ids")
+        mean = self.track_sums / self.track_counts
+        return np.log(self.track_counts[slot].astype(np.float64)), mean[slot]
+
+
+@dataclass
+class SequenceContextBuilder:
+    """Accumulates a :class:`SequenceContext` over the blocks of one sequence in row order.
+
+    Memory: one float64 height per row when ``config.height == "relative"`` (the exact median needs
+    them all; 8 bytes a row against ~90 of a read table), and three numbers per track id with
+    ``config.track``. The score sums are accumulated row by row (``np.add.at``), the order of
+    ``np.bincount`` in :func:`track_context`, so the means are bit-identical.
+    """
+
+    config: FeatureConfig
+    _heights: list = field(default_factory=list)
+    _ids: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    _counts: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    _sums: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    def add(self, boxes, ids=None, scores=None) -> None:
+        """The next rows of the sequence: ``(n, 4)`` xyxy boxes, their track ids and output scores."""
+        if self.config.height == "relative":
+            b = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
+            self._heights.append(b[:, 3] - b[:, 1])
+        if self.config.track:
+            if ids is None or scores is None:
+                raise InputError("track features need the track ids and output scores of the boxes",
+                                 field="ids" if ids is None else "scores")
+            ids = np.asarray(ids).astype(np.int64, copy=False).reshape(-1)
+            scores = np.asarray(scores, dtype=np.float64).reshape(-1)
+            if ids.shape[0] != scores.shape[0]:
+                raise InputError(f"{ids.shape[0]} track ids for {scores.shape[0]} scores", field="scores")
+            if scores.size and not np.isfinite(scores).all():
+                raise InputError("non-finite output score", field="scores")
+            new = np.setdiff1d(ids, self._ids)
+            if new.size:
+                merged = np.union1d(self._ids, new)
+                at = np.searchsorted(merged, self._ids)
+                counts, sums = np.zeros(len(merged), np.int64), np.zeros(len(merged))
+                counts[at], sums[at] = self._counts, self._sums
+                self._ids, self._counts, self._sums = merged, counts, sums
+            slot = np.searchsorted(self._ids, ids)
+            np.add.at(self._counts, slot, 1)
+            np.add.at(self._sums, slot, scores)
+
+    def build(self) -> SequenceContext:
+        med = None
+        if self.config.height == "relative":
+            h = np.concatenate(self._heights) if self._heights else np.zeros(0)
+            med = float(np.median(h)) if h.size else None
+        if not self.config.track:
+            return SequenceContext(med)
+        return SequenceContext(med, self._ids.copy(), self._counts.copy(), self._sums.copy())
+
+
 #: same-frame pairs (box-box plus box-detection) computed in one batch by :func:`context_features`
 PAIR_BLOCK = 1 << 16
 
@@ -209,7 +290,8 @@ def frame_blocks(frames: np.ndarray, det_frames: np.ndarray | None = None, max_p
 
 def context_features(frames, boxes, det_frames=None, det_boxes=None,
                      config: FeatureConfig = FeatureConfig(), det_scores=None,
-                     ids=None, scores=None, max_pairs: int = PAIR_BLOCK) -> np.ndarray:
+                     ids=None, scores=None, max_pairs: int = PAIR_BLOCK,
+                     context: SequenceContext | None = None) -> np.ndarray:
     """Context features of tracker output boxes (seed ``003`` §3).
 
     Args:
@@ -224,6 +306,9 @@ def context_features(frames, boxes, det_frames=None, det_boxes=None,
             depend on it (bit for bit: every box's pairs are in one block, in the same order); it
             bounds the temporary memory, which a single batch over a long sequence would grow with
             the number of frames (issue 17).
+        context: the whole sequence's :class:`SequenceContext`, when ``frames`` are only a block of whole
+            frames of it: the relative height and the track features then come from it (``scores`` is
+            not needed), so the rows equal those of one call on the whole sequence, bit for bit.
 
     Returns:
         ``(N, F)`` float64 in input row order, columns :func:`feature_names` (``height, overlap,
@@ -244,7 +329,7 @@ def context_features(frames, boxes, det_frames=None, det_boxes=None,
                 raise InputError(f"{det_scores.shape[0]} scores for {det_boxes.shape[0]} detections",
                                  field="det_scores")
     if config.track:
-        if ids is None or scores is None:
+        if ids is None or (scores is None and context is None):
             raise InputError("track features need the track ids and output scores of the boxes",
                              field="ids" if ids is None else "scores")
         if np.asarray(ids).reshape(-1).shape[0] != n:
@@ -263,11 +348,11 @@ def context_features(frames, boxes, det_frames=None, det_boxes=None,
             if best is not None:
                 best[rows] = part[3]
     if config.height == "relative" and n:
-        med = float(np.median(h))
-        h = h / med if med > 0 else h
+        med = float(np.median(h)) if context is None else context.median_height
+        h = h / med if med is not None and med > 0 else h
     columns = [h, overlap, crowd] + ([support] if with_dets else []) + ([best] if best is not None else [])
     if config.track:
-        columns.extend(track_context(ids, scores))
+        columns.extend(track_context(ids, scores) if context is None else context.track_features(ids))
     return np.column_stack(columns) if n else np.zeros((0, len(columns)))
 
 
