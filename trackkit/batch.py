@@ -603,6 +603,7 @@ class SweepResult:
     classes: dict[str, SweepResult] = field(default_factory=dict)  # KITTI: one selection per class
     metrics: list[str] = field(default_factory=list)               # the criterion's metrics
     components: dict[str, SweepResult] = field(default_factory=dict)  # several metrics: one per metric
+    track_means: str | None = None                 # KITTI: the evaluator's KittiConfig.track_means
 
     @property
     def in_sample(self) -> float:
@@ -827,8 +828,9 @@ def _jsonable(v: Any) -> Any:
 def write_preset(path: str | Path, result: SweepResult, base: str, settings: Mapping[str, Any],
                  extra: Mapping[str, Any] | None = None) -> None:
     """Write the chosen settings as a preset file (:func:`trackkit.trackers.read_preset_file`).
-    ``selected_by`` records the criterion (``metric``, and ``metrics`` it averages) and, with
-    several metrics, each one's estimates under ``components``."""
+    ``selected_by`` records the criterion (``metric``, and ``metrics`` it averages), with
+    several metrics each one's estimates under ``components``, and for KITTI the evaluator's
+    ``track_means`` (``"ab3dmot"`` or ``"exact"``, ``--exact-means``)."""
     from ._atomic import write_json
     from .trackers import PRESET_FILE_FORMAT
 
@@ -837,6 +839,7 @@ def write_preset(path: str | Path, result: SweepResult, base: str, settings: Map
         "selected_by": {"metric": result.metric, "metrics": result.metrics or [result.metric], "cv": "loso",
                         "cv_estimate": result.cv_estimate, "in_sample": result.in_sample,
                         **({"components": component_estimates(result)} if result.components else {}),
+                        **({"track_means": result.track_means} if result.track_means else {}),
                         "sequences": result.sequences, "point": result.points[result.best], **dict(extra or {})}})
 
 
@@ -855,12 +858,15 @@ def kitti_sequence_task(tracker: str, root: str, seq: str, classes: Sequence[str
 
 
 def kitti_eval_task(gt_dir: str, pred_dir: str, cls: str, seqs: Sequence[str], metric: str | Sequence[str],
-                    per_sequence: bool = False) -> dict:
+                    per_sequence: bool = False, track_means: str = "ab3dmot") -> dict:
     """``metric`` of class ``cls`` over ``seqs`` (and, with ``per_sequence``, on each alone):
-    ``{"ALL": value, SEQ: value}``; with a list of metrics, ``{"ALL": {metric: value}, ...}``."""
-    from .eval.kitti import evaluate_kitti
+    ``{"ALL": value, SEQ: value}``; with a list of metrics, ``{"ALL": {metric: value}, ...}``.
+    ``track_means``: :attr:`trackkit.eval.kitti.KittiConfig.track_means` (``"exact"``: each
+    track's mean score computed once instead of AB3DMOT's drifting recomputation, quirk 7)."""
+    from .eval.kitti import KittiConfig, evaluate_kitti
 
-    res = evaluate_kitti(gt_dir, pred_dir, classes=cls, seqs=list(seqs), per_sequence=per_sequence)
+    res = evaluate_kitti(gt_dir, pred_dir, classes=cls, seqs=list(seqs), per_sequence=per_sequence,
+                         config=KittiConfig(track_means=track_means))
 
     def pick(v: Mapping[str, Any]) -> Any:
         return float(v[metric]) if isinstance(metric, str) else {m: float(v[m]) for m in metric}
@@ -881,7 +887,8 @@ def sweep_kitti(root: str | Path, gt_dir: str | Path | None, out_dir: str | Path
                 settings: Mapping[str, str] | None = None, preset: str | None = None,
                 seqs: Sequence[str] | None = None, classes: Sequence[str] = ("Car", "Pedestrian", "Cyclist"),
                 workers: int | None = None, scheduler: str | None = None, client: Any = None,
-                progress: bool | None = None, on_result: Callable[[TaskResult], None] | None = None) -> SweepResult:
+                progress: bool | None = None, on_result: Callable[[TaskResult], None] | None = None,
+                track_means: str = "ab3dmot") -> SweepResult:
     """KITTI: one task per grid point x sequence (all classes, written like ``trackkit track``),
     then the evaluations (:func:`trackkit.eval.kitti.evaluate_kitti`, per class) as tasks too.
     Selection is per class (KITTI presets are per class): ``result.classes[cls]``. sAMOTA does not
@@ -889,10 +896,17 @@ def sweep_kitti(root: str | Path, gt_dir: str | Path | None, out_dir: str | Path
     cross-validated estimate evaluates a folder holding each sequence's held-out choice.
     ``metric``: one of :data:`KITTI_METRICS` or several (their unweighted mean, as :func:`sweep_mot`).
     ``preset``: a KITTI preset file (:func:`~trackkit.trackers.kitti_run.kitti_preset_settings`)
-    whose settings sit under ``settings`` and the grid."""
+    whose settings sit under ``settings`` and the grid.
+    ``track_means``: every evaluation's :attr:`~trackkit.eval.kitti.KittiConfig.track_means`;
+    the default ``"ab3dmot"`` is AB3DMOT's evaluator (its published numbers), ``"exact"`` computes
+    each track's mean score once (no drift across recall thresholds, quirk 7 of
+    :mod:`trackkit.eval.kitti`), a steadier criterion for Pedestrian / Cyclist."""
     import shutil
 
+    from .eval.kitti import KittiConfig
     from .io.kitti import KITTI_CLASSES, kitti_sequences
+
+    KittiConfig(track_means=track_means)  # validates it before any tracking
 
     metrics = parse_metrics(metric, KITTI_METRICS, "sAMOTA")
     root, out_dir = Path(root), Path(out_dir)
@@ -945,11 +959,12 @@ def sweep_kitti(root: str | Path, gt_dir: str | Path | None, out_dir: str | Path
         for c in present:
             evals.append(Task(f"eval/p{i:03d}/{c}/ALL", kitti_eval_task,
                               {"gt_dir": str(gt_dir), "pred_dir": str(pdir[i]), "cls": c, "seqs": names,
-                                   "metric": list(metrics), "per_sequence": True}))
+                                   "metric": list(metrics), "per_sequence": True, "track_means": track_means}))
             for s in names:
                 evals.append(Task(f"eval/p{i:03d}/{c}/-{s}", kitti_eval_task,
                                   {"gt_dir": str(gt_dir), "pred_dir": str(pdir[i]), "cls": c,
-                                       "seqs": [o for o in names if o != s], "metric": list(metrics)}))
+                                       "seqs": [o for o in names if o != s], "metric": list(metrics),
+                                       "track_means": track_means}))
     ev = run_tasks(evals, desc="evaluate", **engine)
     failures = {k: r.error for k, r in ev.items() if not r.ok}
     if failures:
@@ -973,14 +988,16 @@ def sweep_kitti(root: str | Path, gt_dir: str | Path | None, out_dir: str | Path
                 cv.mkdir(parents=True, exist_ok=True)
                 for s in names:
                     shutil.copyfile(pdir[chosen[s]] / f"{s}.txt", cv / f"{s}.txt")
-                held_cache[key] = kitti_eval_task(str(gt_dir), str(cv), c, names, list(metrics))["ALL"]
+                held_cache[key] = kitti_eval_task(str(gt_dir), str(cv), c, names, list(metrics),
+                                                  track_means=track_means)["ALL"]
             return held_cache[key]
 
         per_class[c] = _select(tracker, metrics, points, names, value, heldout_value)
     seconds = time.perf_counter() - t0
     for r in per_class.values():
         r.seconds = seconds
+        r.track_means = track_means
     first = per_class[present[0]]
     return SweepResult(tracker, first.metric, points, names, first.scores, first.combined, first.heldout,
                        first.cv_estimate, first.best, seconds=seconds, classes=per_class,
-                       metrics=list(metrics), components=first.components)
+                       metrics=list(metrics), components=first.components, track_means=track_means)

@@ -48,6 +48,11 @@ def register(sub) -> None:
                    help="selection metric: HOTA, MOTA or IDF1 (MOT; default HOTA), sAMOTA, MOTA or AMOTA "
                         "(KITTI; default sAMOTA); a comma list (e.g. MOTA,IDF1,HOTA) selects by the "
                         "unweighted mean of those metrics, reported and recorded as mean(MOTA,IDF1,HOTA)")
+    p.add_argument("--exact-means", action="store_true",
+                   help="KITTI: evaluate every point with each track's mean score computed once "
+                        "(KittiConfig(track_means='exact'), as `trackkit eval --exact-means`) instead of AB3DMOT's "
+                        "evaluator, whose recomputed means drift across recall thresholds (quirk 7); recorded in "
+                        "the report and the preset's selected_by")
     p.add_argument("--cv", default="loso", choices=("loso",), help="cross-validation scheme (leave one sequence out)")
     p.add_argument("--seqs", help="comma-separated sequences (default: all with detections and ground truth)")
     p.add_argument("--classes", default=None, help="KITTI classes (default Car,Pedestrian,Cyclist)")
@@ -82,6 +87,9 @@ def run(args: argparse.Namespace) -> int:
     tracker = args.tracker or ("lmot3d" if kitti else "lmot")
     metric = args.metric or ("sAMOTA" if kitti else "HOTA")
     engine = {"workers": args.workers, "scheduler": args.scheduler, "progress": args.progress}
+    if args.exact_means and not kitti:
+        raise InputError("--exact-means applies to --format kitti only (the KITTI evaluator's track mean scores)",
+                         field="--exact-means")
     if kitti:
         from ..trackers.kitti_run import kitti_preset_settings, typed_kitti_settings
 
@@ -93,7 +101,7 @@ def run(args: argparse.Namespace) -> int:
                 raise InputError(f"--format kitti takes a KITTI preset file (written by `trackkit sweep --format "
                                  f"kitti`), not the named preset {args.preset!r}", field="--preset")
         res = sweep_kitti(args.root, args.gt, out, tracker, grid, metric, settings, args.preset, seqs, classes,
-                          **engine)
+                          track_means="exact" if args.exact_means else "ab3dmot", **engine)
         preset_settings = dict(settings)
         for cls, r in res.classes.items():
             chosen = _kitti_settings_for(r.points[r.best], cls)
@@ -139,8 +147,12 @@ def _print_report(res) -> None:
     for cls, r in parts:
         head = f" [{cls}]" if cls else ""
         comps = list(r.components.values())
+        ev = ""
+        if r.track_means:
+            ev = (", evaluator: exact track means (--exact-means)" if r.track_means == "exact"
+                  else ", evaluator: AB3DMOT's (drifting track means)")
         print(f"sweep {r.tracker}{head}: {len(r.points)} points x {len(r.sequences)} sequences, "
-              f"{_criterion_text(r)}, {res.seconds:.1f} s")
+              f"{_criterion_text(r)}{ev}, {res.seconds:.1f} s")
         if comps:
             print("        " + " ".join(f"{c.metric:>6}" for c in comps) + f"  {'mean':>6}")
         for i, p in enumerate(r.points):
