@@ -28,9 +28,14 @@ chooses the prior-only-candidates switch per class the same way (``switch_candid
 list the per-fold choice and the two sAMOTAs on the other sequences). Nothing is chosen on all
 sequences at once or per sequence. Lists are generated with ``key = SEQ`` (reproducible).
 
-``--fixed-means`` adds ``sAMOTA_fixed_means`` to each record: the evaluator with each track's mean
-score computed once instead of AB3DMOT's per-pass recomputation (whose ulp drift can drop a long
-track at its own threshold; a diagnostic, sAMOTA stays the reported metric).
+``--fixed-means`` adds ``sAMOTA_fixed_means`` (and ``FIXED_MEANS_METRICS``: the best-threshold
+``MOTA`` / ``IDS`` / ``FP`` / ``FN`` of the same evaluation) to each record: the evaluator with each
+track's mean score computed once instead of AB3DMOT's per-pass recomputation, whose ulp drift can
+drop a long track at its own threshold; a diagnostic, sAMOTA stays the reported metric. The drift
+also moves the best-MOTA threshold, hence MOTA and its counts: PointRCNN Cyclist (POLG default)
+reported MOTA 40.12 / FN 279 against LMOT3D's 45.40 / 216 because one 96-frame track of 0002 (mean
+score 2.8140232708333333, a recall point's threshold) drifted below its own mean; with the means
+fixed, 46.18 / 216 (issue 12 Cyclist diagnosis, ``benchmarks/RESULTS.md``).
 
 ``fps`` is tracker-only (frames / seconds inside ``update``, including the prior look-up and
 fusion). The machine may be shared, so a separate ``fps_check`` record per class and detector times
@@ -70,6 +75,7 @@ from trackkit.trackers.pctrack import PCTrack, PCTrackConfig, detection_gt_ids, 
 from trackkit.trackers.run3d import _concat, track_kitti_file
 
 METRICS = ("sAMOTA", "AMOTA", "MOTA", "IDS", "FP", "FN")
+FIXED_MEANS_METRICS = ("MOTA", "IDS", "FP", "FN")  # with --fixed-means, also reported as KEY_fixed_means
 _KEYS = {"IDS": "IDs"}
 SWEEPS = {"noise": (0.12, 0.24), "drop": (0.5, 0.8), "delay": (2, 5)}
 
@@ -196,7 +202,8 @@ def run_one(root: Path, seqs, classes, tables, streams, make, out_dir: Path):
 
 
 def evaluate(root: Path, pred: Path, seqs, classes, fixed_means: bool = False) -> dict:
-    """The METRICS per class; ``fixed_means`` adds ``sAMOTA_fixed_means``: the evaluator with each
+    """The METRICS per class; ``fixed_means`` adds ``sAMOTA_fixed_means`` and the FIXED_MEANS_METRICS
+    (``MOTA_fixed_means``, ...; best threshold of the same evaluation): the evaluator with each
     track's mean score computed once (``KittiConfig(track_means="exact")``) instead of AB3DMOT's
     per-pass recomputation, whose ulp drift can drop a long track at its own threshold (quirk 7 of
     :mod:`trackkit.eval.kitti`). A diagnostic, reported beside sAMOTA, never instead of it."""
@@ -211,6 +218,8 @@ def evaluate(root: Path, pred: Path, seqs, classes, fixed_means: bool = False) -
         fixed = run("exact")
         for c in classes:
             out[c]["sAMOTA_fixed_means"] = fixed["combined"][c]["sAMOTA"]
+            for k in FIXED_MEANS_METRICS:
+                out[c][f"{k}_fixed_means"] = fixed["combined"][c].get(_KEYS.get(k, k))
     return out
 
 
@@ -260,7 +269,8 @@ def main(argv=None) -> int:
                     help="prior-only candidates per class: the PCTrackConfig.kitti preset, or chosen "
                          "leave-one-sequence-out per evaluated sequence")
     ap.add_argument("--fixed-means", action="store_true",
-                    help="also report sAMOTA_fixed_means: the evaluator without AB3DMOT's drifting track means "
+                    help="also report sAMOTA_fixed_means (and MOTA/IDS/FP/FN_fixed_means): the evaluator without "
+                         "AB3DMOT's drifting track means "
                          "(a diagnostic of the recall sweep's sensitivity; sAMOTA stays the reported metric)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args(argv)
@@ -316,7 +326,8 @@ def main(argv=None) -> int:
                     records.append(rec)
                     print(" | ".join(str(rec[x]) for x in ("class", "detector", "priors", "mode", "noise", "drop",
                                                              "delay", *METRICS, "fps") + (
-                        ("sAMOTA_fixed_means",) if args.fixed_means else ())), flush=True)
+                        ("sAMOTA_fixed_means", "MOTA_fixed_means", "FN_fixed_means") if args.fixed_means else ())),
+                          flush=True)
             if args.fps_repeats > 0:
                 for c in classes:
                     rec = fps_check(tables, seqs, c, cache[(None, default)], detector, args.fps_repeats,

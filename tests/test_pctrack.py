@@ -202,6 +202,36 @@ def test_benchmark_script_records(kitti_root, tmp_path):
     assert any(x["mode"] == "fps_check" and x["ratio"] > 0 for x in recs)
 
 
+
+def test_benchmark_fixed_means_metrics_equal_exact_evaluator(kitti_root, tmp_path):
+    """``kitti_priors.evaluate(..., fixed_means=True)`` reports the exact-means evaluator's sAMOTA *and* its
+    best-threshold MOTA / IDS / FP / FN (the drifting means also move the best-MOTA threshold: the issue-12
+    Cyclist MOTA drop was that, not a lost match), and leaves the AB3DMOT-means metrics unchanged."""
+    import importlib.util
+    from pathlib import Path
+
+    from trackkit.eval.kitti import KittiConfig, evaluate_kitti
+    from trackkit.priors.polg import POLGConfig, generate_object_lists
+
+    spec = importlib.util.spec_from_file_location(
+        "kitti_priors_bench", Path(__file__).resolve().parents[1] / "benchmarks" / "kitti_priors.py")
+    kp = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(kp)
+    root, seqs, classes = kitti_root / "train", ["0002"], ["Cyclist"]
+    tables = kp._tables(root, seqs, classes, "pointrcnn")
+    streams = {s: generate_object_lists(read_kitti_labels(label_path(root, s)), POLGConfig(), key=s) for s in seqs}
+    kp.run_one(root, seqs, classes, tables, streams, kp._factory("polg", "unified", "pointrcnn"), tmp_path)
+    got = kp.evaluate(root, tmp_path, seqs, classes, fixed_means=True)["Cyclist"]
+    plain = kp.evaluate(root, tmp_path, seqs, classes)["Cyclist"]
+    assert {k: got[k] for k in kp.METRICS} == plain
+    ref = {m: evaluate_kitti(root / "label", tmp_path, classes="Cyclist", seqs=seqs, per_sequence=False,
+                             config=KittiConfig(similarity="iou3d", threshold=0.25, track_means=m))["combined"]["Cyclist"]
+           for m in ("exact", "ab3dmot")}
+    assert got["sAMOTA_fixed_means"] == ref["exact"]["sAMOTA"]
+    for k in kp.FIXED_MEANS_METRICS:
+        assert got[f"{k}_fixed_means"] == ref["exact"][kp._KEYS.get(k, k)], k
+        assert got[k] == ref["ab3dmot"][kp._KEYS.get(k, k)], k
+
 def test_stale_candidates_do_not_extend_tracks():
     """A delayed list (measured before the track's last detection) gives no prior-only updates; the same
     lists undelayed do (seed 000: robustness to delayed priors)."""
