@@ -82,12 +82,15 @@ class LMOT3DConfig:
         chosen per class by leave-one-sequence-out cross-validation on the 10 KITTI training
         sequences of the data folder (``trackkit sweep --format kitti --metric sAMOTA --cv loso``,
         3D IoU 0.25; the grids held AB3DMOT's own setting); where the folds disagreed, the point
-        chosen by most folds. CV estimates, grids and per-fold choices: ``benchmarks/RESULTS.md``
-        (issue 14). Nothing depends on the sequence.
+        chosen by most folds. Car was then re-selected with exact track means (``--exact-means``: AB3DMOT's
+        evaluator's drifting means make its choices partly noise): every fold chose ``max_age`` 8, and
+        that selection's CV estimate beat the first one under both evaluators (Pedestrian's did not, so
+        it kept its preset; Cyclist's choice was the same). CV estimates, grids and per-fold choices:
+        ``benchmarks/RESULTS.md`` (issue 14). Nothing depends on the sequence.
         """
         table = {
             "Car": {"metric": "giou3d", "high_score": 0.0, "threshold_high": -0.2, "threshold_low": -0.2,
-                        "min_hits": 1, "max_age": 4, "report_lost": 1},
+                        "min_hits": 1, "max_age": 8, "report_lost": 1, "lost_score_penalty": 1.0},
             "Pedestrian": {"metric": "giou3d", "high_score": 0.0, "threshold_high": -0.4, "threshold_low": -0.4,
                                "matcher": "greedy", "min_hits": 3, "max_age": 4, "report_lost": 3,
                                "lost_score_penalty": 1.0},
