@@ -3,13 +3,12 @@ in blocks of frames, bit-identical to the one-batch computation, with temporary 
 grow with the number of frames (only the per-row features and labels do, which training needs)."""
 from __future__ import annotations
 
-import tracemalloc
-
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from tests._memory import peak_mb
 from trackkit.cli import main
 from trackkit.eval.mot import match_predictions, mot_sequence
 from trackkit.fusion import FeatureConfig, FPConfig, context_features, train_fp_classifier
@@ -122,24 +121,15 @@ def test_match_predictions_gt_ids_equal_in_memory_matching():
     assert lab.ignored.sum() == len(seq.removed_rows)
 
 
-def _peak_mb(fn) -> float:
-    tracemalloc.start()
-    try:
-        fn()
-        return tracemalloc.get_traced_memory()[1] / 2**20
-    finally:
-        tracemalloc.stop()
-
-
 def test_features_and_labels_memory_bounded_in_frames():
     """20,000 frames (~120,000 rows): temporary memory stays per row, not per frame pair or frame list.
     The one-batch code peaked at ~64 MB (features) and ~72 MB (labels) here; the bound is 12 MB plus
     100 bytes a row (the per-row arrays), i.e. ~24 MB."""
     gt, det, res = _stream(20_000)
     bound = 12 + 100 * len(res) / 2**20
-    assert _peak_mb(lambda: context_features(res.frames, res.boxes)) < bound
-    assert _peak_mb(lambda: context_features(res.frames, res.boxes, det.frames, det.boxes)) < bound
-    assert _peak_mb(lambda: label_mot(gt, res)) < bound
+    assert peak_mb(lambda: context_features(res.frames, res.boxes)) < bound
+    assert peak_mb(lambda: context_features(res.frames, res.boxes, det.frames, det.boxes)) < bound
+    assert peak_mb(lambda: label_mot(gt, res)) < bound
 
 
 def test_fp_train_model_byte_identical_to_one_batch(tmp_path):

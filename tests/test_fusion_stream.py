@@ -4,13 +4,13 @@ everywhere) and on MOT15 data, atomic output, in-memory fallback for unsorted fi
 from __future__ import annotations
 
 import itertools
-import tracemalloc
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from tests._memory import peak_mb
 from tests.test_fp_memory import _stream
 from trackkit.cli import main
 from trackkit.fusion import FeatureConfig, FPConfig, FPModel, context_features, svm_union, train_fp_classifier
@@ -211,15 +211,6 @@ def test_svm_union_and_fp_train_mot15(tmp_path, mot15_root):
     assert out.read_bytes() == want and len(want) > 10_000
 
 
-def _peak_mb(fn) -> float:
-    tracemalloc.start()
-    try:
-        fn()
-        return tracemalloc.get_traced_memory()[1] / 2**20
-    finally:
-        tracemalloc.stop()
-
-
 def test_streamed_memory_flat_in_frames(tmp_path):
     """3,000 vs 12,000 frames (~15,000 vs ~60,000 rows a file; both above one 256 Ki-character read block of
     each file, the reader's constant): beyond the output (the (N, F) features and
@@ -232,7 +223,7 @@ def test_streamed_memory_flat_in_frames(tmp_path):
     for frames in (3_000, 12_000):
         p = _files(tmp_path, frames, seed=2, name=f"f{frames}")
         out: list = []
-        peak = _peak_mb(lambda p=p, out=out: out.append(stream_training_rows(p["res"], p["gt"], p["det"], cfg)))
+        peak = peak_mb(lambda p=p, out=out: out.append(stream_training_rows(p["res"], p["gt"], p["det"], cfg)))
         x, y = out[0]
         fp_rest.append(peak - (x.nbytes + y.nbytes + 16 * len(y)) / 2**20)
 
@@ -241,7 +232,7 @@ def test_streamed_memory_flat_in_frames(tmp_path):
             for _ in gen:
                 pass
 
-        svm_peak.append(_peak_mb(run))
+        svm_peak.append(peak_mb(run))
     assert fp_rest[1] < fp_rest[0] + 1.5, fp_rest
     assert svm_peak[1] < svm_peak[0] + 1.5, svm_peak
 
