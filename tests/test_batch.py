@@ -143,7 +143,7 @@ def test_demo_streams_like_track(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(mot_io, "scan_mot", counting_scan)
     monkeypatch.setattr(mot_io, "read_mot", no_read)
     monkeypatch.setattr(run_mod, "track_mot_file", no_read)
-    import trackkit.cli.demo as demo
+    from trackkit.cli import demo
 
     monkeypatch.setattr(demo, "scan_mot", counting_scan)
     monkeypatch.setattr(run_mod, "scan_mot", counting_scan)  # a tracker scanning the file again counts

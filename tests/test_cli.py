@@ -1,5 +1,4 @@
 """End-to-end CLI: track a file / a dataset root, errors without partial output, the demo."""
-import json
 import subprocess
 import sys
 

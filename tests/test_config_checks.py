@@ -46,10 +46,10 @@ def test_config_objects_checked_like_overrides(name):
         for value in BAD_VALUES:
             if isinstance(current, int) and isinstance(value, float) and not math.isnan(value):
                 continue  # an int setting given a fraction: not a range question
-            via_set = _outcome(lambda: make_tracker(name, **{f.name: value}))
+            via_set = _outcome(lambda f=f, value=value: make_tracker(name, **{f.name: value}))
             if via_set is None:
                 continue  # accepted by the overrides: the builder may still transform it, not compared
-            via_object = _outcome(lambda: cls(replace(cfg, **{f.name: value})))
+            via_object = _outcome(lambda f=f, value=value: cls(replace(cfg, **{f.name: value})))
             assert via_object is not None, f"{cls.__name__}({f.name}={value!r}) accepted, --set refuses it"
             assert via_object in (f.name, "?"), (f.name, value, via_object)
             compared += 1

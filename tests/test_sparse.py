@@ -39,6 +39,6 @@ def test_match_sparse_equals_dense_jv(n, m, seed, limit):
     sp, sur, suc = match_sparse(rows, cols, cost[rows, cols], n, len(b), limit - 1e-9 if limit == 1.0 else limit)
     dense_cost = np.where(iou_matrix(a, b) > 0, cost, np.inf)
     dp, dur, duc = match(dense_cost, limit - 1e-9 if limit == 1.0 else limit, "jv")
-    total = lambda p: cost[p[:, 0], p[:, 1]].sum() - len(p) * limit  # noqa: E731  objective up to a constant
+    total = lambda p: cost[p[:, 0], p[:, 1]].sum() - len(p) * limit
     assert abs(total(sp) - total(dp)) < 1e-9
     assert len(sp) + len(sur) == n and len(sp) + len(suc) == len(b)

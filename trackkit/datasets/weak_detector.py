@@ -29,7 +29,7 @@ import numpy as np
 from ..errors import InputError
 from ..io.kitti import KittiTable
 
-__all__ = ["WeakDetectorConfig", "weaken_detections", "weaken_boxes"]
+__all__ = ["WeakDetectorConfig", "weaken_boxes", "weaken_detections"]
 
 
 @dataclass(frozen=True)

@@ -22,8 +22,17 @@ from .classifier import (
                          make_pipeline,
                          train_fp_classifier,
 )
-from .combine import (METHODS, Fused, ResultTable, combine, combine_stream, group_frame, intersection, svm_union,
-                      union)
+from .combine import (
+                         METHODS,
+                         Fused,
+                         ResultTable,
+                         combine,
+                         combine_stream,
+                         group_frame,
+                         intersection,
+                         svm_union,
+                         union,
+)
 from .features import FEATURE_NAMES, FeatureConfig, context_features
 
 __all__ = [

@@ -41,8 +41,15 @@ import numpy as np
 from .._atomic import atomic_write
 from ..core import Detections
 from ..errors import InputError
-from .kitti import KITTI_CLASSES, KittiTable, iter_kitti_detections, label_path, pointrcnn_path, \
-    read_kitti_labels, read_pointrcnn
+from .kitti import (
+    KITTI_CLASSES,
+    KittiTable,
+    iter_kitti_detections,
+    label_path,
+    pointrcnn_path,
+    read_kitti_labels,
+    read_pointrcnn,
+)
 
 __all__ = ["SOT_FIELDS", "CandidateSource", "SOTTrack", "Tracklet", "kitti_tracklets", "load_candidates",
            "parse_tracklet_name", "read_sot_dir", "read_sot_file", "tracklet_candidates", "tracklet_file_name",

@@ -47,7 +47,7 @@ __all__ = ["HUMAN_PRIORS", "SizePrior", "prior_mask", "size_prior"]
 class SizePrior:
     """Inclusive ``(low, high)`` ranges of a class's box length, width and height (metres)."""
 
-    l: tuple[float, float]  # noqa: E741 - the box field's name
+    l: tuple[float, float]
     w: tuple[float, float]
     h: tuple[float, float]
 
