@@ -98,6 +98,10 @@ class PairInputs:
     det_emb: np.ndarray | None = None
 
 
+_SGN_CAMERA = np.array([[-1.0], [1.0]])  # (sgn, -sgn) of aligned_giou_pairs's rotation, camera frame
+_SGN_LIDAR = np.array([[1.0], [-1.0]])
+
+
 def aligned_giou_pairs(tracks: np.ndarray, dets: np.ndarray, rows: np.ndarray, cols: np.ndarray,
                        frame: str = "camera") -> np.ndarray:
     """``(K,)`` closed-form GIoU of the pairs ``(tracks[rows], dets[cols])`` (``(., 7)`` boxes) with the
@@ -112,27 +116,35 @@ def aligned_giou_pairs(tracks: np.ndarray, dets: np.ndarray, rows: np.ndarray, c
     # field-major (7, K) gathers: contiguous rows (strided column views cost several times more per
     # operation at these sizes; the per-element operations, hence the bits, are those of the row-major form)
     t, d = tracks.T.take(rows, axis=1), dets.T.take(cols, axis=1)
+    # the along / across pairs of operations run once on stacked (2, K) rows (the same per-element
+    # operations: (+-1) * x is exact, so dx co + sgn dz si is P0 + sgn Q1, dz co - sgn dx si is P1 - sgn Q0)
     if frame == "camera":
-        dx, dz, sgn = d[0] - t[0], d[2] - t[2], -1.0
+        g = d[0:3:2] - t[0:3:2]  # dx, dz
         lo_t, hi_t, lo_d, hi_d = t[1] - t[5], t[1], d[1] - d[5], d[1]
+        sgn = _SGN_CAMERA
     else:
-        dx, dz, sgn = d[0] - t[0], d[1] - t[1], 1.0
+        g = d[0:2] - t[0:2]
         lo_t, hi_t, lo_d, hi_d = t[2], t[2] + t[5], d[2], d[2] + d[5]
-    co, si = np.cos(t[6]), np.sin(t[6])
-    u = np.abs(dx * co + sgn * dz * si)
-    v = np.abs(dz * co - sgn * dx * si)
-
-    def span(c, ht, hd):  # overlap and enclosing length of [-ht, ht] and [c - hd, c + hd], c >= 0
-        return np.maximum(0.0, np.minimum(c + hd, ht) - np.maximum(c - hd, -ht)), np.maximum(c + hd, ht) + np.maximum(
-            ht, hd - c)
-
-    ou, eu = span(u, 0.5 * t[3], 0.5 * d[3])
-    ov, ev = span(v, 0.5 * t[4], 0.5 * d[4])
+        sgn = _SGN_LIDAR
+    q = g * np.sin(t[6])  # dx si, dz si
+    g *= np.cos(t[6])  # dx co, dz co
+    q = q[::-1]
+    q *= sgn  # sgn dz si, -sgn dx si
+    g += q
+    c = np.abs(g, out=g)  # u, v: the centre offset along and across the track's heading
+    ht, hd = 0.5 * t[3:5], 0.5 * d[3:5]
+    hi = c + hd
+    lo = c - hd
+    # overlap and enclosing length of [-ht, ht] and [c - hd, c + hd] (c >= 0), along and across
+    o = np.maximum(0.0, np.minimum(hi, ht) - np.maximum(lo, -ht))
+    np.subtract(hd, c, out=lo)
+    e = np.maximum(hi, ht)
+    e += np.maximum(ht, lo)
     oh = np.maximum(0.0, np.minimum(hi_t, hi_d) - np.maximum(lo_t, lo_d))
     eh = np.maximum(hi_t, hi_d) - np.minimum(lo_t, lo_d)
-    inter = ou * ov * oh
+    inter = o[0] * o[1] * oh
     union = t[3] * t[4] * t[5] + d[3] * d[4] * d[5] - inter
-    enc = np.maximum(eu * ev * eh, 1e-12)
+    enc = np.maximum(e[0] * e[1] * eh, 1e-12)
     union = np.maximum(union, 1e-12)
     return inter / union - (enc - union) / enc
 
@@ -220,13 +232,19 @@ def box_pair_logits(rows: np.ndarray, cols: np.ndarray, tracks: np.ndarray, dets
                     head: AssociationHead, frame: str = "camera", *, track_vel: np.ndarray | None = None,
                     det_vel: np.ndarray | None = None, track_prior_id: np.ndarray | None = None,
                     det_prior_id: np.ndarray | None = None, det_prior_sim: np.ndarray | None = None,
-                    det_prior_only: np.ndarray | None = None, det_scores: np.ndarray | None = None) -> np.ndarray:
+                    det_prior_only: np.ndarray | None = None, det_scores: np.ndarray | None = None,
+                    det_vel_weight: np.ndarray | None = None) -> np.ndarray:
     """:func:`pair_logits` of the :class:`PairInputs` built from ``(., 7)`` boxes (predicted ``tracks``,
     ``dets``; ground plane of ``frame``), bit for bit, with fewer NumPy calls: one row gather per side
     and one difference give the centre offset and the yaw difference, velocities without a prior
     (NaN rows of ``det_vel``) are zeroed by one ``where`` instead of masked gathers, and the terms of
     zero coefficients are not computed (adding ``0 * v`` leaves the running sum's bits unchanged).
-    The tracker's per-frame path (PC-Track); no embeddings (their terms need :func:`pair_logits`)."""
+    The tracker's per-frame path (PC-Track); no embeddings (their terms need :func:`pair_logits`).
+
+    ``det_vel_weight`` (optional, ``(N,)``): a detection's velocity is used only where it is ``>= 0.5``
+    (PC-Track passes the agreement factor of the paired prior), i.e. ``det_vel`` is read as
+    ``where(det_vel_weight >= 0.5, det_vel, NaN)`` without building that array; the velocities of the
+    rows it selects must be finite (a prior's are)."""
     k = len(rows)
     if k == 0:
         return np.zeros(0)
@@ -252,7 +270,8 @@ def box_pair_logits(rows: np.ndarray, cols: np.ndarray, tracks: np.ndarray, dets
         out = out + c[o] * giou
     if (c[o + 1] or c[o + 2]) and det_vel is not None and track_vel is not None:
         dv = det_vel.T.take(cols, axis=1)
-        has_v = dv[0] == dv[0]  # not NaN
+        # not NaN (with a weight: weight >= 0.5, the rows whose velocity is finite and used)
+        has_v = dv[0] == dv[0] if det_vel_weight is None else det_vel_weight.take(cols) >= 0.5
         nv = np.count_nonzero(has_v)
         if nv:
             dv -= track_vel.T.take(rows, axis=1)

@@ -477,7 +477,7 @@ def stream_tables(lists, cfg: PriorFusionConfig | None = None) -> list[np.ndarra
     lists = list(lists)
     if not lists:
         return []
-    sizes = [len(lst) for lst in lists]
+    sizes = [lst.sigma.shape[0] for lst in lists]  # len(lst) without the Python-level __len__ per list
     boxes = np.concatenate([lst.boxes3d for lst in lists])
     sigma = np.concatenate([lst.sigma for lst in lists])
     vel = np.concatenate([lst.velocities for lst in lists])
@@ -616,11 +616,11 @@ def fuse_priors(dets: Detections, priors: ObjectList | None, cfg: PriorFusionCon
     if n:
         a, b = ground_axes(cfg.frame)
         dt = d.T.copy()  # (7, N) field-major detections: contiguous rows
-        d2 = dt[a][:, None] - t[_T_BOX0 + a]
-        d2 *= d2
-        dz = dt[b][:, None] - t[_T_BOX0 + b]
-        dz *= dz
-        d2 += dz  # dx * dx + dz * dz
+        # both ground axes in one (2, N, M) difference (a < b: the rows a and b as one strided slice; one
+        # broadcast of two 3D operands costs a third of two 2D ones at these sizes)
+        dd = dt[a:b + 1:b - a, :, None] - t[_T_BOX0 + a:_T_BOX0 + b + 1:b - a, None, :]
+        dd *= dd
+        d2 = dd[0] + dd[1]  # dx * dx + dz * dz
         sdet2 = (cfg.det_sigma + cfg.det_sigma_rel * np.hypot(dt[a], dt[b])) ** 2  # _det_sigma(d, cfg) ** 2
         s2 = sdet2[:, None] + t[_T_SP]
         r, c, s, d2rc, explained = _gated_pairs(d, dt, dc, p, priors.classes, d2, s2, t, m, cfg)

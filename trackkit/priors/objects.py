@@ -286,6 +286,15 @@ class ObjectListStream:
         k = bisect.bisect_right(self._arrivals, _as_int("t", t)) - 1
         return -1 if k < 0 else self._best[k]
 
+    def latest_indices(self, n: int) -> list[int]:
+        """``[latest_index(t) for t in range(n)]`` in one vectorised pass (a tracker's per-frame look-up
+        table, built once per stream)."""
+        n = _as_int("n", n)
+        if n <= 0:
+            return []
+        k = np.searchsorted(np.asarray(self._arrivals, dtype=np.int64), np.arange(n, dtype=np.int64), side="right") - 1
+        return np.asarray([*self._best, -1], dtype=np.int64).take(k).tolist()  # k = -1 reads the trailing -1
+
     def at(self, t: int, sigma_growth: float | None = None) -> ObjectList:
         """The latest list usable at frame ``t`` (max stamp among ``arrival <= t``), propagated to ``t``.
 

@@ -166,6 +166,9 @@ class _PriorBank(TrackBank3D):
         self.n_candidates = 0  # prior-only rows of ``current``
         self.keep_score = True
         self.frame = 0  # the tracker's frame number of the current update (for det_frame)
+        self._block: np.ndarray | None = None  # (prior id, frame) of every row of ``_block_of`` (_extra)
+        self._block_of: FusedDetections | None = None
+        self._block_frame = 0
 
     @property
     def det_frame(self) -> np.ndarray:
@@ -179,22 +182,29 @@ class _PriorBank(TrackBank3D):
     def _extra(self, dets, det_rows):
         extra = super()._extra(dets, det_rows)
         cur = self.current
-        v = np.empty((2, len(det_rows)))  # field-major: the bank writes v.T.T, i.e. v, with one copy
         if cur is None:
+            v = np.empty((2, len(det_rows)))  # field-major: the bank writes v.T.T, i.e. v, with one copy
             v[0].fill(-1.0)
-        else:
-            v[0] = cur.prior_ids.take(det_rows)
-        v[1].fill(float(self.frame))
+            v[1].fill(float(self.frame))
+        else:  # update and spawn of one frame gather from one (2, K) block of the fused rows
+            if self._block_of is not cur or self._block_frame != self.frame:
+                blk = np.empty((2, cur.source.shape[0]))
+                blk[0] = cur.prior_ids
+                blk[1].fill(float(self.frame))
+                self._block, self._block_of, self._block_frame = blk, cur, self.frame
+            v = self._block.take(det_rows, axis=1)
         extra["prior"] = v.T
         return extra
 
     def update(self, rows, dets, det_rows, model, embedding_momentum=None) -> None:  # type: ignore[override]
         cur = self.current
-        if cur is None or rows.size == 0 or not self.n_candidates or \
-                not np.count_nonzero(cur.source[det_rows] == SOURCE_PRIOR):
+        if cur is None or rows.size == 0 or not self.n_candidates:
             super().update(rows, dets, det_rows, model)
             return
-        prior_only = cur.source[det_rows] == SOURCE_PRIOR
+        prior_only = cur.source.take(det_rows) == SOURCE_PRIOR
+        if not np.count_nonzero(prior_only):
+            super().update(rows, dets, det_rows, model)
+            return
         keep_rows = rows[prior_only]
         b2 = self.det_boxes2d[keep_rows].copy()
         sc = self.scores[keep_rows].copy()
@@ -228,6 +238,7 @@ class PCTrack(LMOT3D):
         self._n_cand = 0
         self._at: list[int] = []
         self.history = AgreementHistory()
+        self._vel_slice: tuple[str, slice] | None = None
 
     config: PCTrackConfig  # type: ignore[assignment]
 
@@ -246,10 +257,12 @@ class PCTrack(LMOT3D):
         self._tables = None if stream is None else stream_tables(stream, self.config.fusion)
         # the list index per frame up to the last arrival (ObjectListStream.latest_index, looked up once)
         last = -1 if stream is None or not len(stream) else int(stream.arrivals.max())
-        self._at = [stream.latest_index(t) for t in range(last + 1)] if last < (1 << 20) else []
+        self._at = stream.latest_indices(last + 1) if stream is not None and last < (1 << 20) else []
         self._tables_cfg = self.config.fusion
-        if stream is not None and stream.n_objects:  # the agreement history's store sized once, not while tracking
-            self.history.reserve(max(int(lst.ids.max()) for lst in stream if len(lst)))
+        if stream is not None and len(stream):  # the agreement history's store sized once, not while tracking
+            ids = np.concatenate([lst.ids for lst in stream])
+            if len(ids):
+                self.history.reserve(int(ids.max()))
 
     def _prior_at(self, t: int) -> tuple[ObjectList | None, np.ndarray | None]:
         """``stream.at(t)`` and its prior table when precomputed (the list is used at its own stamp)."""
@@ -302,7 +315,7 @@ class PCTrack(LMOT3D):
         fused = fuse_priors(dets, priors, self.config.fusion, classes=self.bank.classes, history=self.history,
                             table=table)
         self._fused = self.bank.current = fused
-        self._n_cand = self.bank.n_candidates = len(fused.dets) - len(dets)
+        self._n_cand = self.bank.n_candidates = fused.source.shape[0] - dets.boxes3d.shape[0]  # len(fused) - len(dets)
         self._prior_age = priors.age
         try:
             return super().update(fused.dets)
@@ -332,8 +345,8 @@ class PCTrack(LMOT3D):
                 giou = giou3d_pairs(predicted, dets.boxes3d, i, j, cfg.frame)
             else:
                 giou = aligned_giou_pairs(predicted, dets.boxes3d, i, j, cfg.frame)
-        prior_only = fused.source == SOURCE_PRIOR if self._n_cand or record else None
         if record:
+            prior_only = fused.source == SOURCE_PRIOR
             a, b = ground_axes(cfg.frame)
             gp = slice(a, b + 1, b - a)  # the ground-plane columns as a view (a < b), not a fancy-index copy
             inp = self._pair_inputs(fused, dets, predicted, giou, gp, prior_only)
@@ -343,16 +356,15 @@ class PCTrack(LMOT3D):
         elif np.count_nonzero(fused.source):  # some detection has a prior: its velocity, id, similarity
             vel = det_vel = None
             if on[_DVEL] or on[_DVEL + 1]:
-                a, b = ground_axes(cfg.frame)
                 # the ground-plane velocities (state rows 7:10, model.velocities) as a view of the bank's
                 # field-major rows: contiguous (2, T), no copy
-                x0 = self.bank._layout["x"][0].start + 7
-                vel = self.bank._f[x0 + a:x0 + b + 1:b - a].T
+                vel = self.bank._f[self._vel_rows(cfg.frame)].T
                 # a prior's velocity is used only once its source id has a record of agreeing with detections
-                # (field-major where: fused.velocities is a transposed view of contiguous rows)
-                det_vel = np.where(fused.agreement >= 0.5, fused.velocities.T, np.nan).T
+                # (det_vel_weight: the agreement factor; 0 on rows without a prior)
+                det_vel = fused.velocities
             logit = box_pair_logits(i, j, predicted, dets.boxes3d, giou, head, cfg.frame, track_vel=vel,
-                                    det_vel=det_vel, track_prior_id=self.bank.prior_id, det_prior_id=fused.prior_ids,
+                                    det_vel=det_vel, det_vel_weight=fused.agreement,
+                                    track_prior_id=self.bank.prior_id, det_prior_id=fused.prior_ids,
                                     det_prior_sim=fused.similarity * (fused.source == 2) if on[_PSIM] else None,
                                     det_prior_only=(fused.source == SOURCE_PRIOR).astype(np.float64)
                                     if on[_PSIM + 1] else None,
@@ -368,16 +380,26 @@ class PCTrack(LMOT3D):
             ok = None
         else:
             ok = row_softmax(logit, j, n_d, cfg.null_logit) >= cfg.match_threshold
-        if self._n_cand:
+        if self._n_cand and self._prior_age >= 1:
             # a candidate is evidence of existence only if it was measured after the track's last
             # detection (a list older than the detector's own last sighting adds nothing: with a
-            # delay it would keep tracks alive after the object has gone)
+            # delay it would keep tracks alive after the object has gone). Every track's last detection
+            # is at most frame_count - 1, so with a list of age < 1 the mask is all True: not built
             fresh = (fused.source[j] != SOURCE_PRIOR) | (self._prior_age < self.frame_count - self.bank.det_frame[i])
             ok = fresh if ok is None else ok & fresh
         if ok is not None and np.count_nonzero(ok) < len(ok):
             i, j, logit = i[ok], j[ok], logit[ok]
         cost = -logit  # ... and the assignment maximises the summed logits of the admitted pairs
         return cascade_pairs(i, j, cost, high, keep, n_t, n_d, np.inf, np.inf, cfg.matcher)
+
+    def _vel_rows(self, frame: str) -> slice:
+        """The bank's float rows of the ground-plane velocities (state rows 7:10 at the frame's axes; cached)."""
+        cached = self._vel_slice
+        if cached is None or cached[0] != frame:
+            a, b = ground_axes(frame)
+            x0 = self.bank._layout["x"][0].start + 7
+            cached = self._vel_slice = (frame, slice(x0 + a, x0 + b + 1, b - a))
+        return cached[1]
 
     def _pair_inputs(self, fused: FusedDetections, dets: Detections, predicted: np.ndarray, giou, gp,
                      prior_only: np.ndarray) -> PairInputs:
