@@ -213,7 +213,7 @@ class FusedLMOT3D:
     def __init__(self, class_name: str = "Car", giou: str = "fused", stages: dict | None = None) -> None:
         cfg = LMOT3DConfig.kitti(class_name)
         if (cfg.metric, cfg.matcher, cfg.frame) != ("giou3d", "jv", "camera") or cfg.min_hits > 1 \
-                or cfg.lost_score_penalty or np.isfinite(cfg.low_score) or cfg.threshold_high != cfg.threshold_low:
+                or np.isfinite(cfg.low_score) or cfg.threshold_high != cfg.threshold_low:
             raise InputError(f"the fused floor covers lmot3d's Car preset only (3D GIoU, JV, min_hits <= 1, "
                              f"one threshold), not {class_name!r}", field="classes")
         if giou not in ("fused", "library"):
@@ -222,6 +222,7 @@ class FusedLMOT3D:
         self.limit = 1.0 - self.thr
         self.bound = max(1.0 / (1.0 + self.thr) - 0.5, 0.0) * 4.0 * (1 + 1e-9)
         self.max_age, self.report_lost, self.min_hits = cfg.max_age - 1, cfg.report_lost, cfg.min_hits
+        self.penalty = float(cfg.lost_score_penalty)  # reported score - penalty x missed frames (lmot3d's _report)
         self.lean = giou == "fused"
         self.stages = stages
         self.fallbacks = 0
@@ -314,8 +315,13 @@ class FusedLMOT3D:
         self.T = T
         if self.frame <= self.min_hits:  # AB3DMOT's rule: everything is reported at the start
             out = T.take(_OUT, axis=0).T
+            lost = tsu
         else:
-            out = T.take([k for k, t in enumerate(tsu) if t <= self.report_lost], axis=1).take(_OUT, axis=0).T
+            shown = [k for k, t in enumerate(tsu) if t <= self.report_lost]
+            out = T.take(shown, axis=1).take(_OUT, axis=0).T
+            lost = [tsu[k] for k in shown]
+        if self.penalty and any(lost):
+            out[:, 8] -= self.penalty * np.array(lost)
         if self.stages is not None:
             self._mark("delete+report")
         return out
