@@ -378,3 +378,21 @@ def test_box_pair_logits_equal_pair_logits_bitwise(mode, seed):
                               track_prior_id=tpid, det_prior_id=dpid, det_prior_sim=psim, det_prior_only=ponly,
                               det_scores=sc)
         assert np.array_equal(got, ref)
+
+
+def test_bank_field_rows_is_a_view_of_the_states():
+    """``TrackBank.field_rows("x")`` is the field-major view of the states that pctrack reads its track
+    velocities from (rows 7:10, as ``Box3DModel.velocities``): the same values as ``bank.x``, no copy."""
+    from trackkit.core import Detections
+    from trackkit.trackers.run3d import make_tracker_3d
+
+    tr = make_tracker_3d("lmot3d", "Car")
+    boxes = np.array([[0.0, 1.0, 10.0, 4.0, 1.8, 1.5, 0.1], [5.0, 1.0, 20.0, 4.2, 1.7, 1.5, -0.2]])
+    for step in range(3):
+        b = boxes + [0.5 * step, 0, 1.0 * step, 0, 0, 0, 0]
+        tr.update(Detections(np.zeros((2, 4)), np.array([2.0, 3.0]), np.zeros(2, np.int64), boxes3d=b, has_2d=False))
+    rows = tr.bank.field_rows("x")
+    assert rows.shape == (tr.bank.x.shape[1], len(tr.bank)) and len(tr.bank) == 2
+    assert np.shares_memory(rows, tr.bank.x)
+    np.testing.assert_array_equal(rows.T, tr.bank.x)
+    np.testing.assert_array_equal(rows[7:10].T, tr.model.velocities(tr.bank.x))

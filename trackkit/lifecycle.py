@@ -152,6 +152,11 @@ class TrackBank:
         else:
             self._f[self._layout["P"][0]] = value.T
 
+    def field_rows(self, name: str) -> np.ndarray:
+        """The rows of float field ``name`` in the field-major table, ``(width, N)``: a view, no copy (for
+        kernels that read a field row by row, e.g. ``field_rows("x")[7:10]``, the velocities)."""
+        return self._f[self._layout[name][0]]
+
     def boxes(self, model: BoxMotionModel) -> np.ndarray:
         """Every track's box from its state (``(N, 4)`` for 2D models)."""
         return model.boxes_t(self._f[self._layout["x"][0]]).T

@@ -358,7 +358,7 @@ class PCTrack(LMOT3D):
             if on[_DVEL] or on[_DVEL + 1]:
                 # the ground-plane velocities (state rows 7:10, model.velocities) as a view of the bank's
                 # field-major rows: contiguous (2, T), no copy
-                vel = self.bank._f[self._vel_rows(cfg.frame)].T
+                vel = self.bank.field_rows("x")[self._vel_rows(cfg.frame)].T
                 # a prior's velocity is used only once its source id has a record of agreeing with detections
                 # (det_vel_weight: the agreement factor; 0 on rows without a prior)
                 det_vel = fused.velocities
@@ -393,12 +393,12 @@ class PCTrack(LMOT3D):
         return cascade_pairs(i, j, cost, high, keep, n_t, n_d, np.inf, np.inf, cfg.matcher)
 
     def _vel_rows(self, frame: str) -> slice:
-        """The bank's float rows of the ground-plane velocities (state rows 7:10 at the frame's axes; cached)."""
+        """The state rows of the ground-plane velocities (rows 7:10, as ``Box3DModel.velocities``, at the
+        frame's axes; cached)."""
         cached = self._vel_slice
         if cached is None or cached[0] != frame:
             a, b = ground_axes(frame)
-            x0 = self.bank._layout["x"][0].start + 7
-            cached = self._vel_slice = (frame, slice(x0 + a, x0 + b + 1, b - a))
+            cached = self._vel_slice = (frame, slice(7 + a, 7 + b + 1, b - a))
         return cached[1]
 
     def _pair_inputs(self, fused: FusedDetections, dets: Detections, predicted: np.ndarray, giou, gp,
