@@ -11,7 +11,7 @@ from collections.abc import Callable
 from typing import Any
 
 from ..errors import InputError
-from .base import BoxTracker, apply_overrides
+from .base import BoxTracker, _admits_none, apply_overrides
 from .lmot import LMOT, LMOTConfig
 from .sort import SORT, SORTConfig
 
@@ -135,8 +135,8 @@ def preset_file_value(config: Any, key: str, value: Any, path: Any, where: str) 
     if isinstance(current, tuple) and isinstance(value, list):
         return tuple(value)
     if value is None and current is not None:
-        ftype = next((f.type for f in fields(config) if f.name == key), "")
-        if "None" not in str(ftype) and "Optional" not in str(ftype):
+        field_ = next((f for f in fields(config) if f.name == key), None)
+        if field_ is None or not _admits_none(field_):  # the rule of ``--set KEY=none``
             raise InputError(f"null is not a value of {key!r} ({type(current).__name__}); write a number "
                              f"(or \"inf\" / \"-inf\")", path=path, field=where)
     return value
