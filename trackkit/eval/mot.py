@@ -196,18 +196,34 @@ def iter_matches(gt: Any, pred: Any, threshold: float = 0.5, benchmark: str = "a
     p_order = np.argsort(r.p_frames, kind="stable")
     g_sorted, p_sorted = r.g_frames[g_order], r.p_frames[p_order]
     frames = np.union1d(g_sorted, p_sorted)
-    state = engine._ClearState(threshold)
-    glab, plab = engine._Labels(), engine._Labels()
-    empty = np.zeros(0, np.int64)
+    matcher = ClearMatcher(threshold)
     for b in range(0, len(frames), block_frames):
         fr = frames[b:b + block_frames]
         g_edges = np.searchsorted(g_sorted, np.append(fr, fr[-1] + 1))
         p_edges = np.searchsorted(p_sorted, np.append(fr, fr[-1] + 1))
         g_split = [g_order[g_edges[i]:g_edges[i + 1]] for i in range(len(fr))]
         p_split = [p_order[p_edges[i]:p_edges[i + 1]] for i in range(len(fr))]
+        yield matcher.block(r.g_boxes, r.p_boxes, g_split, p_split, r.g_ids, r.p_ids, r.keep_gt, drop_cls)
+
+
+class ClearMatcher:
+    """The evaluator's CLEAR matching (:class:`engine._ClearState`) carried over consecutive blocks of
+    whole frames, frames increasing: the matches equal one pass over the whole sequence. Used by
+    :func:`iter_matches` and the streaming FP-SVM labeller (:mod:`trackkit.fusion.stream`)."""
+
+    def __init__(self, threshold: float = 0.5) -> None:
+        self.state = engine._ClearState(threshold)
+        self.glab, self.plab = engine._Labels(), engine._Labels()
+
+    def block(self, g_boxes: np.ndarray, p_boxes: np.ndarray, g_split: Sequence[np.ndarray],
+              p_split: Sequence[np.ndarray], g_ids: np.ndarray, p_ids: np.ndarray, keep_gt: np.ndarray,
+              drop_cls: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One block's frames (rows of each frame in ``g_split`` / ``p_split``): ``(matched prediction rows,
+        their raw gt ids, prediction rows removed by the rules)``; ``drop_cls`` None when no distractors."""
+        state, glab, plab = self.state, self.glab, self.plab
         rows, gids, gone = [], [], []
-        for gr, pr, sim in zip(g_split, p_split, frame_ious(r.g_boxes, r.p_boxes, g_split, p_split)):
-            (gi, pi, sm, prow), removed = _frame_rules(gr, pr, sim, r.g_ids, r.p_ids, r.keep_gt, drop_cls)
+        for gr, pr, sim in zip(g_split, p_split, frame_ious(g_boxes, p_boxes, g_split, p_split)):
+            (gi, pi, sm, prow), removed = _frame_rules(gr, pr, sim, g_ids, p_ids, keep_gt, drop_cls)
             if removed.size:
                 gone.append(removed)
             state.grow(len(glab.index) + len(gi))
@@ -215,7 +231,8 @@ def iter_matches(gt: Any, pred: Any, threshold: float = 0.5, benchmark: str = "a
             if m is not None:
                 rows.append(prow[m[1]])
                 gids.append(gi[m[0]])
-        yield (np.concatenate(rows + [empty]), np.concatenate(gids + [empty]), np.concatenate(gone + [empty]))
+        empty = np.zeros(0, np.int64)
+        return np.concatenate(rows + [empty]), np.concatenate(gids + [empty]), np.concatenate(gone + [empty])
 
 
 def _gt_rules(gt: Any, benchmark: str, min_visibility: float) -> tuple[np.ndarray, np.ndarray]:

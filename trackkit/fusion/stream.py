@@ -80,20 +80,19 @@ def _benchmark(gscan: MotScan) -> str:
 class StreamLabeler:
     """:func:`~trackkit.fusion.labels.label_mot`'s labels (1 TP, 0 FP, -1 removed by the rules), a block of
     whole frames at a time, frames increasing: the CLEAR state carries over between blocks exactly as in
-    :func:`trackkit.eval.mot.iter_matches`. Duplicate-id checks run per block (a duplicate is within one
+    :func:`trackkit.eval.mot.iter_matches` (one :class:`~trackkit.eval.mot.ClearMatcher`). Duplicate-id checks run per block (a duplicate is within one
     frame); they raise :class:`InputError` (the caller falls back to the in-memory path for the message)."""
 
     def __init__(self, benchmark: str, threshold: float = 0.5, min_visibility: float = 0.0) -> None:
-        from ..eval import engine
+        from ..eval.mot import ClearMatcher
 
         self.benchmark = benchmark
         self.min_visibility = min_visibility
-        self.state = engine._ClearState(threshold)
-        self.glab, self.plab = engine._Labels(), engine._Labels()
+        self.matcher = ClearMatcher(threshold)
 
     def block(self, gt: MotTable, pred: MotTable) -> np.ndarray:
         """Labels of ``pred``'s rows (both tables: the same whole frames, rows sorted by frame)."""
-        from ..eval.mot import _frame_rules, _gt_rules, frame_ious
+        from ..eval.mot import _gt_rules
         from ..io.limits import check_unique_ids
 
         keep_gt, drop_cls = _gt_rules(gt, self.benchmark, self.min_visibility)
@@ -106,14 +105,10 @@ class StreamLabeler:
         g_split = [np.arange(g_edges[i], g_edges[i + 1]) for i in range(len(frames))]
         p_split = [np.arange(p_edges[i], p_edges[i + 1]) for i in range(len(frames))]
         labels = np.zeros(len(pred), np.int64)
-        g_ids, p_ids = np.asarray(gt.ids, np.int64), np.asarray(pred.ids, np.int64)
-        for gr, pr, sim in zip(g_split, p_split, frame_ious(gt.boxes, pred.boxes, g_split, p_split)):
-            (gi, pi, sm, prow), removed = _frame_rules(gr, pr, sim, g_ids, p_ids, keep_gt, drop)
-            self.state.grow(len(self.glab.index) + len(gi))
-            m = self.state.frame(self.glab(gi), self.plab(pi), np.clip(sm, 0.0, 1.0))
-            if m is not None:
-                labels[prow[m[1]]] = 1
-            labels[removed] = -1
+        matched, _, removed = self.matcher.block(gt.boxes, pred.boxes, g_split, p_split, np.asarray(gt.ids, np.int64),
+                                                 np.asarray(pred.ids, np.int64), keep_gt, drop)
+        labels[matched] = 1
+        labels[removed] = -1  # (rows removed by the rules are never matched)
         return labels
 
 
