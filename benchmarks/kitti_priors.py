@@ -37,10 +37,13 @@ reported MOTA 40.12 / FN 279 against LMOT3D's 45.40 / 216 because one 96-frame t
 score 2.8140232708333333, a recall point's threshold) drifted below its own mean; with the means
 fixed, 46.18 / 216 (issue 12 Cyclist diagnosis, ``benchmarks/RESULTS.md``).
 
-``fps`` is tracker-only (frames / seconds inside ``update``, including the prior look-up and
-fusion). The machine may be shared, so a separate ``fps_check`` record per class and detector times
-``lmot3d`` and ``pctrack`` (POLG default) alternately per sequence, ``--fps-repeats`` times, in CPU
-time, and keeps the best of each (``ratio`` = pctrack fps / lmot3d fps).
+``fps`` is tracker-only (frames / seconds inside ``set_priors`` and ``update``, including the prior
+look-up and fusion). The machine may be shared, so a separate ``fps_check`` record per class and
+detector times ``lmot3d`` and ``pctrack`` (POLG default) alternately per sequence, ``--fps-repeats``
+times, in CPU time, and keeps the best of each (``ratio`` = pctrack fps / lmot3d fps). ``pctrack`` is
+given the sequence's frames (``set_priors(stream, frames=...)``, as ``trackkit track`` does: every
+frame fused with the lists in one pass, :mod:`trackkit.priors.sequence`); ``fps_pctrack_online`` /
+``ratio_online`` time the frame-by-frame fusion of a live feed (no ``frames``). Outputs are identical.
 """
 from __future__ import annotations
 
@@ -229,22 +232,24 @@ def fps_check(tables, seqs, c, streams, detector, repeats: int, heads=None) -> d
     ``repeats`` per sequence and tracker, summed over the sequences."""
     data = [(iter_list(tables[(s, c)]), streams[s], s) for s in seqs]
     best: dict = {}
+    kinds = ("none", "polg", "online")
     for _ in range(repeats):
         for frames, stream, seq in data:
-            for kind in ("none", "polg"):
-                tr = _factory(kind, "unified", detector, heads)(c, seq)
+            for kind in kinds:
+                tr = _factory("polg" if kind == "online" else kind, "unified", detector, heads)(c, seq)
                 t0 = time.process_time()
-                if kind == "polg":
-                    tr.set_priors(stream)
+                if kind != "none":
+                    tr.set_priors(stream, frames=frames if kind == "polg" else None)
                 for d in frames:
                     tr.update(d)
                 dt = time.process_time() - t0
                 best[(seq, kind)] = min(best.get((seq, kind), np.inf), dt)
     n = sum(len(frames) for frames, _, _ in data)
-    t = {kind: sum(v for (_, k), v in best.items() if k == kind) for kind in ("none", "polg")}
+    t = {kind: sum(v for (_, k), v in best.items() if k == kind) for kind in kinds}
     return {"class": c, "detector": detector, "priors": "polg", "mode": "fps_check",
             "fps_lmot3d": round(n / t["none"], 1), "fps_pctrack": round(n / t["polg"], 1),
-            "ratio": round(t["none"] / t["polg"], 3)}
+            "ratio": round(t["none"] / t["polg"], 3), "fps_pctrack_online": round(n / t["online"], 1),
+            "ratio_online": round(t["none"] / t["online"], 3)}
 
 
 def iter_list(entry):

@@ -127,12 +127,13 @@ def track_kitti_detections(det_path: str | Path, out_path: str | Path, tracker: 
         if not sel.any():
             continue
         tr = make(cls)
+        frames = list(iter_kitti_detections(table.subset(sel), n_frames=table.n_frames))
         if priors is not None:
             if not hasattr(tr, "set_priors"):
                 raise InputError(f"tracker {tracker!r} takes no priors (use pctrack)", field="--priors")
-            tr.set_priors(priors)
+            tr.set_priors(priors, frames=[d for _, d in frames])
         top = 0
-        for f, dets in iter_kitti_detections(table.subset(sel), n_frames=table.n_frames):
+        for f, dets in frames:
             t = tr.update(dets)
             if len(t):
                 top = max(top, int(t.ids.max()))
@@ -140,8 +141,7 @@ def track_kitti_detections(det_path: str | Path, out_path: str | Path, tracker: 
                            t.velocities)
                 merged[f].append(t)
         offset += top
-    frames = [(f, _concat(ts)) for f, ts in merged.items() if ts]
-    return write_kitti_results(out_path, frames)
+    return write_kitti_results(out_path, [(f, _concat(ts)) for f, ts in merged.items() if ts])
 
 
 def track_kitti_path(dets: str | Path, output: str | Path, tracker: str = "lmot3d",

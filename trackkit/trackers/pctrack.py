@@ -64,12 +64,14 @@ from ..priors.fusion import (
     stream_tables,
 )
 from ..priors.objects import ObjectList, ObjectListStream, ground_axes
+from ..priors.sequence import SequenceFusion, fuse_sequence
 from . import register_tracker
 from .ab3d import TrackBank3D
 from .lmot3d import LMOT3D, LMOT3DConfig, cascade_pairs
 
 _GIOU, _DVEL, _PSIM = FEATURES.index("giou"), FEATURES.index("dvel"), FEATURES.index("prior_sim")
 _ALL_FEATURES = [True] * len(FEATURES)
+_NO_FUSION = object()  # _fused_in_advance: no list to fuse with at this frame
 
 __all__ = ["PCTrack", "PCTrackConfig", "detection_gt_ids", "fit_pctrack_head", "training_pairs"]
 
@@ -237,45 +239,87 @@ class PCTrack(LMOT3D):
         self._prior_age = 0
         self._n_cand = 0
         self._at: list[int] = []
-        self.history = AgreementHistory()
+        self._history = AgreementHistory()
+        self._seq: SequenceFusion | None = None  # set_priors(stream, frames): every frame fused at once
+        self._seq_synced = 0  # fused frames of _seq whose pairs are in _history
         self._vel_slice: tuple[str, slice] | None = None
 
     config: PCTrackConfig  # type: ignore[assignment]
 
     def reset(self) -> None:
         super().reset()
-        self.history.reset()
+        self._history.reset()
+        self._seq, self._seq_synced = None, 0
 
-    def set_priors(self, stream: ObjectListStream | None) -> None:
+    @property
+    def history(self) -> AgreementHistory:
+        """The source's agreement history (per source id, the frames it agreed with a detection)."""
+        self._sync_history()
+        return self._history
+
+    def _sync_history(self) -> None:
+        """Add to the history the pairs of the frames fused in advance and already tracked."""
+        seq = self._seq
+        if seq is not None:
+            t = min(self.frame_count, len(seq))
+            done = next((s for s in seq.slot[t:] if s >= 0), len(seq.frames_of_slot))  # fused frames before t
+            if done > self._seq_synced:
+                seq.replay(self._history, self._seq_synced, done)
+                self._seq_synced = done
+
+    def set_priors(self, stream: ObjectListStream | None, frames: Sequence[Detections] | None = None) -> None:
         """Use ``stream.at(frame)`` as the prior of every following :meth:`update` without one.
 
         The detection-independent fusion terms of every list (:func:`~trackkit.priors.fusion.stream_tables`)
-        are computed here in one pass, not once per frame; a list used at another frame than its
-        stamp (delayed, or reused at a lower rate) is propagated and its terms computed when used.
+        are computed in one pass when first needed, not once per frame; a list used at another frame
+        than its stamp (delayed, or reused at a lower rate) is propagated and its terms computed when used.
+
+        ``frames``: the detections the following updates will receive, in order, from the tracker's
+        first frame (a detection file). Their fusion with the lists is then computed for all frames
+        at once (:func:`~trackkit.priors.sequence.fuse_sequence`: the same outputs, bit for bit, at a
+        fraction of the per-frame cost); an update whose detections are not ``frames[t]`` (the same
+        object), or whose fusion depends on tracker state the pass did not assume, is fused alone.
         """
         self.stream = stream
-        self._tables = None if stream is None else stream_tables(stream, self.config.fusion)
+        self._seq, self._seq_synced = None, 0
+        self._tables, self._tables_cfg = None, self.config.fusion
         # the list index per frame up to the last arrival (ObjectListStream.latest_index, looked up once)
         last = -1 if stream is None or not len(stream) else int(stream.arrivals.max())
         self._at = stream.latest_indices(last + 1) if stream is not None and last < (1 << 20) else []
-        self._tables_cfg = self.config.fusion
         if stream is not None and len(stream):  # the agreement history's store sized once, not while tracking
             ids = np.concatenate([lst.ids for lst in stream])
             if len(ids):
-                self.history.reserve(int(ids.max()))
+                self._history.reserve(int(ids.max()))
+        if frames is not None and stream is not None and self.frame_count == 0 and not len(self._history.ids):
+            # frames without detections are fused only to make candidates (with candidates off, never)
+            cand = self.config.fusion.candidates
+            used = [self._list_at(t) if cand or len(d) else (None, -1) for t, d in enumerate(frames)]
+            ks = sorted({k for lst, k in used if k >= 0})  # lists used at their own stamp: one table pass
+            tab = dict(zip(ks, stream_tables([stream[k] for k in ks], self.config.fusion)))
+            self._seq = fuse_sequence(frames, [lst for lst, _ in used], [tab.get(k) for _, k in used],
+                                      self.config.fusion)
+            self._seq_sigma = self.config.sigma_growth
 
-    def _prior_at(self, t: int) -> tuple[ObjectList | None, np.ndarray | None]:
-        """``stream.at(t)`` and its prior table when precomputed (the list is used at its own stamp)."""
+    def _list_at(self, t: int) -> tuple[ObjectList | None, int]:
+        """``stream.at(t)`` (None before the first list) and its position in the stream when it is used at
+        its own stamp (its table is then the stream's), else -1 (propagated to ``t``)."""
         at = self._at
         k = at[t] if 0 <= t < len(at) else self.stream.latest_index(t)
         if k < 0:
-            return None, None
+            return None, -1
         lst = self.stream[k]
         sg = self.config.sigma_growth
         if lst.stamp != t or (sg is not None and float(sg) != lst.sigma_growth):  # ObjectList.propagate's no-op test
-            return lst.propagate(t, sg), None
-        if self._tables_cfg is not self.config.fusion:  # the fusion config was replaced after set_priors
-            self.set_priors(self.stream)
+            return lst.propagate(t, sg), -1
+        return lst, k
+
+    def _prior_at(self, t: int) -> tuple[ObjectList | None, np.ndarray | None]:
+        """``stream.at(t)`` and its prior table when precomputed (the list is used at its own stamp)."""
+        lst, k = self._list_at(t)
+        if k < 0:
+            return lst, None
+        if self._tables is None or self._tables_cfg is not self.config.fusion:  # first use, or a new config
+            self._tables, self._tables_cfg = stream_tables(self.stream, self.config.fusion), self.config.fusion
         return lst, self._tables[k]
 
     @property
@@ -303,24 +347,68 @@ class PCTrack(LMOT3D):
             # candidates off): fusion would change nothing, so the list is not even looked up
             self._fused = self.bank.current = None
             return super().update(dets)
-        table = None
-        if priors is None and self.stream is not None:
-            priors, table = self._prior_at(self.frame_count)
-        if priors is None or len(priors) == 0 or dets.boxes3d is None:  # nothing to condition on
+        fused = None
+        if self._seq is not None:
+            if priors is None:
+                fused = self._fused_in_advance(dets)
+            else:  # another list than the stream's: the pass's history no longer holds
+                self._sync_history()
+                self._seq = None
+        if fused is None:
+            table = None
+            if priors is None and self.stream is not None:
+                priors, table = self._prior_at(self.frame_count)
+            if priors is None or len(priors) == 0 or dets.boxes3d is None:  # nothing to condition on
+                self._fused = self.bank.current = None
+                return super().update(dets)
+            self._sync_history()
+            # candidates can only extend existing tracks: restricted to the tracked classes (the track
+            # classes themselves; repeats do not change the restriction)
+            fused = fuse_priors(dets, priors, self.config.fusion, classes=self.bank.classes, history=self._history,
+                                table=table)
+            if self._seq is not None:  # this frame's pairs are in the history now
+                self._seq_synced = self._seq.slot[self.frame_count] + 1
+            self._prior_age = priors.age
+        elif fused is _NO_FUSION:
             self._fused = self.bank.current = None
             return super().update(dets)
         self.bank.keep_score = self.config.keep_score
-        # candidates can only extend existing tracks: restricted to the tracked classes (the track
-        # classes themselves; repeats do not change the restriction)
-        fused = fuse_priors(dets, priors, self.config.fusion, classes=self.bank.classes, history=self.history,
-                            table=table)
         self._fused = self.bank.current = fused
         self._n_cand = self.bank.n_candidates = fused.source.shape[0] - dets.boxes3d.shape[0]  # len(fused) - len(dets)
-        self._prior_age = priors.age
         try:
             return super().update(fused.dets)
         finally:
             self.bank.current = None
+
+    def _fused_in_advance(self, dets: Detections):
+        """This frame's fusion from the pass of :meth:`set_priors` (``frames``): a
+        :class:`FusedDetections`, ``_NO_FUSION`` (no list to fuse with), or None when the frame must
+        be fused alone (other detections or config than the pass's; a source calibration above 1;
+        tracks of another class than the pass restricted the candidates to)."""
+        seq, t, cfg = self._seq, self.frame_count, self.config
+        if t >= len(seq.frames) or seq.frames[t] is not dets or cfg.fusion is not seq.cfg \
+                or cfg.sigma_growth != self._seq_sigma:
+            self._sync_history()
+            self._seq = None  # the pass no longer describes the updates
+            return None
+        s = seq.slot[t]
+        if s < 0:
+            return _NO_FUSION
+        fc, h = cfg.fusion, self._history
+        if fc.calibrate and h.calibration(fc.calib_prior) > 1.0:  # kappa > 1: the pass assumed 1
+            return None
+        with_cand = bool(seq.u[s]) and len(self.bank) > 0
+        if with_cand and np.count_nonzero(self.bank.classes != seq.det_class):
+            return None  # candidates restricted to other classes than the pass's
+        fused = seq.frame(s, with_cand)
+        if fc.calibrate:  # the calibration sums as fuse_priors keeps them (this frame's pairs after kappa)
+            if seq.pairs[s]:
+                h.res_sum = fc.calib_decay * h.res_sum + seq.residual_sum[s]
+                h.res_n = fc.calib_decay * h.res_n + seq.pairs[s]
+            else:
+                h.decay_residuals(fc.calib_decay)
+        self._prior_age = seq.age[s]
+        return fused
 
     def _associate(self, dets: Detections, predicted: np.ndarray):
         fused = self._fused
@@ -443,7 +531,7 @@ def training_pairs(config: PCTrackConfig, frames: Sequence[Detections], gt_ids: 
     """Run PC-Track over one sequence and label every scored pair: 1 when the detection's
     ground-truth id equals the id of the object the track was last updated from."""
     tracker = PCTrack(config)
-    tracker.set_priors(stream)
+    tracker.set_priors(stream, frames=frames)
     track_gt: dict[int, int] = {}
     xs, ys = [], []
     cur_gt: list[np.ndarray] = [np.zeros(0, dtype=np.int64)]

@@ -65,21 +65,22 @@ def track_kitti_file(tracker, det_path: str | Path | KittiTable, n_frames: int |
     """Track one KITTI detection file (PointRCNN format) from frame 0; ids restart at 1.
 
     ``priors`` (an :class:`~trackkit.priors.ObjectListStream`) is handed to the tracker's
-    ``set_priors`` after the reset (trackers that take priors: ``pctrack``).
+    ``set_priors`` after the reset, with the file's frames (trackers that take priors: ``pctrack``,
+    which then fuses every frame with the lists in one pass; its cost counts in ``timer``).
 
     Returns ``[(frame, Tracks)]`` for every frame; writes the KITTI result file atomically when
     ``out_path`` is given. ``timer`` (a list) receives the seconds spent inside ``tracker.update``
-    only (parsing and writing excluded: the "tracker-only" time).
+    and ``set_priors`` only (parsing and writing excluded: the "tracker-only" time).
     """
     table = det_path if isinstance(det_path, KittiTable) else read_pointrcnn(det_path)
     frames = list(iter_kitti_detections(table, n_frames=n_frames))
     tracker.reset()
-    if priors is not None:
-        if not hasattr(tracker, "set_priors"):
-            raise InputError(f"{type(tracker).__name__} takes no priors (use pctrack)", field="priors")
-        tracker.set_priors(priors)
+    if priors is not None and not hasattr(tracker, "set_priors"):
+        raise InputError(f"{type(tracker).__name__} takes no priors (use pctrack)", field="priors")
     out = []
     t0 = time.perf_counter()
+    if priors is not None:  # the frames are known: the tracker may fuse them with the lists in one pass
+        tracker.set_priors(priors, frames=[d for _, d in frames])
     for f, dets in frames:
         out.append((f, tracker.update(dets)))
     if timer is not None:
