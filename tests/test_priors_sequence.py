@@ -12,7 +12,7 @@ import pytest
 
 from trackkit.core import Detections
 from trackkit.io.kitti import label_path, read_kitti_labels
-from trackkit.priors import ObjectList, ObjectListStream
+from trackkit.priors import ObjectList, ObjectListStream, sequence
 from trackkit.priors.fusion import AgreementHistory, PriorFusionConfig, fuse_priors
 from trackkit.priors.polg import POLGConfig, generate_object_lists, uninformative_object_lists
 from trackkit.priors.sequence import fuse_sequence
@@ -25,7 +25,7 @@ TRACKS = ("ids", "boxes", "scores", "classes", "states", "det_index", "boxes3d",
 CAR = 2
 
 
-def _sequence(seed: int, n_frames: int = 40, sigma_hi: float = 0.8):
+def _sequence(seed: int, n_frames: int = 40, sigma_hi: float = 0.8, embed: bool = False):
     """Random frames of one detection class (CAR) near random object lists of three classes: repeated
     and negative ids, an id beyond the dense history store, conflicting pairs (two detections near one
     prior), frames without detections, without a list, with an empty list, and late lists (used
@@ -56,7 +56,7 @@ def _sequence(seed: int, n_frames: int = 40, sigma_hi: float = 0.8):
                     rng.uniform(-3, 3, n)]
         d = np.r_[near, far][:n]
         dets.append(Detections(rng.uniform(0, 100, (len(d), 4)).cumsum(axis=1), rng.normal(0.5, 2, len(d)),
-                               np.full(len(d), CAR), boxes3d=d))
+                               np.full(len(d), CAR), rng.normal(0, 1, (len(d), 4)) if embed else None, boxes3d=d))
     return ObjectListStream(lists), dets
 
 
@@ -64,7 +64,8 @@ CONFIGS = [
     PriorFusionConfig(score_evidence="logit", gate=0.3),
     PriorFusionConfig(gate=0.05, explain=0.2, size_scale=2.0, beta=0.7, score_boost=0.5, fuse_stale=False),
     PriorFusionConfig(gate=0.02, candidates=False, class_mismatch=1.0, calibrate=False),
-    PriorFusionConfig(score_evidence="probability", det_sigma=0.0, det_sigma_rel=0.01, min_reliability=0.1),
+    PriorFusionConfig(score_evidence="probability", det_sigma=0.0, det_sigma_rel=0.01, min_reliability=0.1,
+                      calibrate=False),  # (sigma 0 detections: every calibration would exceed 1)
 ]
 
 
@@ -74,12 +75,19 @@ def _assert_fused_equal(a, b, where):
     for f in DETS:
         assert np.array_equal(getattr(a.dets, f), getattr(b.dets, f), equal_nan=True), (where, f)
     assert (a.dets.embeddings is None) == (b.dets.embeddings is None), where
+    if a.dets.embeddings is not None:
+        assert np.array_equal(a.dets.embeddings, b.dets.embeddings), where
 
 
 @pytest.mark.parametrize("seed", range(6))
 @pytest.mark.parametrize("cfg", CONFIGS)
-def test_sequence_pass_equals_frame_by_frame(seed, cfg):
-    stream, frames = _sequence(seed)
+@pytest.mark.parametrize("chunked", [False, True])
+def test_sequence_pass_equals_frame_by_frame(seed, cfg, chunked, monkeypatch):
+    """Every field of every frame; ``chunked``: at most 60 pairs a chunk (each chunk starting from the
+    history of the earlier ones), with embeddings on the detections."""
+    if chunked:
+        monkeypatch.setattr(sequence, "MAX_PAIRS", 60)
+    stream, frames = _sequence(seed, embed=chunked)
     lists = [None if stream.latest(t) is None else stream.at(t) for t in range(len(frames))]
     seq = fuse_sequence(frames, lists, [None] * len(frames), cfg)
     assert seq is not None
@@ -137,9 +145,12 @@ def _assert_tracks_equal(a, b):
 
 @pytest.mark.parametrize("seed", range(4))
 @pytest.mark.parametrize("sigma_hi", [0.8, 0.0])  # 0.0: the source states sigma 0, its calibration exceeds 1
-def test_pctrack_with_frames_tracks_identically(seed, sigma_hi, monkeypatch):
+@pytest.mark.parametrize("chunked", [False, True])
+def test_pctrack_with_frames_tracks_identically(seed, sigma_hi, chunked, monkeypatch):
     from trackkit.trackers import pctrack
 
+    if chunked:
+        monkeypatch.setattr(sequence, "MAX_PAIRS", 60)
     stream, frames = _sequence(seed, 60, sigma_hi)
     cfg = PCTrackConfig.kitti("Car")
     cfg.min_hits = 1

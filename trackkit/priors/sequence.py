@@ -62,7 +62,7 @@ __all__ = ["MAX_PAIRS", "SequenceFusion", "fuse_sequence"]
 
 #: Largest number of detection x prior pairs (summed over frames) fused in one pass; longer or denser
 #: sequences are fused frame by frame (at those sizes the per-call cost no longer dominates anyway).
-MAX_PAIRS = 4_000_000
+MAX_PAIRS = 1_000_000
 
 
 class SequenceFusion:
@@ -141,10 +141,11 @@ def fuse_sequence(frames: Sequence[Detections], lists: Sequence[ObjectList | Non
     ``frames[t]``: the detections of frame ``t``; ``lists[t]``: the object list the tracker uses at
     ``t`` (already propagated to ``t``; None: none), ``tables[t]`` its
     :func:`~trackkit.priors.fusion.prior_table` for ``cfg`` or None (computed here). The history is
-    assumed empty at frame 0. Returns None when the pass cannot reproduce ``fuse_priors`` (detections
-    of several classes with candidates on, mixed embeddings, a list in another frame than ``cfg``,
-    ids too large for the pair keys, more than :data:`MAX_PAIRS` pairs): the caller then fuses frame
-    by frame.
+    assumed empty at frame 0. Frames are fused in chunks of at most :data:`MAX_PAIRS` detection x
+    prior pairs (each chunk starts from the history of the earlier ones), so memory stays bounded on
+    long sequences. Returns None when the pass cannot reproduce ``fuse_priors`` (detections of several
+    classes with candidates on, mixed embeddings, a list in another frame than ``cfg``, ids too large
+    for the pair keys): the caller then fuses frame by frame.
     """
     res = SequenceFusion()
     res.frames, res.cfg = list(frames), cfg
@@ -153,25 +154,69 @@ def fuse_sequence(frames: Sequence[Detections], lists: Sequence[ObjectList | Non
     res.slot = [-1] * len(frames)
     for s, t in enumerate(act):
         res.slot[t] = s
-    res.frames_of_slot = [frames[t] for t in act]
-    A = len(act)
-    if A == 0:
+    res.frames_of_slot = dl = [frames[t] for t in act]
+    if not act:
         return res
-    dl = [frames[t] for t in act]
     ll = [lists[t] for t in act]
     if any(lst.frame != cfg.frame for lst in ll):
         return None  # fuse_priors raises the error at the frame
     has_emb = [d.embeddings is not None for d in dl]
     if any(has_emb) and not all(has_emb):
         return None
+    if cfg.candidates:
+        uc = np.unique(np.concatenate([d.classes for d in dl]))
+        if len(uc) > 1:
+            return None
+        res.det_class = int(uc[0]) if len(uc) else None
+    # tables: the given ones; the missing ones (propagated lists) as fuse_priors computes them
+    tl = [prior_table(lst, cfg) if tb is None else tb for lst, tb in zip(ll, (tables[t] for t in act))]
+    nm = [d.boxes3d.shape[0] * lst.sigma.shape[0] for d, lst in zip(dl, ll)]
+    chunks, start, total = [], 0, 0
+    for s, c in enumerate(nm):
+        if total + c > MAX_PAIRS and s > start:
+            chunks.append((start, s))
+            start, total = s, 0
+        total += c
+    chunks.append((start, len(nm)))
+    history = AgreementHistory()
+    parts = []
+    for a, b in chunks:
+        part = _fuse_chunk(dl[a:b], ll[a:b], tl[a:b], cfg, res.det_class, history if a else None)
+        if part is None:
+            return None
+        parts.append(part)
+        if b < len(nm):  # the next chunk starts from this one's pairs
+            ids, po, pairs = part["pair_ids"], part["pair_off"], part["pairs"]
+            for s in range(b - a):
+                if pairs[s]:
+                    history.add(ids[po[s]:po[s] + pairs[s]])
+    if len(parts) == 1:
+        part = parts[0]
+        res._out, res._pair_ids = part["out"], part["pair_ids"]
+        res._off, res._pair_off = part["off"], part["pair_off"]
+    else:
+        res._out = tuple(None if p0 is None else np.concatenate([p["out"][q] for p in parts])
+                         for q, p0 in enumerate(parts[0]["out"]))
+        res._pair_ids = np.concatenate([p["pair_ids"] for p in parts])
+        rows = pairs = 0
+        for p in parts:
+            res._off += [o + rows for o in p["off"]]
+            res._pair_off += [o + pairs for o in p["pair_off"]]
+            rows += p["rows"]
+            pairs += len(p["pair_ids"])
+    for key in ("n", "k", "u", "pairs", "age", "residual_sum"):
+        setattr(res, key, [v for p in parts for v in p[key]])
+    return res
+
+
+def _fuse_chunk(dl: list[Detections], ll: list[ObjectList], tl: list[np.ndarray], cfg: PriorFusionConfig,
+                det_class: int | None, base: AgreementHistory | None) -> dict | None:
+    """:func:`fuse_sequence` of consecutive fused frames; ``base``: the history before the first one."""
+    A = len(dl)
     n = np.array([d.boxes3d.shape[0] for d in dl], dtype=np.int64)
     m = np.array([lst.sigma.shape[0] for lst in ll], dtype=np.int64)
     nm = n * m
-    if int(nm.sum()) > MAX_PAIRS:
-        return None
-    # tables: the given ones; the missing ones (propagated lists) as fuse_priors computes them
-    tl = [prior_table(lst, cfg) if tb is None else tb for lst, tb in zip(ll, (tables[t] for t in act))]
-    T = np.concatenate(tl, axis=1)  # (TABLE_ROWS, sum m): every prior occurrence of the sequence
+    T = np.concatenate(tl, axis=1)  # (TABLE_ROWS, sum m): every prior occurrence of the chunk
     D = np.concatenate([d.boxes3d for d in dl])  # (sum n, 7)
     DT = D.T.copy()
     dcls = np.concatenate([d.classes for d in dl])
@@ -179,11 +224,6 @@ def fuse_sequence(frames: Sequence[Detections], lists: Sequence[ObjectList | Non
     pids_q = np.concatenate([lst.ids for lst in ll])
     det_frame, occ_frame = _frame_of(n), _frame_of(m)
     det_start, occ_start = _starts(n), _starts(m)
-    if cfg.candidates:
-        uc = np.unique(dcls)
-        if len(uc) > 1:
-            return None
-        res.det_class = int(uc[0]) if len(uc) else None
     if len(pids_q) and int(pids_q.max()) >= (1 << 62) // (A + 1):
         return None
     a_ax, b_ax = ground_axes(cfg.frame)
@@ -252,13 +292,13 @@ def fuse_sequence(frames: Sequence[Detections], lists: Sequence[ObjectList | Non
 
     # -- agreement history: hits of an id at frame s = earlier frames in which it was paired --
     pair_ids = pids_q.take(C)
-    hits = np.zeros(n_occ, dtype=np.int64)
+    hits = np.zeros(n_occ, dtype=np.int64) if base is None else base.lookup(pids_q)
     pos = pair_ids >= 0
     if np.count_nonzero(pos):
         keys = np.unique(pair_ids[pos] * (A + 1) + pf[pos])
         q = pids_q >= 0
-        base = pids_q[q] * (A + 1)
-        hits[q] = np.searchsorted(keys, base + occ_frame[q]) - np.searchsorted(keys, base)
+        key0 = pids_q[q] * (A + 1)
+        hits[q] += np.searchsorted(keys, key0 + occ_frame[q]) - np.searchsorted(keys, key0)
     agree = np.where(pids_q >= 0, 1.0 - np.exp(-hits / cfg.agree_tau), 0.0)
     rel = np.multiply(T[_T_REL], agree)  # kappa = 1
 
@@ -300,10 +340,10 @@ def fuse_sequence(frames: Sequence[Detections], lists: Sequence[ObjectList | Non
         if cfg.explain > cfg.gate:
             cand[C] = False
         u = np.bincount(occ_frame[cand], minlength=A)
-        if res.det_class is None:
+        if det_class is None:
             cand[:] = False
         else:
-            cand &= pcls == res.det_class
+            cand &= pcls == det_class
         Q = cand.nonzero()[0]
     else:
         u = np.zeros(A, dtype=np.int64)
@@ -335,7 +375,7 @@ def fuse_sequence(frames: Sequence[Detections], lists: Sequence[ObjectList | Non
     boxes3d[det_dest] = boxes_all
     boxes3d[cand_dest] = T[_T_BOX].take(Q, axis=1).T
     emb = None
-    if has_emb[0]:
+    if dl[0].embeddings is not None:
         e_det = np.concatenate([d.embeddings for d in dl])
         emb = np.zeros((rows, e_det.shape[1]), dtype=e_det.dtype)
         emb[det_dest] = e_det
@@ -357,14 +397,11 @@ def fuse_sequence(frames: Sequence[Detections], lists: Sequence[ObjectList | Non
     pids[cand_dest] = pids_q.take(Q)
     vel[cand_dest, 0], vel[cand_dest, 1] = T[_T_VX].take(Q), T[_T_VY].take(Q)
     simil[cand_dest], reli[cand_dest], agr[cand_dest] = 1.0, rel.take(Q), agree.take(Q)
-    res._out = (boxes, scores, classes, index, boxes3d, emb, source, det_row, p_idx, pids, vel, simil, reli, agr)
-
-    res.n, res.k, res.u, res.pairs = n.tolist(), k.tolist(), u.tolist(), npairs.tolist()
-    res.age = [lst.age for lst in ll]
-    res._off = off.tolist()
-    po = _starts(npairs)
-    res._pair_off = po.tolist()
-    res._pair_ids = pair_ids
+    out = (boxes, scores, classes, index, boxes3d, emb, source, det_row, p_idx, pids, vel, simil, reli, agr)
+    po = _starts(npairs).tolist()
+    pairs = npairs.tolist()
     # each frame's residual sum as fuse_priors takes it (np.add.reduce of the frame's pairs, in order)
-    res.residual_sum = [float(np.add.reduce(e[a:a + c])) if c else 0.0 for a, c in zip(res._pair_off, res.pairs)]
-    return res
+    residual = [float(np.add.reduce(e[a:a + c])) if c else 0.0 for a, c in zip(po, pairs)]
+    return {"out": out, "rows": rows, "n": n.tolist(), "k": k.tolist(), "u": u.tolist(), "pairs": pairs,
+            "age": [lst.age for lst in ll], "off": off.tolist(), "pair_off": po, "pair_ids": pair_ids,
+            "residual_sum": residual}
