@@ -604,6 +604,7 @@ class SweepResult:
     metrics: list[str] = field(default_factory=list)               # the criterion's metrics
     components: dict[str, SweepResult] = field(default_factory=dict)  # several metrics: one per metric
     track_means: str | None = None                 # KITTI: the evaluator's KittiConfig.track_means
+    others: dict[str, list[float]] = field(default_factory=dict)  # sequence -> every point's score on the others
 
     @property
     def in_sample(self) -> float:
@@ -613,6 +614,9 @@ class SweepResult:
         """JSON records ``{tracker, point, sequence, metric, value, split}``: ``fit`` for every
         point x sequence (and ``sequence: "ALL"`` over all of them), ``heldout`` for every sequence
         scored with the point chosen on the others (and ``"ALL"``: the cross-validated estimate).
+        Each held-out sequence's record also holds ``others_scores``: ``[{point, value}]``, every
+        grid point (in grid order) scored on the sequences of ``chosen_on`` -- the fold's choice is
+        their argmax, the first in grid order on ties, a null (NaN) value never winning.
         With several metrics: these records for each metric (``metric: "MOTA"``, ...), then for the
         criterion (``metric: "mean(MOTA,IDF1,HOTA)"``, the unweighted mean of the metric values of
         the same point, sequence and split)."""
@@ -636,8 +640,11 @@ class SweepResult:
                             "value": self.combined[i], "split": "fit", "chosen": i == self.best})
         for s in self.sequences:
             i, v = self.heldout[s]
-            out.append({"tracker": self.tracker, "point": self.points[i], "sequence": s, "metric": self.metric,
-                            "value": v, "split": "heldout", "chosen_on": [o for o in self.sequences if o != s]})
+            rec = {"tracker": self.tracker, "point": self.points[i], "sequence": s, "metric": self.metric,
+                   "value": v, "split": "heldout", "chosen_on": [o for o in self.sequences if o != s]}
+            if s in self.others:
+                rec["others_scores"] = [{"point": p, "value": x} for p, x in zip(self.points, self.others[s])]
+            out.append(rec)
         out.append({"tracker": self.tracker, "point": None, "sequence": "ALL", "metric": self.metric,
                         "value": self.cv_estimate, "split": "heldout"})
         return out
@@ -654,19 +661,29 @@ def _argmax(values: Sequence[float]) -> int:
     return best
 
 
+def fold_scores(n_points: int, sequences: Sequence[str],
+                score: Callable[[int, Sequence[str]], float]) -> dict[str, list[float]]:
+    """``{held-out sequence: [score(point, the other sequences) for every point]}``: what each
+    leave-one-sequence-out fold chooses from (recorded so a choice can be audited)."""
+    return {s: [score(i, [o for o in sequences if o != s]) for i in range(n_points)] for s in sequences}
+
+
 def loso_select(points: Sequence[Mapping[str, str]], sequences: Sequence[str],
                 score: Callable[[int, Sequence[str]], float],
-                score_heldout: Callable[[Mapping[str, int]], float]) -> tuple[dict, float, list[float], int]:
+                score_heldout: Callable[[Mapping[str, int]], float],
+                folds: Mapping[str, Sequence[float]] | None = None) -> tuple[dict, float, list[float], int]:
     """Leave-one-sequence-out: for each sequence, the point with the best ``score(point, others)``
-    is scored on it. Returns ``(heldout {seq: (point, value)}, cv estimate, combined, best)``;
-    ``score_heldout({seq: point})`` combines the held-out sequences into the estimate."""
+    (:func:`_argmax`) is scored on it. Returns ``(heldout {seq: (point, value)}, cv estimate,
+    combined, best)``; ``score_heldout({seq: point})`` combines the held-out sequences into the
+    estimate. ``folds``: the :func:`fold_scores` of ``score``, if already computed."""
     if len(sequences) < 2:
         raise InputError(f"leave-one-sequence-out needs at least 2 sequences with ground truth, got "
                          f"{len(sequences)}", field="--cv")
+    if folds is None:
+        folds = fold_scores(len(points), sequences, score)
     heldout: dict[str, tuple[int, float]] = {}
     for s in sequences:
-        others = [o for o in sequences if o != s]
-        chosen = _argmax([score(i, others) for i in range(len(points))])
+        chosen = _argmax(folds[s])
         heldout[s] = (chosen, score(chosen, [s]))
     combined = [score(i, list(sequences)) for i in range(len(points))]
     estimate = score_heldout({s: heldout[s][0] for s in sequences})
@@ -692,15 +709,18 @@ def _select(tracker: str, metrics: Sequence[str], points: list[dict[str, str]], 
         v = heldout_value(chosen)
         return _mean([float(v[m]) for m in metrics])
 
-    heldout, estimate, _, best = loso_select(points, names, crit, crit_heldout)
+    folds = fold_scores(len(points), names, crit) if len(names) >= 2 else None
+    heldout, estimate, _, best = loso_select(points, names, crit, crit_heldout, folds)
     chosen = {s: heldout[s][0] for s in names}
 
     def result(metric: str, score: Callable[[int, Sequence[str]], float], est: float) -> SweepResult:
+        # a metric of several: its own scores of the folds, the criterion's choices
         return SweepResult(tracker, metric, points, names,
                            {(i, s): score(i, [s]) for i in range(len(points)) for s in names},
                            [score(i, names) for i in range(len(points))],
                            {s: (chosen[s], score(chosen[s], [s])) for s in names}, est, best,
-                           metrics=list(metrics))
+                           metrics=list(metrics),
+                           others=dict(folds) if score is crit else fold_scores(len(points), names, score))
 
     res = result(name, crit, estimate)
     if len(metrics) > 1:
@@ -1000,4 +1020,5 @@ def sweep_kitti(root: str | Path, gt_dir: str | Path | None, out_dir: str | Path
     first = per_class[present[0]]
     return SweepResult(tracker, first.metric, points, names, first.scores, first.combined, first.heldout,
                        first.cv_estimate, first.best, seconds=seconds, classes=per_class,
-                       metrics=list(metrics), components=first.components, track_means=track_means)
+                       metrics=list(metrics), components=first.components, track_means=track_means,
+                       others=first.others)

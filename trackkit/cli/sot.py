@@ -15,22 +15,26 @@ ground truth the run is scored against into ``OUT/gt/`` (under ``--shake strong`
 No partial output: every tracklet is tracked in memory first (bad input stops the command before
 anything is written), then all files are written into a staging folder beside OUT and only when
 every one of them was written are they moved into OUT (one ``os.replace`` per file; OUT's other
-files are left alone). A failure while staging removes the staging folder and leaves OUT as it was.
+files are left alone). A failure while staging removes the staging folder and leaves OUT as it was;
+a failure while moving puts back what the run replaced and removes what it added.
 
 ``--fit-selector-out MODEL.npz`` fits the step-5 MLP proposal selector
 (:func:`trackkit.sot.run.fit_selector`, both shake levels) on the tracklets of ``--seqs`` and saves
-it (pickle-free ``.npz``); with ``-o`` it then tracks too, using that selector.
+it (pickle-free ``.npz``); with ``-o`` it then tracks too, using that selector. With both, the
+command is all-or-nothing: the selector is written to a temp file beside MODEL.npz, moved in last,
+and a failure anywhere leaves neither the selector nor any tracklet file of the run.
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
-import shutil
 import sys
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
 
-from .._atomic import check_target
+from .._atomic import _umask, check_target, discard_temp, new_temp, new_temp_dir
 from ..errors import InputError
 from ..io.sot import tracklet_file_name, write_sot_file
 from ._args import number
@@ -75,25 +79,82 @@ def _meta(args) -> dict[str, object]:
             "config": "paper" if args.paper else "kitti", "selector": sel}
 
 
-def _stage_and_move(out: Path, files: list[tuple[str, dict]]) -> None:
-    """Write every file into a staging folder beside ``out``; move them in only if all succeeded."""
-    out.parent.mkdir(parents=True, exist_ok=True)
-    stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
+def _move_all(moves: Sequence[tuple[Path, Path]]) -> None:
+    """``os.replace`` every ``(temp, target)`` in order, or none: on a failure the targets this call
+    replaced get their old file back and the ones it created are removed (then the error is raised
+    as an :class:`InputError` naming the target). An existing target is first renamed to a backup
+    beside it, so undoing is renames only; folders it had to create are removed too."""
+    done: list[tuple[Path, Path | None]] = []
+    made: list[Path] = []
+
+    def make_dir(folder: Path) -> None:
+        if not folder.is_dir():
+            make_dir(folder.parent)
+            folder.mkdir()
+            made.append(folder)
+
+    dest = None
+    try:
+        for src, dest in moves:
+            make_dir(dest.parent)
+            backup = None
+            if os.path.lexists(dest):
+                fd, name = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".bak", dir=dest.parent)
+                os.close(fd)
+                backup = Path(name)
+                try:
+                    os.replace(dest, backup)
+                except BaseException:
+                    with contextlib.suppress(OSError):
+                        os.unlink(backup)
+                    raise
+            done.append((dest, backup))
+            os.replace(src, dest)
+    except BaseException as exc:
+        for target, backup in reversed(done):
+            with contextlib.suppress(OSError):
+                if backup is None:
+                    os.unlink(target)
+                else:
+                    os.replace(backup, target)
+        for folder in reversed(made):
+            with contextlib.suppress(OSError):
+                folder.rmdir()
+        if isinstance(exc, OSError):
+            raise InputError(f"cannot move the output into place ({exc.strerror or exc}); nothing was "
+                             f"written", path=dest) from None
+        raise
+    for _, backup in done:
+        if backup is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(backup)
+
+
+def _write_outputs(out: Path, files: list[tuple[str, dict]], selector=None, selector_path: str | None = None) -> None:
+    """Write every tracklet file into a staging folder beside ``out`` (and ``selector`` to a temp
+    file beside ``selector_path``), then move them all in, the selector last (:func:`_move_all`):
+    any failure leaves ``out`` and ``selector_path`` as they were."""
+    stage = new_temp_dir(out)
+    sel_tmp = None
     try:
         for rel, kw in files:
             write_sot_file(stage / rel, **kw)
-        for rel, _ in files:
-            dest = out / rel
-            dest.parent.mkdir(parents=True, exist_ok=True)
-            os.replace(stage / rel, dest)
+        moves = [(stage / rel, out / rel) for rel, _ in files]
+        if selector is not None and selector_path is not None:
+            sel_tmp, keep_mode = new_temp(selector_path, ".npz")
+            selector.save(sel_tmp)
+            os.chmod(sel_tmp, keep_mode if keep_mode is not None else 0o666 & ~_umask())
+            moves.append((sel_tmp, Path(selector_path)))
+        _move_all(moves)
     finally:
-        shutil.rmtree(stage, ignore_errors=True)
+        if sel_tmp is not None:
+            discard_temp(sel_tmp)  # moved in: only forgets it; otherwise removes it
+        discard_temp(stage)
 
 
-def _save_selector(selector, args, seqs: list[str]) -> None:
-    selector.save(args.fit_selector_out)
-    print(f"selector fitted on {len(seqs)} sequence(s), {selector.info.get('n_train')} proposals "
-          f"-> {args.fit_selector_out}")
+def _selector_message(selector, args, seqs: list[str]) -> str:
+    return (f"selector fitted on {len(seqs)} sequence(s), {selector.info.get('n_train')} proposals "
+            f"-> {args.fit_selector_out}")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -129,7 +190,8 @@ def run(args: argparse.Namespace) -> int:
         selector = fit_selector(root, seqs, classes, config=SOTConfig.paper(classes[0]) if args.paper else None,
                                 seed=args.seed)
         if args.output is None:
-            _save_selector(selector, args, seqs)
+            selector.save(args.fit_selector_out)
+            print(_selector_message(selector, args, seqs))
             return 0
 
     jobs = [(seq, cls) for seq in seqs for cls in classes]
@@ -154,9 +216,10 @@ def run(args: argparse.Namespace) -> int:
                                          "states": ["gt"] * len(r["frames"]),
                                          "meta": {"shake": args.shake, "seed": args.seed}}))
     out = Path(args.output)
-    if args.fit_selector_out:  # saved once the tracking it is used for has succeeded
-        _save_selector(selector, args, seqs)
-    _stage_and_move(out, files)
+    # the selector is moved in last, with the tracklet files, or not at all
+    _write_outputs(out, files, selector if args.fit_selector_out else None, args.fit_selector_out)
+    if args.fit_selector_out:
+        print(_selector_message(selector, args, seqs))
     n_frames = sum(len(r["frames"]) for r in runs)
     secs = sum(r["seconds"] for r in runs)
     print(f"{len(runs)} tracklets, {n_frames} frames, {n_frames / max(secs, 1e-12):.0f} frames/s tracking "

@@ -8,7 +8,9 @@ chosen on all sequences is written as a preset file that ``--preset FILE`` loads
 
 ``--metric MOTA,IDF1,HOTA`` selects by the unweighted mean of several metrics (each a
 dataset-level score of the sequences it covers); the records then hold each metric's values and
-the criterion's, named ``mean(MOTA,IDF1,HOTA)``. Preset files store typed JSON values (numbers,
+the criterion's, named ``mean(MOTA,IDF1,HOTA)``. Every held-out record carries the fold's
+``others_scores`` (each grid point's score on the other sequences, per metric and for the
+criterion), so a leave-one-sequence-out choice can be rebuilt from the records alone. Preset files store typed JSON values (numbers,
 bools, null; ``"inf"`` / ``"-inf"`` for infinities).
 """
 from __future__ import annotations
@@ -59,7 +61,9 @@ def register(sub) -> None:
     p.add_argument("--preset-out", default=None, metavar="FILE", help="preset file to write (default OUTDIR/preset.json)")
     p.add_argument("--json", default=None, metavar="OUT",
                    help="records {tracker, point, sequence, metric, value, split: fit|heldout}, one per metric "
-                        "and, for a comma list, one for the mean criterion (default OUTDIR/sweep.json)")
+                        "and, for a comma list, one for the mean criterion (default OUTDIR/sweep.json); each "
+                        "held-out sequence's record also lists others_scores [{point, value}]: every grid point "
+                        "scored on the other sequences (chosen_on), whose argmax (first on ties) is its point")
     add_engine_arguments(p)
     p.set_defaults(func=run)
 

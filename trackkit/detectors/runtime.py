@@ -14,6 +14,8 @@ only when a model of that kind is loaded.
 """
 from __future__ import annotations
 
+import pickle
+import struct
 import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -22,6 +24,12 @@ from typing import Any, Protocol
 import numpy as np
 
 from ..errors import InputError
+
+# what ``torch.load(weights_only=True)`` raises on a file that is not a checkpoint it accepts: the
+# restricted unpickler's refusal (a pickled module, an unknown global) and garbage or truncated
+# data (a bad zip archive or magic number, a short read, an opcode reading past the stack or memo,
+# undecodable text, a short struct)
+_NOT_A_WEIGHTS_FILE = (pickle.UnpicklingError, EOFError, RuntimeError, ValueError, LookupError, struct.error)
 
 __all__ = ["ONNX_SUFFIXES", "TORCH_SUFFIXES", "OnnxRuntime", "Runtime", "TorchRuntime", "load_runtime"]
 
@@ -157,7 +165,9 @@ class TorchRuntime:
         try:
             # weights_only: the restricted unpickler (tensors, dicts, numbers), which runs no code
             obj = torch.load(str(path), map_location=self.device, weights_only=True)
-        except Exception as exc:
+        except OSError as exc:
+            raise InputError(f"cannot read the model file: {exc.strerror or exc}", path=path, field="model") from None
+        except _NOT_A_WEIGHTS_FILE as exc:
             raise InputError(
                 "not a TorchScript (.pt/.ts via torch.jit.save) or torch.export (.pt2) archive; if it is a "
                 "pickled nn.Module, trackkit refuses it because unpickling a module runs arbitrary code: "

@@ -9,15 +9,23 @@ from __future__ import annotations
 
 import os
 import re
+import sys
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
 
 from .._atomic import _umask, check_target, commit_temp, discard_temp, new_temp, new_temp_dir
 from ..errors import InputError
+
+if TYPE_CHECKING:  # annotations are not evaluated at runtime (``from __future__ import annotations``)
+    if sys.version_info >= (3, 11):
+        from typing import Self
+    else:  # type checkers bundle typing_extensions; trackkit itself does not need it
+        from typing_extensions import Self
 
 __all__ = [
     "IMAGE_SUFFIXES",
@@ -197,7 +205,7 @@ class VideoWriter:
             if ok:
                 raise InputError("no frames written", path=self.path, field="output")
 
-    def __enter__(self) -> VideoWriter:
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
