@@ -321,29 +321,54 @@ def mot_tasks(root: str | Path, out_dir: str | Path, tracker: str, settings: Map
 
 # ----------------------------------------------------------------------------------- KITTI tasks
 
+def _read_priors(priors: str | Path | None, seq: str):
+    """Sequence ``seq``'s object lists under the priors folder ``priors`` (None: no priors), read
+    where the task runs so that only the folder's path travels to the worker. A missing or bad file
+    raises the :class:`InputError` ``trackkit track --priors`` raises for it."""
+    if priors is None:
+        return None
+    from .priors.io import read_priors_root
+
+    return read_priors_root(priors, seq)
+
+
 def kitti_file_task(tracker: str, det: str, out: str, classes: Sequence[str],
-                    settings: Mapping[str, str] | None = None) -> dict:
-    """One multi-class KITTI detection file, as ``trackkit track --format kitti FOLDER`` tracks it."""
+                    settings: Mapping[str, str] | None = None, priors: str | None = None) -> dict:
+    """One multi-class KITTI detection file, as ``trackkit track --format kitti FOLDER`` tracks it.
+    ``priors``: a priors folder; the file's object lists are ``<priors>/<file stem>.csv|json``."""
     from .trackers.kitti_run import track_kitti_detections
 
-    return {"rows": track_kitti_detections(det, out, tracker, list(classes), settings), "out": out}
+    stream = _read_priors(priors, Path(det).stem)
+    return {"rows": track_kitti_detections(det, out, tracker, list(classes), settings, stream), "out": out}
 
 
-def kitti_class_task(tracker: str, root: str, seq: str, cls: str, settings: Mapping[str, str] | None = None) -> list:
+def kitti_class_task(tracker: str, root: str, seq: str, cls: str, settings: Mapping[str, str] | None = None,
+                     priors: str | None = None) -> list:
     """One class of one KITTI sequence, tracked as :func:`~trackkit.trackers.run3d.track_kitti_root`
-    tracks it (same factory, same frame count): ``[Tracks]`` per frame, ids from 1."""
+    tracks it (same factory, same frame count): ``[Tracks]`` per frame, ids from 1. ``priors``: a
+    priors folder (``SEQ.csv`` / ``SEQ.json``, :func:`~trackkit.priors.io.read_priors_root`) whose
+    sequence file is read here and given to the tracker (pctrack), as ``trackkit track --priors``."""
+    return _track_kitti_class(tracker, root, seq, cls, settings, _read_priors(priors, seq))
+
+
+def _track_kitti_class(tracker: str, root: str, seq: str, cls: str, settings: Mapping[str, str] | None,
+                       stream: Any) -> list:
+    """:func:`kitti_class_task` with the object lists already read (``stream``, or None)."""
     from .io.kitti import pointrcnn_path, read_pointrcnn
     from .trackers.kitti_run import _factory
     from .trackers.run3d import _sequence_length, track_kitti_file
 
     table = read_pointrcnn(pointrcnn_path(root, cls, seq))
-    res = track_kitti_file(_factory(tracker, settings)(cls), table, _sequence_length(Path(root), seq, table))
+    res = track_kitti_file(_factory(tracker, settings)(cls), table, _sequence_length(Path(root), seq, table),
+                           priors=stream)
     return [t for _, t in res]
 
 
 def kitti_root_tasks(root: str | Path, tracker: str, classes: Sequence[str], settings: Mapping[str, str] | None = None,
-                     seqs: Sequence[str] | None = None, key_prefix: str = "") -> tuple[list[Task], list[str], list[str]]:
-    """Tasks ``SEQ/Class`` of a KITTI root; returns ``(tasks, sequences, classes present)``."""
+                     seqs: Sequence[str] | None = None, key_prefix: str = "",
+                     priors: str | Path | None = None) -> tuple[list[Task], list[str], list[str]]:
+    """Tasks ``SEQ/Class`` of a KITTI root; returns ``(tasks, sequences, classes present)``.
+    ``priors``: a priors folder; each task reads its sequence's object lists (:func:`kitti_class_task`)."""
     from .io.kitti import KITTI_CLASSES, kitti_sequences
 
     root = Path(root)
@@ -356,8 +381,10 @@ def kitti_root_tasks(root: str | Path, tracker: str, classes: Sequence[str], set
     seqs = list(seqs) if seqs else kitti_sequences(root)
     if not seqs:
         raise InputError("no sequences found", path=root)
+    extra = {} if priors is None else {"priors": str(priors)}
     tasks = [Task(f"{key_prefix}{seq}/{c}", kitti_class_task,
-                  {"tracker": tracker, "root": str(root), "seq": seq, "cls": c, "settings": dict(settings or {})})
+                  {"tracker": tracker, "root": str(root), "seq": seq, "cls": c, "settings": dict(settings or {}),
+                   **extra})
              for seq in seqs for c in present]
     return tasks, seqs, present
 
@@ -467,6 +494,9 @@ def side_by_side_tasks(tasks: Sequence[Task], n_groups: int) -> list[Task]:
     sequences side by side (per KITTI class). Results: :func:`expand_side_by_side`."""
     if not tasks:
         return []
+    if any(t.kwargs.get("priors") is not None for t in tasks):
+        raise InputError("side-by-side tasks take no priors (pctrack tracks each sequence alone)",
+                         field="--side-by-side")
     fns = {t.fn for t in tasks}
     if fns == {mot_task}:
         first = tasks[0].kwargs
@@ -871,9 +901,12 @@ def component_estimates(result: SweepResult) -> dict[str, dict[str, float]]:
 # ----------------------------------------------------------------------------------- KITTI sweep
 
 def kitti_sequence_task(tracker: str, root: str, seq: str, classes: Sequence[str], out: str,
-                        settings: Mapping[str, Any] | None = None) -> dict:
-    """All classes of one KITTI sequence, merged and written atomically (as ``trackkit track``)."""
-    per_class = [kitti_class_task(tracker, root, seq, c, settings) for c in classes]
+                        settings: Mapping[str, Any] | None = None, priors: str | None = None) -> dict:
+    """All classes of one KITTI sequence, merged and written atomically (as ``trackkit track``);
+    ``priors``: a priors folder whose sequence file is read once here and given to every class's
+    tracker (as ``trackkit track --priors`` does)."""
+    stream = _read_priors(priors, seq)
+    per_class = [_track_kitti_class(tracker, root, seq, c, settings, stream) for c in classes]
     return {"rows": write_kitti_sequence(out, per_class), "out": out}
 
 
@@ -908,7 +941,7 @@ def sweep_kitti(root: str | Path, gt_dir: str | Path | None, out_dir: str | Path
                 seqs: Sequence[str] | None = None, classes: Sequence[str] = ("Car", "Pedestrian", "Cyclist"),
                 workers: int | None = None, scheduler: str | None = None, client: Any = None,
                 progress: bool | None = None, on_result: Callable[[TaskResult], None] | None = None,
-                track_means: str = "ab3dmot") -> SweepResult:
+                track_means: str = "ab3dmot", priors: str | Path | None = None) -> SweepResult:
     """KITTI: one task per grid point x sequence (all classes, written like ``trackkit track``),
     then the evaluations (:func:`trackkit.eval.kitti.evaluate_kitti`, per class) as tasks too.
     Selection is per class (KITTI presets are per class): ``result.classes[cls]``. sAMOTA does not
@@ -920,7 +953,12 @@ def sweep_kitti(root: str | Path, gt_dir: str | Path | None, out_dir: str | Path
     ``track_means``: every evaluation's :attr:`~trackkit.eval.kitti.KittiConfig.track_means`;
     the default ``"ab3dmot"`` is AB3DMOT's evaluator (its published numbers), ``"exact"`` computes
     each track's mean score once (no drift across recall thresholds, quirk 7 of
-    :mod:`trackkit.eval.kitti`), a steadier criterion for Pedestrian / Cyclist."""
+    :mod:`trackkit.eval.kitti`), a steadier criterion for Pedestrian / Cyclist.
+    ``priors``: a priors folder (``SEQ.csv`` / ``SEQ.json``) for a tracker that takes priors
+    (pctrack): every grid point's run of a sequence takes its object lists, as ``trackkit track
+    --priors``. Every sequence's file is read once before any tracking (a missing or bad file
+    stops the sweep with its ``file:line: field`` error: no selection on an incomplete grid); the
+    tasks then read it again where they run (only the path is sent to the workers)."""
     import shutil
 
     from .eval.kitti import KittiConfig
@@ -958,13 +996,20 @@ def sweep_kitti(root: str | Path, gt_dir: str | Path | None, out_dir: str | Path
         try:
             make = _factory(tracker, {**base, **p})
             for c in present:
-                make(c)
+                tr = make(c)
         except InputError as exc:
             raise InputError(f"grid point {point_label(p)}: {exc}", field="--grid") from None
+        if priors is not None and not hasattr(tr, "set_priors"):
+            raise InputError(f"tracker {tracker!r} takes no priors (use pctrack)", field="--priors")
+    extra: dict[str, Any] = {}
+    if priors is not None:
+        for s in names:  # every object-list file read (validated) before any tracking
+            _read_priors(priors, s)
+        extra["priors"] = str(priors)
     pdir = [out_dir / f"p{i:03d}" for i in range(len(points))]
     tasks = [Task(f"p{i:03d}/{s}", kitti_sequence_task,
                   {"tracker": tracker, "root": str(root), "seq": s, "classes": present, "out": str(pdir[i] / f"{s}.txt"),
-                       "settings": {**base, **p}})
+                       "settings": {**base, **p}, **extra})
              for i, p in enumerate(points) for s in names]
     engine = {"workers": workers, "scheduler": scheduler, "client": client, "progress": progress}
     t0 = time.perf_counter()

@@ -6,6 +6,9 @@ reported on stderr and the other sequences' files are still written; the exit st
 sequences failed, 2 (``EXIT_FAULT``, as for any bad input) when every one failed.
 ``--side-by-side``: one task per group of sequences (``--groups G``, default one per worker), each
 group tracked side by side by one tracker (:mod:`trackkit.trackers.batched`), the same files.
+``--priors PRIORS_ROOT`` (KITTI, pctrack): each task reads its sequence's object-list file where it
+runs and tracks as ``trackkit track --priors`` does; a sequence whose file is missing or bad fails
+alone, as a sequence with a bad detection file does.
 """
 from __future__ import annotations
 
@@ -17,6 +20,14 @@ from pathlib import Path
 from ..errors import InputError
 from . import EXIT_FAULT
 from ._args import number
+
+PRIORS_HELP = ("KITTI (--format kitti) with a tracker that takes priors (pctrack, the default with "
+               "--priors): folder of object lists <SEQ>.csv / <SEQ>.json (`trackkit priors generate`), "
+               "each sequence tracked with its lists as `trackkit track --priors` tracks it (the same files). "
+               "Each task reads its sequence's file where it runs. A sequence without its file, or with "
+               "a bad one, is never tracked without priors: it fails with the file:line: field error of "
+               "`trackkit track --priors` and is reported like any failing sequence, the others are "
+               "written. Not with --format mot or --side-by-side")
 
 
 def add_engine_arguments(p: argparse.ArgumentParser) -> None:
@@ -43,12 +54,14 @@ def register(sub) -> None:
                     "arguments).")
     p.add_argument("root", help="dataset root (MOT: <SEQ>/det.txt or <SEQ>/det/det.txt; KITTI: pointrcnn_<Class>/)")
     p.add_argument("-o", "--output", required=True, help="output folder (one <SEQ>.txt per sequence)")
-    p.add_argument("--tracker", default=None, help="tracker name (default lmot; lmot3d for kitti)")
+    p.add_argument("--tracker", default=None,
+                   help="tracker name (default lmot; lmot3d for kitti, pctrack with --priors)")
     p.add_argument("--format", choices=("mot", "kitti"), default="mot", help="input format (default mot)")
     p.add_argument("--set", dest="settings", action="append", metavar="KEY=VALUE",
                    help="override a tracker config field (repeatable; KITTI: Class.key=value for one class)")
     p.add_argument("--preset", default=None, metavar="NAME|FILE",
                    help="start from a named preset (paper) or a preset file written by `trackkit sweep`")
+    p.add_argument("--priors", default=None, metavar="PRIORS_ROOT", help=PRIORS_HELP)
     p.add_argument("--seqs", help="comma-separated sequence names (default: all)")
     p.add_argument("--classes", default=None, help="KITTI classes (default Car,Pedestrian,Cyclist)")
     p.add_argument("--allow-empty", action="store_true", help="accept detection files without rows")
@@ -94,21 +107,26 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("-o must be a folder (one <SEQ>.txt per sequence)", path=out)
     seqs = [s.strip() for s in args.seqs.split(",") if s.strip()] if args.seqs else None
     kitti = args.format == "kitti"
-    tracker = args.tracker or ("lmot3d" if kitti else "lmot")
+    priors = getattr(args, "priors", None)
+    side_by_side = getattr(args, "side_by_side", False)
+    check_priors_option(priors, kitti)
+    if priors is not None and side_by_side:
+        raise InputError("cannot be combined with --side-by-side (pctrack tracks each sequence alone)",
+                         field="--priors")
+    tracker = args.tracker or (("pctrack" if priors is not None else "lmot3d") if kitti else "lmot")
     preset, settings = preset_settings(tracker, args.preset, settings, kitti)
     kitti_files = False
     if kitti:
         classes = [c.strip() for c in (args.classes or "Car,Pedestrian,Cyclist").split(",") if c.strip()]
         if any((root / f"pointrcnn_{c}").is_dir() for c in classes):
-            tasks, seqs, present = kitti_root_tasks(root, tracker, classes, settings, seqs)
+            tasks, seqs, present = kitti_root_tasks(root, tracker, classes, settings, seqs, priors=priors)
         else:  # a folder of multi-class detection files: one task per file, written by the task
-            tasks, present = _kitti_file_tasks(root, out, tracker, classes, settings, seqs), classes
+            tasks, present = _kitti_file_tasks(root, out, tracker, classes, settings, seqs, priors), classes
             kitti, kitti_files = False, True
-        _check_kitti_tracker(tracker, present, settings)
+        _check_kitti_tracker(tracker, present, settings, priors is not None)
     else:
         tasks = mot_tasks(root, out, tracker, settings, preset, seqs, args.allow_empty)
         _check_mot_tracker(tracker, preset, settings)
-    side_by_side = getattr(args, "side_by_side", False)
     if side_by_side:
         if kitti_files:
             raise InputError("--side-by-side takes MOT roots and KITTI roots with pointrcnn_<Class>/ folders",
@@ -159,7 +177,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _kitti_file_tasks(root: Path, out: Path, tracker: str, classes: list[str], settings: dict,
-                      seqs: list[str] | None) -> list:
+                      seqs: list[str] | None, priors: str | None = None) -> list:
     from ..batch import Task, kitti_file_task
     from ..io.kitti import KITTI_CLASSES
 
@@ -171,8 +189,9 @@ def _kitti_file_tasks(root: Path, out: Path, tracker: str, classes: list[str], s
         files = [f for f in files if f.stem in set(seqs)]
     if not files:
         raise InputError("no detection files (*.txt) or pointrcnn_<Class>/ folders", path=root)
+    extra = {} if priors is None else {"priors": str(priors)}
     return [Task(f.stem, kitti_file_task, {"tracker": tracker, "det": str(f), "out": str(out / f.name),
-                                           "classes": classes, "settings": settings}) for f in files]
+                                           "classes": classes, "settings": settings, **extra}) for f in files]
 
 
 def _check_mot_tracker(tracker: str, preset: str | None, settings: dict) -> None:
@@ -199,9 +218,24 @@ def _check_side_by_side(tracker: str, preset: str | None, settings: dict, kitti:
         check_side_by_side(make_tracker(tracker, preset=preset, **settings))
 
 
-def _check_kitti_tracker(tracker: str, classes: list[str], settings: dict) -> None:
+def check_priors_option(priors: str | None, kitti: bool) -> None:
+    """``--priors``: KITTI input only, and an existing folder (one error before any task, rather
+    than every sequence failing on the same wrong path)."""
+    if priors is None:
+        return
+    if not kitti:
+        raise InputError("object-list priors are for KITTI input only (--format kitti)", field="--priors")
+    if not Path(priors).is_dir():
+        raise InputError("priors folder not found (a folder of <SEQ>.csv / <SEQ>.json object lists)",
+                         path=priors, field="--priors")
+
+
+def _check_kitti_tracker(tracker: str, classes: list[str], settings: dict, priors: bool = False) -> None:
+    """Fail fast on an unknown tracker or setting, and (``priors``) on a tracker that takes no priors."""
     from ..trackers.kitti_run import _factory
 
     make = _factory(tracker, settings)
     for c in classes:
-        make(c)
+        tr = make(c)
+        if priors and not hasattr(tr, "set_priors"):
+            raise InputError(f"tracker {tracker!r} takes no priors (use pctrack)", field="--priors")

@@ -12,6 +12,10 @@ the criterion's, named ``mean(MOTA,IDF1,HOTA)``. Every held-out record carries t
 ``others_scores`` (each grid point's score on the other sequences, per metric and for the
 criterion), so a leave-one-sequence-out choice can be rebuilt from the records alone. Preset files store typed JSON values (numbers,
 bools, null; ``"inf"`` / ``"-inf"`` for infinities).
+
+``--priors PRIORS_ROOT`` (KITTI, pctrack): every grid point's run of a sequence takes that
+sequence's object lists, as ``trackkit track --priors``; the preset's ``selected_by.priors`` names
+the folder the selection was made with.
 """
 from __future__ import annotations
 
@@ -38,8 +42,16 @@ def register(sub) -> None:
                         "default: ROOT (MOT) or ROOT/label (KITTI)")
     p.add_argument("-o", "--output", required=True,
                    help="output folder: pNNN/<SEQ>.txt per grid point, preset.json, sweep.json")
-    p.add_argument("--tracker", default=None, help="tracker name (default lmot; lmot3d for kitti)")
+    p.add_argument("--tracker", default=None,
+                   help="tracker name (default lmot; lmot3d for kitti, pctrack with --priors)")
     p.add_argument("--format", choices=("mot", "kitti"), default="mot", help="input format (default mot)")
+    p.add_argument("--priors", default=None, metavar="PRIORS_ROOT",
+                   help="KITTI (--format kitti) with a tracker that takes priors (pctrack, the default with "
+                        "--priors): folder of object lists <SEQ>.csv / <SEQ>.json; every grid point's run of "
+                        "a sequence takes its lists, as `trackkit track --priors`. Every sequence's file is "
+                        "read before any tracking: a missing or bad one stops the sweep with its file:line: "
+                        "field error (no selection on an incomplete grid). Recorded in the preset's "
+                        "selected_by.priors")
     p.add_argument("--grid", action="append", metavar="KEY=V1,V2,...", required=True,
                    help="a setting and its values (repeatable; the grid is the product). KITTI: Class.key "
                         "for one class")
@@ -79,6 +91,7 @@ def run(args: argparse.Namespace) -> int:
         typed_settings,
         write_preset,
     )
+    from .batch import check_priors_option
     from .track import parse_settings
 
     settings = parse_settings(args.settings)
@@ -88,7 +101,9 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("-o must be a folder", path=out)
     seqs = [s.strip() for s in args.seqs.split(",") if s.strip()] if args.seqs else None
     kitti = args.format == "kitti"
-    tracker = args.tracker or ("lmot3d" if kitti else "lmot")
+    priors = getattr(args, "priors", None)
+    check_priors_option(priors, kitti)
+    tracker = args.tracker or (("pctrack" if priors is not None else "lmot3d") if kitti else "lmot")
     metric = args.metric or ("sAMOTA" if kitti else "HOTA")
     engine = {"workers": args.workers, "scheduler": args.scheduler, "progress": args.progress}
     if args.exact_means and not kitti:
@@ -105,7 +120,7 @@ def run(args: argparse.Namespace) -> int:
                 raise InputError(f"--format kitti takes a KITTI preset file (written by `trackkit sweep --format "
                                  f"kitti`), not the named preset {args.preset!r}", field="--preset")
         res = sweep_kitti(args.root, args.gt, out, tracker, grid, metric, settings, args.preset, seqs, classes,
-                          track_means="exact" if args.exact_means else "ab3dmot", **engine)
+                          track_means="exact" if args.exact_means else "ab3dmot", priors=priors, **engine)
         preset_settings = dict(settings)
         for cls, r in res.classes.items():
             chosen = _kitti_settings_for(r.points[r.best], cls)
@@ -116,7 +131,8 @@ def run(args: argparse.Namespace) -> int:
         preset_settings = typed_kitti_settings(tracker, preset_settings, list(res.classes))
         extra = {"classes": {c: {"cv_estimate": r.cv_estimate, "in_sample": r.in_sample,
                                  **({"components": component_estimates(r)} if r.components else {}),
-                                 "point": r.points[r.best]} for c, r in res.classes.items()}}
+                                 "point": r.points[r.best]} for c, r in res.classes.items()},
+                 **({"priors": str(Path(priors).resolve())} if priors is not None else {})}
     else:
         res = sweep_mot(args.root, args.gt, out, tracker, grid, metric, settings, args.preset, seqs, **engine)
         base, preset_settings = typed_settings(tracker, args.preset, {**settings, **res.points[res.best]})
@@ -127,9 +143,10 @@ def run(args: argparse.Namespace) -> int:
     write_preset(preset_path, res, base, preset_settings, {"grid": [list(g) for g in grid], **extra})
     write_json(json_path, res.records())
     print(f"preset -> {preset_path}; records -> {json_path}")
-    print(f"use it: trackkit batch ROOT -o OUT{' --format kitti' if kitti else ''} --tracker {tracker} "
-          f"--preset {preset_path}  (or trackkit track ...{' --format kitti' if kitti else ''} --preset "
-          f"{preset_path})")
+    fmt = " --format kitti" if kitti else ""
+    with_priors = f" --priors {priors}" if priors is not None else ""
+    print(f"use it: trackkit batch ROOT -o OUT{fmt} --tracker {tracker}{with_priors} "
+          f"--preset {preset_path}  (or trackkit track ...{fmt}{with_priors} --preset {preset_path})")
     return 0
 
 
