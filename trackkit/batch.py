@@ -931,8 +931,11 @@ def kitti_eval_task(gt_dir: str, pred_dir: str, cls: str, seqs: Sequence[str], m
 
 
 def _kitti_settings_for(settings: Mapping[str, Any], cls: str) -> dict[str, Any]:
-    """The keys of ``settings`` that apply to ``cls``: plain keys and ``cls.key``."""
-    return {k: v for k, v in settings.items() if "." not in k or k.rpartition(".")[0] == cls}
+    """The keys of ``settings`` that apply to ``cls``: keys without a class (``max_age``, ``fusion.gate``)
+    and ``cls.key`` (:func:`~trackkit.trackers.kitti_run._key_class`)."""
+    from .trackers.kitti_run import _key_class
+
+    return {k: v for k, v in settings.items() if _key_class(k, cls)[0] == cls}
 
 
 def sweep_kitti(root: str | Path, gt_dir: str | Path | None, out_dir: str | Path, tracker: str,

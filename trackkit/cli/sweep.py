@@ -110,7 +110,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--exact-means applies to --format kitti only (the KITTI evaluator's track mean scores)",
                          field="--exact-means")
     if kitti:
-        from ..trackers.kitti_run import kitti_preset_settings, typed_kitti_settings
+        from ..trackers.kitti_run import _key_class, kitti_preset_settings, typed_kitti_settings
 
         classes = [c.strip() for c in (args.classes or "Car,Pedestrian,Cyclist").split(",") if c.strip()]
         if args.preset:
@@ -124,7 +124,7 @@ def run(args: argparse.Namespace) -> int:
         preset_settings = dict(settings)
         for cls, r in res.classes.items():
             chosen = _kitti_settings_for(r.points[r.best], cls)
-            preset_settings.update({(k if "." in k else f"{cls}.{k}"): v for k, v in chosen.items()})
+            preset_settings.update({".".join(_key_class(k, cls)): v for k, v in chosen.items()})  # Class.key
         base = "kitti"
         if args.preset:
             preset_settings = {**kitti_preset_settings(args.preset, tracker), **preset_settings}

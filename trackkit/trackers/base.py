@@ -82,14 +82,31 @@ def renamed_overrides(config_cls: type, overrides: dict[str, Any]) -> dict[str, 
 
 
 def apply_overrides(config: Any, overrides: dict[str, Any]) -> Any:
-    """``dataclasses.replace`` with type coercion of string values (for ``--set key=value``)."""
+    """``dataclasses.replace`` with type coercion of string values (for ``--set key=value``).
+
+    A dotted key sets a field of a nested settings group (``fusion.gate=0.5``: the ``gate`` of
+    ``config.fusion``, itself a dataclass); a group is never replaced by a plain value."""
     known = {f.name: f for f in fields(config)}
     overrides = renamed_overrides(type(config), overrides)
     typed: dict[str, Any] = {}
+    nested: dict[str, dict[str, Any]] = {}
     for key, value in overrides.items():
+        head, dot, rest = key.partition(".")
+        if dot:
+            if head not in known or not is_dataclass(getattr(config, head)):
+                groups = sorted(k for k in known if is_dataclass(getattr(config, k)))
+                raise InputError(f"unknown setting {key!r}; "
+                                 + (f"groups of settings: {', '.join(groups)}" if groups else "no setting has fields"),
+                                 field=key)
+            nested.setdefault(head, {})[rest] = value
+            continue
         if key not in known:
             raise InputError(f"unknown setting {key!r}; known: {', '.join(sorted(known))}", field=key)
         current = getattr(config, key)
+        if is_dataclass(current) and not is_dataclass(value):
+            names = ", ".join(f.name for f in fields(current))
+            raise InputError(f"{key!r} is a group of settings: set its fields as {key}.NAME=VALUE ({names})",
+                             field=key)
         if isinstance(value, str) and value.strip().lower() == "none" and _admits_none(known[key]):
             typed[key] = None  # an optional field set back to None (e.g. report_streak=none: follow min_hits)
             continue
@@ -109,7 +126,20 @@ def apply_overrides(config: Any, overrides: dict[str, Any]) -> Any:
                 raise InputError(f"cannot parse {value!r} as {type(current).__name__}", field=key) from None
         _check_setting(key, value, current)
         typed[key] = value
+    for head, sub in nested.items():
+        try:
+            typed[head] = apply_overrides(typed.get(head, getattr(config, head)), sub)
+        except InputError as exc:
+            raise InputError(exc.message, field=f"{head}.{exc.field}" if exc.field else head) from None
     return replace(config, **typed)
+
+
+def get_setting(config: Any, key: str) -> Any:
+    """The value of setting ``key`` of ``config`` (dotted keys read nested groups, as
+    :func:`apply_overrides` sets them)."""
+    for part in key.split("."):
+        config = getattr(config, part)
+    return config
 
 
 def _admits_none(field_: Any) -> bool:

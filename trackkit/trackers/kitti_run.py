@@ -28,10 +28,11 @@ __all__ = ["kitti_preset_settings", "track_kitti_detections", "track_kitti_path"
 
 
 def _split(settings: Mapping[str, str] | None) -> dict[str, dict[str, str]]:
+    """``{class or "*": {setting: value}}`` of ``key`` / ``Class.key`` settings (:func:`_key_class`)."""
     out: dict[str, dict[str, str]] = {}
     for key, value in (settings or {}).items():
-        cls, _, name = key.rpartition(".")
-        out.setdefault(cls or "*", {})[name] = value
+        cls, name = _key_class(key, "*")
+        out.setdefault(cls, {})[name] = value
     return out
 
 
@@ -55,12 +56,16 @@ def _kitti_config(tracker: str, cls: str):
 
 
 def _key_class(key: str, default: str) -> tuple[str, str]:
-    """``"Car.max_age"`` -> ``("Car", "max_age")``; a plain key -> ``(default, key)``."""
-    cls, _, name = key.rpartition(".")
-    if cls and cls not in KITTI_CLASSES:
-        raise InputError(f"unknown KITTI class {cls!r} in {key!r}; choose from {', '.join(KITTI_CLASSES)}",
+    """``"Car.max_age"`` -> ``("Car", "max_age")``; ``"Car.fusion.gate"`` -> ``("Car", "fusion.gate")``; a key
+    without a class (``max_age``, ``fusion.gate``: a field of a settings group) -> ``(default, key)``. Setting
+    names are lower case, so a capitalised first part that is not a KITTI class is refused."""
+    head, dot, rest = key.partition(".")
+    if dot and head in KITTI_CLASSES:
+        return head, rest
+    if dot and head[:1].isupper():
+        raise InputError(f"unknown KITTI class {head!r} in {key!r}; choose from {', '.join(KITTI_CLASSES)}",
                          field=key)
-    return cls or default, name
+    return default, key
 
 
 def typed_kitti_settings(tracker: str, settings: Mapping[str, object],
@@ -70,7 +75,7 @@ def typed_kitti_settings(tracker: str, settings: Mapping[str, object],
     ``trackkit sweep --format kitti`` writes. Each key is typed on its own class's KITTI preset
     config (a plain key on ``classes[0]``'s; the field types are the same for every class)."""
     from . import preset_json_value
-    from .base import apply_overrides, renamed_overrides
+    from .base import apply_overrides, get_setting, renamed_overrides
 
     out: dict[str, object] = {}
     for key, value in settings.items():
@@ -78,7 +83,7 @@ def typed_kitti_settings(tracker: str, settings: Mapping[str, object],
         base = _kitti_config(tracker, cls)
         cfg = apply_overrides(base, {name: value})
         (field_name,) = renamed_overrides(type(base), {name: value})
-        out[key] = preset_json_value(getattr(cfg, field_name))
+        out[key] = preset_json_value(get_setting(cfg, field_name))
     return out
 
 
