@@ -9,6 +9,7 @@ import pytest
 from trackkit.cli import main
 from trackkit.errors import InputError
 from trackkit.trackers import config_presets, make_tracker
+from trackkit.trackers.base import get_setting
 from trackkit.trackers.settings import all_trackers, field_docs, tracker_settings
 
 
@@ -17,14 +18,24 @@ def test_every_shipped_setting_is_documented():
     assert {n: v for n, v in undocumented.items() if v} == {}
 
 
+def _setting_names(config) -> list[str]:
+    """The config's fields in order, a settings group (a dataclass field) as its ``group.name`` fields."""
+    out = []
+    for f in dataclasses.fields(config):
+        if f.init and not f.name.startswith("_"):
+            value = getattr(config, f.name)
+            out += [f"{f.name}.{n}" for n in _setting_names(value)] if dataclasses.is_dataclass(value) else [f.name]
+    return out
+
+
 def test_settings_are_the_config_fields_with_their_defaults():
     for name, (_, config_cls, _) in all_trackers().items():
         rows = tracker_settings(name)
-        fields = [f for f in dataclasses.fields(config_cls) if f.init and not f.name.startswith("_")]
-        assert [r.name for r in rows] == [f.name for f in fields]
         cfg = config_cls()
+        assert [r.name for r in rows] == _setting_names(cfg)
         for r in rows:
-            assert r.default == getattr(cfg, r.name) or r.default != r.default  # NaN-safe
+            assert r.default == get_setting(cfg, r.name) or r.default != r.default  # NaN-safe
+    assert "fusion.gate" in [r.name for r in tracker_settings("pctrack")]  # PC-Track's fusion group, field by field
 
 
 def test_field_docs_reads_shared_and_inherited_entries():
@@ -34,6 +45,10 @@ def test_field_docs_reads_shared_and_inherited_entries():
     assert docs["match_thresh_high"] == docs["match_thresh_low"]   # "a / b: ..." entry
     assert "lost buffer" in docs["max_age"]                        # inherited from LMOTConfig
     assert docs["relation_radius_scale"].startswith("see")         # AMF's own
+    from trackkit.priors.fusion import PriorFusionConfig
+
+    fusion = field_docs(PriorFusionConfig)
+    assert fusion["det_sigma"] == fusion["det_sigma_rel"] and "metres" in fusion["det_sigma"]  # "a, b: ..." entry
 
 
 def test_preset_values_are_shown():
@@ -41,7 +56,7 @@ def test_preset_values_are_shown():
         for preset in config_presets(config_cls):
             cfg = getattr(config_cls, preset)()
             for r in tracker_settings(name, preset):
-                assert r.default is getattr(cfg, r.name) or r.default == getattr(cfg, r.name), (name, r.name)
+                assert r.default is get_setting(cfg, r.name) or r.default == get_setting(cfg, r.name), (name, r.name)
     with pytest.raises(InputError, match="unknown preset"):
         tracker_settings("sort", "nonexistent")
 

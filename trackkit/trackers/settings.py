@@ -2,8 +2,9 @@
 
 ``trackkit trackers`` prints them; :func:`tracker_settings` is the library form. The meaning of a
 field is the first sentence of its entry in the ``Attributes:`` section of the config class's
-docstring (or of a base class's, for inherited fields); entries written ``a / b: ...`` document
-both fields. A field without an entry is listed with an empty meaning, and a test keeps that list
+docstring (or of a base class's, for inherited fields); entries written ``a / b: ...`` or ``a, b: ...``
+document both fields. A field holding a settings group (a dataclass, e.g. PC-Track's ``fusion``) is
+listed field by field as ``group.name`` (what ``--set group.name=value`` sets). A field without an entry is listed with an empty meaning, and a test keeps that list
 empty for the shipped trackers.
 """
 from __future__ import annotations
@@ -18,7 +19,7 @@ from ..errors import InputError
 __all__ = ["Setting", "all_trackers", "describe_tracker", "field_docs", "tracker_config_class",
            "tracker_settings"]
 
-_ENTRY = re.compile(r"^(\s+)([A-Za-z_][\w ]*(?:/\s*[A-Za-z_]\w*\s*)*):\s*(.*)$")
+_ENTRY = re.compile(r"^(\s+)([A-Za-z_][\w ]*(?:[/,]\s*[A-Za-z_]\w*\s*)*):\s*(.*)$")
 
 
 @dataclass(frozen=True)
@@ -54,7 +55,7 @@ def field_docs(config_cls: type) -> dict[str, str]:
                 if names:
                     _flush(docs, names, parts)
                 indent = len(m.group(1))
-                names = [n.strip() for n in m.group(2).split("/")]
+                names = [n.strip() for n in re.split(r"[/,]", m.group(2))]
                 parts = [m.group(3)]
             elif names and indent is not None and len(line) - len(line.lstrip()) > indent:
                 parts.append(line.strip())
@@ -100,11 +101,22 @@ def tracker_settings(name: str, preset: str | None = None) -> list[Setting]:
     from . import preset_config
 
     config_cls = tracker_config_class(name)
-    config = preset_config(config_cls, preset, name)
+    return _settings_of(config_cls, preset_config(config_cls, preset, name))
+
+
+def _settings_of(config_cls: type, config: Any, prefix: str = "") -> list[Setting]:
     docs = field_docs(config_cls)
-    return [Setting(f.name, f.type if isinstance(f.type, str) else getattr(f.type, "__name__", str(f.type)),
-                    getattr(config, f.name), _first_sentence(docs.get(f.name, "")))
-            for f in dataclasses.fields(config_cls) if f.init and not f.name.startswith("_")]
+    out: list[Setting] = []
+    for f in dataclasses.fields(config_cls):
+        if not f.init or f.name.startswith("_"):
+            continue
+        value = getattr(config, f.name)
+        if dataclasses.is_dataclass(value) and not isinstance(value, type):  # a group: its fields
+            out += _settings_of(type(value), value, f"{prefix}{f.name}.")
+            continue
+        out.append(Setting(prefix + f.name, f.type if isinstance(f.type, str) else getattr(f.type, "__name__", str(f.type)),
+                           value, _first_sentence(docs.get(f.name, ""))))
+    return out
 
 
 def describe_tracker(name: str, preset: str | None = None) -> str:
