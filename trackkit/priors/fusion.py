@@ -584,6 +584,93 @@ def _blank(n: int) -> tuple[np.ndarray, np.ndarray]:
     return ints, floats
 
 
+def _pregate(d2: np.ndarray, s2: np.ndarray, cfg: PriorFusionConfig) -> np.ndarray:
+    """Flat indices (row-major) of the pairs inside the pre-gate ``d^2 <= -2 ln(min(gate, explain)) s^2``
+    (every factor of the similarity but the Gaussian is <= 1, so no pair outside reaches either threshold)."""
+    floor = min(cfg.gate, cfg.explain) if cfg.candidates else cfg.gate
+    if floor <= 0:
+        return np.arange(d2.size)
+    return (d2 <= _gate_factor(floor) * (s2 if cfg.det_sigma >= 1e-6 else np.maximum(s2, 1e-12))).ravel().nonzero()[0]
+
+
+def _gated_similarity(gr: np.ndarray, gc: np.ndarray, gd2: np.ndarray, s2k: np.ndarray, dcls: np.ndarray,
+                      pcls: np.ndarray, dlog: np.ndarray, plog: np.ndarray, cfg: PriorFusionConfig) -> np.ndarray:
+    """:func:`_pair_sim` of the pairs ``(gr, gc)`` (detection, prior rows) with squared distance ``gd2`` and
+    scale ``s2k``, field-major: ``dlog`` / ``plog`` the ``(3, N)`` / ``(3, M)`` log sizes (the prior's from
+    its :func:`prior_table`). The same operations as ``_pair_sim``, so the same bits."""
+    if cfg.det_sigma < 1e-6:  # else s2 >= det_sigma^2: max(s2, 1e-12) is s2
+        s2k = np.maximum(s2k, 1e-12)
+    gs = np.exp(-0.5 * gd2 / s2k)
+    if cfg.class_mismatch != 1.0:  # times class_mismatch where the classes differ (x * 1.0 is x)
+        np.multiply(gs, cfg.class_mismatch, out=gs, where=dcls.take(gr) != pcls.take(gc))
+    x = dlog.take(gr, axis=1)
+    x -= plog.take(gc, axis=1)
+    np.abs(x, out=x)
+    logr = x[0] + x[1]
+    logr += x[2]  # (x0 + x1) + x2, as _pair_sim
+    np.negative(logr, out=logr)
+    if cfg.size_scale != 1.0:  # x / 1.0 is x
+        logr /= cfg.size_scale
+    gs *= np.exp(logr, out=logr)
+    return gs
+
+
+def _log_sizes(dt: np.ndarray) -> np.ndarray:
+    """``(3, N)`` log sizes of field-major detections (as :func:`prior_table`'s rows for priors)."""
+    return np.log(np.maximum(dt[3:6], 1e-6))
+
+
+def _fusion_weight(s: np.ndarray, var_p: np.ndarray, agree: np.ndarray, sdet2: np.ndarray, cfg: PriorFusionConfig,
+                   kappa: float = 1.0, stale: np.ndarray | bool = False) -> np.ndarray:
+    """Eq. 4's prior weight of the chosen pairs, ``w = w_p / (w_d + w_p)`` with ``w_d = alpha / sigma_det^2`` and
+    ``w_p = beta sim h / (kappa max(sigma, floor)^2)`` (``h``: the agreement factor ``agree``); ``stale`` (a bool
+    or a mask) zeroes ``w_p`` of pairs whose prior is older than the frame when ``fuse_stale`` is off."""
+    bs = s if cfg.beta == 1.0 else cfg.beta * s  # 1.0 * s is s
+    wp = bs / var_p if kappa == 1.0 else bs / (var_p * kappa)
+    if not cfg.fuse_stale:
+        if stale is True:
+            wp *= 0.0
+        elif stale is not False:
+            np.multiply(wp, 0.0, out=wp, where=stale)
+    wp *= agree
+    return wp / (cfg.alpha / sdet2 + wp)
+
+
+def _fuse_boxes(db: np.ndarray, step: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Eq. 4 on field-major boxes, in place of ``step`` (the priors' ``(7, K)`` boxes): ``db + w (prior - db)``,
+    the yaw difference taken on the axis (boxes are pi-symmetric) and the result wrapped to ``[-pi, pi)``."""
+    step -= db
+    yaw = step[6]  # yaw difference on the axis: (dy + pi/2) % pi - pi/2
+    yaw += _HALF_PI
+    yaw %= np.pi
+    yaw -= _HALF_PI
+    step *= w
+    step += db  # db + w * step (addition commutes: the same bits)
+    yaw += np.pi  # _wrap in place: (y + pi) % 2 pi - pi
+    yaw %= 2.0 * np.pi
+    yaw -= np.pi
+    return step
+
+
+def _fused_scores(scores: np.ndarray, r: np.ndarray, s: np.ndarray, rel: np.ndarray, cfg: PriorFusionConfig
+                  ) -> np.ndarray:
+    """The detection scores with the chosen rows ``r`` raised by ``score_boost * sim`` and the prior's
+    evidence (:func:`_with_evidence`); ``scores`` itself when neither is on, else a copy."""
+    if not cfg.score_boost and cfg.score_evidence == "none":
+        return scores
+    scores = scores.copy()
+    if cfg.score_boost:
+        scores[r] += cfg.score_boost * s
+    if cfg.score_evidence != "none":
+        scores[r] = _with_evidence(scores.take(r), s, rel, cfg.score_evidence)
+    return scores
+
+
+def _residuals(d2: np.ndarray, sdet2: np.ndarray, var_p: np.ndarray, cfg: PriorFusionConfig) -> np.ndarray:
+    """The chosen pairs' normalised residuals ``d^2 / (2 (sigma_det^2 + var_p))``, clipped (calibration)."""
+    return np.minimum(d2 / (2.0 * (sdet2 + var_p)), cfg.calib_clip)
+
+
 def fuse_priors(dets: Detections, priors: ObjectList | None, cfg: PriorFusionConfig | None = None,
                 classes: np.ndarray | None = None, history: AgreementHistory | None = None,
                 table: np.ndarray | None = None) -> FusedDetections:
@@ -643,40 +730,17 @@ def fuse_priors(dets: Detections, priors: ObjectList | None, cfg: PriorFusionCon
         g = t[_T_VX:].take(c, axis=1)  # the chosen priors' pair rows and boxes in one gather
         pc = g[:5]  # (5, K): vx, vy, var_p, rel * agree, agree
         var_p, rel_c = pc[2], pc[3]
-        # w = w_p / (w_d + w_p), w_d = alpha / sigma_det^2, w_p = beta sim h / (kappa max(sigma, floor)^2)
-        bs = s if cfg.beta == 1.0 else cfg.beta * s  # 1.0 * s is s
-        wp = bs / var_p if kappa == 1.0 else bs / (var_p * kappa)
-        if priors.age and not cfg.fuse_stale:
-            wp *= 0.0
-        wp *= pc[4]
         sdet2r = sdet2.take(r)
-        w = wp / (cfg.alpha / sdet2r + wp)
+        w = _fusion_weight(s, var_p, pc[4], sdet2r, cfg, kappa, bool(priors.age))
         db = dt.take(r, axis=1)  # (7, K) field-major
-        step = g[5:]  # (7, K) prior boxes
-        step -= db
-        yaw = step[6]  # yaw difference on the axis (boxes are pi-symmetric): (dy + pi/2) % pi - pi/2
-        yaw += _HALF_PI
-        yaw %= np.pi
-        yaw -= _HALF_PI
-        step *= w
-        step += db  # db + w * step (addition commutes: the same bits)
-        yaw += np.pi  # _wrap in place: (y + pi) % 2 pi - pi
-        yaw %= 2.0 * np.pi
-        yaw -= np.pi
         boxes = d.copy()
-        boxes[r] = step.T
-        scores = dets.scores
-        if cfg.score_boost or cfg.score_evidence != "none":
-            scores = scores.copy()
-            if cfg.score_boost:
-                scores[r] += cfg.score_boost * s
-            if cfg.score_evidence != "none":
-                scores[r] = _with_evidence(scores.take(r), s, rel_c, cfg.score_evidence)
+        boxes[r] = _fuse_boxes(db, g[5:], w).T  # g[5:]: the (7, K) prior boxes
+        scores = _fused_scores(dets.scores, r, s, rel_c, cfg)
         ids_c = priors.ids.take(c)
         if history is not None:
             history.add(ids_c)
             if cfg.calibrate:
-                history.add_residuals(np.minimum(d2rc / (2.0 * (sdet2r + var_p)), cfg.calib_clip), cfg.calib_decay)
+                history.add_residuals(_residuals(d2rc, sdet2r, var_p, cfg), cfg.calib_decay)
     cand = None
     if cfg.candidates:
         keep = rel >= cfg.min_reliability
@@ -731,32 +795,12 @@ def _gated_pairs(d, dt, dc, p, pcls, d2, s2, t, m, cfg):
     ``d^2 <= -2 ln(min(gate, explain)) s^2`` (every factor of sim but the Gaussian is <= 1, so no pair
     outside reaches either threshold), then :func:`_assign`. Returns ``(rows, cols, sim, d2, explained)``
     (None when nothing pairs; ``explained``: bool over priors, None without candidates)."""
-    floor = min(cfg.gate, cfg.explain) if cfg.candidates else cfg.gate
-    # flat indices (row-major, as nonzero) and 1D takes: cheaper than 2D fancy indexing
-    if floor <= 0:
-        k = np.arange(d2.size)
-    else:
-        k = (d2 <= _gate_factor(floor) * (s2 if cfg.det_sigma >= 1e-6 else np.maximum(s2, 1e-12))).ravel().nonzero()[0]
+    k = _pregate(d2, s2, cfg)  # flat indices (row-major, as nonzero) and 1D takes: cheaper than 2D fancy indexing
     if not len(k):
         return None, None, None, None, None
     gr, gc = np.divmod(k, m)
     gd2 = d2.take(k)
-    # _pair_sim's operations on the gated pairs, field-major (3, K) log sizes
-    s2k = s2.take(k)
-    if cfg.det_sigma < 1e-6:  # else s2 >= det_sigma^2: max(s2, 1e-12) is s2
-        s2k = np.maximum(s2k, 1e-12)
-    gs = np.exp(-0.5 * gd2 / s2k)
-    if cfg.class_mismatch != 1.0:  # times class_mismatch where the classes differ (x * 1.0 is x)
-        np.multiply(gs, cfg.class_mismatch, out=gs, where=dc.take(gr) != pcls.take(gc))
-    x = np.log(np.maximum(dt[3:6], 1e-6)).take(gr, axis=1)
-    x -= t[_T_LOG].take(gc, axis=1)
-    np.abs(x, out=x)
-    logr = x[0] + x[1]
-    logr += x[2]  # (x0 + x1) + x2, as _pair_sim
-    np.negative(logr, out=logr)
-    if cfg.size_scale != 1.0:  # x / 1.0 is x
-        logr /= cfg.size_scale
-    gs *= np.exp(logr, out=logr)
+    gs = _gated_similarity(gr, gc, gd2, s2.take(k), dc, pcls, _log_sizes(dt), t[_T_LOG], cfg)
     explained = gc[gs >= cfg.explain] if cfg.candidates else None  # the columns (the mask only if needed)
 
     def block(rows, cols):  # exact dense similarity of a block (JV on conflicting pairs)

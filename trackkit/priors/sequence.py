@@ -36,7 +36,6 @@ import numpy as np
 
 from ..core import Detections
 from .fusion import (
-    _HALF_PI,
     _T_BOX,
     _T_BOX0,
     _T_LOG,
@@ -48,12 +47,17 @@ from .fusion import (
     AgreementHistory,
     FusedDetections,
     PriorFusionConfig,
+    _fuse_boxes,
     _fused,
-    _gate_factor,
+    _fused_scores,
+    _fusion_weight,
     _gated_pairs,
+    _gated_similarity,
+    _log_sizes,
     _new_detections,
+    _pregate,
+    _residuals,
     _unpaired,
-    _with_evidence,
     prior_table,
 )
 from .objects import ObjectList, ground_axes
@@ -240,27 +244,9 @@ def _fuse_chunk(dl: list[Detections], ll: list[ObjectList], tl: list[np.ndarray]
     d2 = dx + dz
     sdet2 = (cfg.det_sigma + cfg.det_sigma_rel * np.hypot(DT[a_ax], DT[b_ax])) ** 2
     s2 = sdet2.take(gi) + T[_T_SP].take(gj)
-    floor = min(cfg.gate, cfg.explain) if cfg.candidates else cfg.gate
-    if floor <= 0:
-        kg = np.arange(d2.size)
-    else:
-        kg = (d2 <= _gate_factor(floor) * (s2 if cfg.det_sigma >= 1e-6 else np.maximum(s2, 1e-12))).nonzero()[0]
+    kg = _pregate(d2, s2, cfg)
     gr, gc, gd2 = gi.take(kg), gj.take(kg), d2.take(kg)
-    s2k = s2.take(kg)
-    if cfg.det_sigma < 1e-6:
-        s2k = np.maximum(s2k, 1e-12)
-    gs = np.exp(-0.5 * gd2 / s2k)
-    if cfg.class_mismatch != 1.0:
-        np.multiply(gs, cfg.class_mismatch, out=gs, where=dcls.take(gr) != pcls.take(gc))
-    x = np.log(np.maximum(DT[3:6], 1e-6)).take(gr, axis=1)
-    x -= T[_T_LOG].take(gc, axis=1)
-    np.abs(x, out=x)
-    logr = x[0] + x[1]
-    logr += x[2]
-    np.negative(logr, out=logr)
-    if cfg.size_scale != 1.0:
-        logr /= cfg.size_scale
-    gs *= np.exp(logr, out=logr)
+    gs = _gated_similarity(gr, gc, gd2, s2.take(kg), dcls, pcls, _log_sizes(DT), T[_T_LOG], cfg)
     n_occ = T.shape[1]
     explained = np.zeros(n_occ, dtype=bool)
     if cfg.candidates:
@@ -304,34 +290,13 @@ def _fuse_chunk(dl: list[Detections], ll: list[ObjectList], tl: list[np.ndarray]
 
     # -- the chosen pairs' fused boxes and scores (fuse_priors' arithmetic) --
     var_p, rel_c, agree_c = T[_T_VARP].take(C), rel.take(C), agree.take(C)
-    bs = S if cfg.beta == 1.0 else cfg.beta * S
-    wp = bs / var_p
-    if not cfg.fuse_stale:
-        age_occ = np.repeat(np.array([lst.age for lst in ll], dtype=np.int64), m)
-        np.multiply(wp, 0.0, out=wp, where=age_occ.take(C) != 0)
-    wp *= agree_c
+    stale = False if cfg.fuse_stale else np.repeat(np.array([lst.age for lst in ll], dtype=np.int64), m).take(C) != 0
     sdet2r = sdet2.take(R)
-    w = wp / (cfg.alpha / sdet2r + wp)
-    db = DT.take(R, axis=1)
-    step = T[_T_BOX].take(C, axis=1)
-    step -= db
-    yaw = step[6]
-    yaw += _HALF_PI
-    yaw %= np.pi
-    yaw -= _HALF_PI
-    step *= w
-    step += db
-    yaw += np.pi
-    yaw %= 2.0 * np.pi
-    yaw -= np.pi
+    w = _fusion_weight(S, var_p, agree_c, sdet2r, cfg, 1.0, stale)
     boxes_all = D.copy()
-    boxes_all[R] = step.T
-    scores_all = np.concatenate([d.scores for d in dl])
-    if cfg.score_boost:
-        scores_all[R] += cfg.score_boost * S
-    if cfg.score_evidence != "none":
-        scores_all[R] = _with_evidence(scores_all.take(R), S, rel_c, cfg.score_evidence)
-    e = np.minimum(D2 / (2.0 * (sdet2r + var_p)), cfg.calib_clip)
+    boxes_all[R] = _fuse_boxes(DT.take(R, axis=1), T[_T_BOX].take(C, axis=1), w).T
+    scores_all = _fused_scores(np.concatenate([d.scores for d in dl]), R, S, rel_c, cfg)
+    e = _residuals(D2, sdet2r, var_p, cfg)
 
     # -- candidates: reliable priors no detection explains, of the sequence's detection class --
     if cfg.candidates:
