@@ -99,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
     if args.batch and args.format != "kitti":
         raise InputError("--batch is for KITTI roots (--format kitti)", field="--batch")
     if (getattr(args, "priors", None) or getattr(args, "prior_mode", None)) and args.format != "kitti":
-        raise InputError("--priors / --prior-mode are for KITTI input (--format kitti)", field="--priors")
+        raise InputError("object-list priors (and --prior-mode) are for KITTI input only (--format kitti)", field="--priors")
     if args.format == "kitti":
         return _run_kitti(args, settings, progress)
     name = args.tracker or "lmot"
