@@ -26,9 +26,8 @@ import time
 from pathlib import Path
 
 import numpy as np
-from _report import print_markdown_table
+from _report import report_records
 
-from trackkit._atomic import write_json
 from trackkit.batch import mot_sequence_frames
 from trackkit.io.mot import find_sequences
 from trackkit.paths import data_root
@@ -125,9 +124,7 @@ def main(argv=None) -> int:
             print(rec, flush=True)
     cols = ["tracker", "mode", "sequences", "frames", "seconds", "fps", "speedup", "seconds_with_parsing",
             "fps_with_parsing", "speedup_with_parsing"] + (["cli_seconds", "cli_speedup"] if args.cli else [])
-    print_markdown_table(records, cols)
-    if args.json:
-        write_json(args.json, records)
+    report_records(records, cols, args.json)
     return 0
 
 

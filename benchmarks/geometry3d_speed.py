@@ -22,10 +22,9 @@ import time
 from pathlib import Path
 
 import numpy as np
-from _report import print_markdown_table
+from _report import report_records
 
 import trackkit.geometry.boxes3d as current
-from trackkit._atomic import write_json
 from trackkit.io.kitti import kitti_sequences
 from trackkit.paths import data_root
 from trackkit.trackers.run3d import make_tracker_3d, track_kitti_root
@@ -144,9 +143,7 @@ def main(argv=None) -> int:
     cols = ["function", "workload", "calls", "boxes_per_call", "us_per_call"]
     if base is not None:
         cols += ["us_per_call_old", "speedup", "identical"]
-    print_markdown_table(records, cols)
-    if args.json:
-        write_json(args.json, records)
+    report_records(records, cols, args.json)
     return 0
 
 

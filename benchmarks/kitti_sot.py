@@ -41,9 +41,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _report import print_markdown_table
+from _report import print_markdown_table, write_records
 
-from trackkit._atomic import write_json
 from trackkit.errors import InputError
 from trackkit.io.kitti import kitti_sequences
 from trackkit.paths import data_root
@@ -151,8 +150,7 @@ def main(argv=None) -> int:
     if drops:
         print("\nSuccess drop under strong shaking (none - strong, points):")
         print_markdown_table(drops, ("class", "refinement", "none", "strong", "drop"))
-    if args.json:
-        write_json(args.json, records)
+    write_records(args.json, records)
     return 0
 
 

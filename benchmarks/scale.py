@@ -49,9 +49,8 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _report import print_markdown_table
+from _report import report_records
 
-from trackkit._atomic import write_json
 from trackkit.core import Detections
 
 TRACKERS_2D = ("sort", "lmot", "amf")
@@ -265,9 +264,7 @@ def main(argv=None) -> int:
           f"2D camera jump every {args.jump_every} frames; load average {os.getloadavg()[0]:.1f}")
     cols = ["tracker", "n_objects", "dets_per_frame", "us_per_frame", "p50_us", "sys_us_per_frame", "minflt_per_frame",
             "growth", "peak_rss_mb", "scene_rss_mb", "tracking_peak_rss_mb", "abnormal_frames"]
-    print_markdown_table([{c: r.get(c) for c in cols} for r in records], cols)
-    if args.json:
-        write_json(args.json, records)
+    report_records(records, cols, args.json, table=[{c: r.get(c) for c in cols} for r in records])
     return 0
 
 

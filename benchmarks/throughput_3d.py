@@ -18,9 +18,8 @@ import time
 from pathlib import Path
 
 import numpy as np
-from _report import print_markdown_table
+from _report import report_records
 
-from trackkit._atomic import write_json
 from trackkit.core import Detections
 from trackkit.io.nuscenes import centerpoint_scenes, iter_centerpoint
 from trackkit.paths import data_root
@@ -74,9 +73,7 @@ def main(argv=None) -> int:
                             "tracks_per_frame": round(tracks / frames, 1), "frames": int(frames)})
             print(records[-1], flush=True)
     cols = ("tracker", "boxes_per_frame", "us_per_frame", "us_per_box", "tracks_per_frame", "frames")
-    print_markdown_table(records, cols)
-    if args.json:
-        write_json(args.json, records)
+    report_records(records, cols, args.json)
     return 0
 
 

@@ -91,18 +91,7 @@ class TrackBank:
         self.cov_width = cov_width
         self._next_id = first_id
         self._first_id = first_id
-        layout: dict[str, tuple] = {}
-        row = 0
-        for name, width in [("x", dim_x), ("P", cov_width or 0), ("scores", None), ("det_boxes", det_dim),
-                            *(extra_fields or {}).items()]:
-            if width is None:
-                layout[name] = (row, False)
-                row += 1
-            elif width:
-                layout[name] = (slice(row, row + width), True)
-                row += width
-        self._layout = layout
-        self._n_float = row
+        self._layout, self._n_float = _float_layout(dim_x, cov_width, det_dim, extra_fields)
         self._alloc(0)
 
     def _alloc(self, n: int) -> None:
@@ -156,6 +145,27 @@ class TrackBank:
         """The rows of float field ``name`` in the field-major table, ``(width, N)``: a view, no copy (for
         kernels that read a field row by row, e.g. ``field_rows("x")[7:10]``, the velocities)."""
         return self._f[self._layout[name][0]]
+
+    def densify(self, model: BoxMotionModel) -> None:
+        """Switch in place from compact covariance rows to a dense ``(N, dim, dim)`` ``P``
+        (``cov_width`` becomes None); every other field keeps its values bitwise.
+
+        For trackers that run the compact fast path until something needs dense covariances, e.g.
+        the first camera-motion warp (AMF); a no-op on a bank that is dense already. Subclasses
+        that cache rows of the float table must read them again afterwards (the rows move).
+        """
+        if not self.cov_width:
+            return
+        old = self._layout
+        det_rows = old["det_boxes"][0]
+        extra = {name: (rows.stop - rows.start if vector else None) for name, (rows, vector) in old.items()
+                 if name not in ("x", "P", "scores", "det_boxes")}
+        layout, n_float = _float_layout(self.dim_x, None, det_rows.stop - det_rows.start, extra or None)
+        dense_P = model.dense(self.P)
+        f = np.empty((n_float, len(self)))
+        for name, (rows, _) in layout.items():
+            f[rows] = self._f[old[name][0]]
+        self._layout, self._n_float, self._f, self.cov_width, self._P = layout, n_float, f, None, dense_P
 
     def boxes(self, model: BoxMotionModel) -> np.ndarray:
         """Every track's box from its state (``(N, 4)`` for 2D models)."""
@@ -308,6 +318,22 @@ class TrackBank:
             boxes[matched] = f[layout["det_boxes"][0]].T[matched]
         return Tracks(ints[_IDS], boxes, f[layout["scores"][0]], ints[_CLASSES],
                       ints[_STATE].astype(np.int8), ints[_DET_INDEX])
+
+
+def _float_layout(dim_x: int, cov_width: int | None, det_dim: int,
+                  extra_fields: dict[str, int | None] | None) -> tuple[dict[str, tuple], int]:
+    """Rows of each float field (``name -> (row or slice, is_vector)``) and the table's row count."""
+    layout: dict[str, tuple] = {}
+    row = 0
+    for name, width in [("x", dim_x), ("P", cov_width or 0), ("scores", None), ("det_boxes", det_dim),
+                        *(extra_fields or {}).items()]:
+        if width is None:
+            layout[name] = (row, False)
+            row += 1
+        elif width:
+            layout[name] = (slice(row, row + width), True)
+            row += width
+    return layout, row
 
 
 def _unit(v: np.ndarray) -> np.ndarray:

@@ -226,25 +226,9 @@ class AMF(LMOT):
         self._last_abnormal = -(10 ** 9)
 
     def _dense_bank(self) -> TrackBank:
-        """The bank, switched in place to dense covariances (before a warp); bitwise the same states.
-
-        Works on :class:`~trackkit.lifecycle.TrackBank`'s field table; a ``TrackBank.to_dense()``
-        in lifecycle.py would be the proper home.
-        """
-        bank = self.bank
-        if bank.cov_width is None:
-            return bank
-        P = self.model.dense(bank.P)
-        old = bank._layout
-        det_dim = old["det_boxes"][0].stop - old["det_boxes"][0].start
-        extra = {k: (v[0].stop - v[0].start if v[1] else None) for k, v in old.items()
-                 if k not in ("x", "P", "scores", "det_boxes")}
-        dense = TrackBank(bank.dim_x, cov_width=None, det_dim=det_dim, extra_fields=extra or None)
-        f = np.empty((dense._n_float, len(bank)))
-        for name, (rows, _) in dense._layout.items():
-            f[rows] = bank._f[old[name][0]]
-        bank._layout, bank._n_float, bank._f, bank.cov_width, bank._P = dense._layout, dense._n_float, f, None, P
-        return bank
+        """The bank, switched in place to dense covariances (before a warp); bitwise the same states."""
+        self.bank.densify(self.model)
+        return self.bank
 
     # -- pieces -------------------------------------------------------------------------------
     def _with_embeddings(self, dets: Detections, frame: np.ndarray | None) -> Detections:
@@ -258,8 +242,7 @@ class AMF(LMOT):
                               has_2d=dets.has_2d, validate=False)
         bank = self.bank
         if dets.embeddings is not None and bank.embeddings is None:  # first embeddings seen
-            bank.embedding_dim = dets.embeddings.shape[1]
-            bank.embeddings = np.zeros((len(bank), bank.embedding_dim))
+            bank.ensure_embeddings(dets.embeddings.shape[1])
         return dets
 
     def _compensate(self, predicted: np.ndarray, dets: Detections, high: np.ndarray,
@@ -327,8 +310,7 @@ class AMF(LMOT):
             return
         bank = self.bank
         if bank.embeddings is None:
-            bank.embedding_dim = self.histograms.dim
-            bank.embeddings = np.zeros((len(bank), bank.embedding_dim))
+            bank.ensure_embeddings(self.histograms.dim)
         bank.embeddings[rows] = color_histogram_embeddings(frame, boxes, self.histograms)
 
     def finish_frame(self, dets: Detections, unmatched_dets: np.ndarray):
