@@ -584,6 +584,13 @@ def _blank(n: int) -> tuple[np.ndarray, np.ndarray]:
     return ints, floats
 
 
+def _det_variance(dt: np.ndarray, cfg: PriorFusionConfig) -> np.ndarray:
+    """``sigma_det^2`` of field-major detections ``(7, N)``: ``(det_sigma + det_sigma_rel * range)^2``
+    (:func:`_det_sigma` squared, on contiguous rows)."""
+    a, b = ground_axes(cfg.frame)
+    return (cfg.det_sigma + cfg.det_sigma_rel * np.hypot(dt[a], dt[b])) ** 2
+
+
 def _pregate(d2: np.ndarray, s2: np.ndarray, cfg: PriorFusionConfig) -> np.ndarray:
     """Flat indices (row-major) of the pairs inside the pre-gate ``d^2 <= -2 ln(min(gate, explain)) s^2``
     (every factor of the similarity but the Gaussian is <= 1, so no pair outside reaches either threshold)."""
@@ -708,7 +715,7 @@ def fuse_priors(dets: Detections, priors: ObjectList | None, cfg: PriorFusionCon
         dd = dt[a:b + 1:b - a, :, None] - t[_T_BOX0 + a:_T_BOX0 + b + 1:b - a, None, :]
         dd *= dd
         d2 = dd[0] + dd[1]  # dx * dx + dz * dz
-        sdet2 = (cfg.det_sigma + cfg.det_sigma_rel * np.hypot(dt[a], dt[b])) ** 2  # _det_sigma(d, cfg) ** 2
+        sdet2 = _det_variance(dt, cfg)
         s2 = sdet2[:, None] + t[_T_SP]
         r, c, s, d2rc, explained = _gated_pairs(d, dt, dc, p, priors.classes, d2, s2, t, m, cfg)
     if r is None and not cfg.candidates:  # no pair and no candidates: reliability and history not needed

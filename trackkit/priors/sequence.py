@@ -47,6 +47,7 @@ from .fusion import (
     AgreementHistory,
     FusedDetections,
     PriorFusionConfig,
+    _det_variance,
     _fuse_boxes,
     _fused,
     _fused_scores,
@@ -242,7 +243,7 @@ def _fuse_chunk(dl: list[Detections], ll: list[ObjectList], tl: list[np.ndarray]
     dz = DT[b_ax].take(gi) - T[_T_BOX0 + b_ax].take(gj)
     dz *= dz
     d2 = dx + dz
-    sdet2 = (cfg.det_sigma + cfg.det_sigma_rel * np.hypot(DT[a_ax], DT[b_ax])) ** 2
+    sdet2 = _det_variance(DT, cfg)
     s2 = sdet2.take(gi) + T[_T_SP].take(gj)
     kg = _pregate(d2, s2, cfg)
     gr, gc, gd2 = gi.take(kg), gj.take(kg), d2.take(kg)

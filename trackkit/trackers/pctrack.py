@@ -242,6 +242,7 @@ class PCTrack(LMOT3D):
         self._history = AgreementHistory()
         self._seq: SequenceFusion | None = None  # set_priors(stream, frames): every frame fused at once
         self._seq_synced = 0  # fused frames of _seq whose pairs are in _history
+        self._seq_sigma: float | None = None  # config.sigma_growth when _seq was built
         self._vel_slice: tuple[str, slice] | None = None
 
     config: PCTrackConfig  # type: ignore[assignment]
