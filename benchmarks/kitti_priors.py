@@ -17,8 +17,9 @@ sAMOTA, AMOTA, MOTA, IDS, FP, FN, fps}`` (3D IoU 0.25, :func:`trackkit.eval.kitt
 Detectors: ``pointrcnn`` (the files) and ``weak`` (:func:`trackkit.datasets.weak_detector.weaken_detections`,
 seeded by ``SEQ/Class``: depth error growing with range, recall drop, score noise). PC-Track's
 detector-noise constants for fusion come from the detector's noise model, never from the
-evaluated sequences: PointRCNN ``det_sigma 0.1 m + 0.5% of range`` (the KITTI preset), weak:
-``depth_std0 + lateral_std`` and ``depth_std_rel`` of its :class:`WeakDetectorConfig`. The
+evaluated sequences: PointRCNN ``det_sigma 0.1 m + 0.5% of range`` in every direction (the KITTI preset),
+weak: ``depth_std0 + depth_std_rel * range`` along the viewing ray and ``lateral_std`` across it
+(``det_sigma_lateral``) of its :class:`WeakDetectorConfig`. The
 association head is the hand-set default (:func:`trackkit.association.prior.default_head`) or, with
 ``--head loso``, a logistic head per mode fitted leave-one-sequence-out: each evaluated sequence
 is tracked with a head fitted (:func:`~trackkit.trackers.pctrack.training_pairs` +
@@ -100,9 +101,9 @@ def _config(c: str, mode: str, detector: str) -> PCTrackConfig:
     weak = WeakDetectorConfig()
     cfg = PCTrackConfig.kitti(c)
     cfg.prior_mode = mode
-    if detector == "weak":
-        cfg.fusion = dataclasses.replace(cfg.fusion, det_sigma=weak.depth_std0 + weak.lateral_std,
-                                         det_sigma_rel=weak.depth_std_rel)
+    if detector == "weak":  # its noise model: depth error along the viewing ray, a small one across it
+        cfg.fusion = dataclasses.replace(cfg.fusion, det_sigma=weak.depth_std0, det_sigma_rel=weak.depth_std_rel,
+                                         det_sigma_lateral=weak.lateral_std)
     return cfg
 
 

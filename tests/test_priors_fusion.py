@@ -307,3 +307,55 @@ def test_precomputed_tables_give_the_same_fusion(seed):
         assert np.array_equal(a.dets.boxes3d, b.dets.boxes3d) and np.array_equal(a.dets.scores, b.dets.scores)
         ids = np.r_[stream[t].ids, -3, 7, 1 << 22]
         np.testing.assert_array_equal(h1.factor(ids, 2.0), 1.0 - np.exp(-h1.lookup(ids) / 2.0))
+
+
+def test_lateral_sigma_fuses_position_in_the_ray_frame():
+    """With ``det_sigma_lateral`` the fused ground-plane position is the 2x2 inverse-variance combination
+    ``(I_d + I_p)^-1 (I_d d + I_p p)``, ``I_d = R diag(alpha / sigma_ray^2, alpha / sigma_lat^2) R^T`` in the
+    detection's viewing-ray frame and ``I_p`` the prior's isotropic information; the other fields keep eq. 4's
+    scalar weight, and without it the fusion is unchanged."""
+    import numpy as np
+
+    from trackkit.core import Detections
+    from trackkit.priors import ObjectList
+    from trackkit.priors.fusion import PriorFusionConfig, fuse_priors
+
+    rng = np.random.default_rng(4)
+    n = 6
+    d = np.c_[rng.uniform(-15, 15, n), np.full(n, 1.6), rng.uniform(5, 40, n), rng.uniform(1, 4, (n, 3)),
+              rng.uniform(-3, 3, n)]
+    p = d + rng.normal(0, 0.3, (n, 7)) * [1, 0.2, 1, 0.05, 0.05, 0.05, 0.1]
+    sigma = rng.uniform(0.2, 0.6, n)
+    dets = Detections(np.zeros((n, 4)), np.zeros(n), np.full(n, 2), boxes3d=d, has_2d=False)
+    lst = ObjectList(0, 0, p, np.zeros((n, 2)), np.full(n, 2), sigma, np.arange(n))
+    iso = PriorFusionConfig(det_sigma=0.1, det_sigma_rel=0.05, gate=0.0, explain=0.0, calibrate=False)
+    lat = PriorFusionConfig(det_sigma=0.1, det_sigma_rel=0.05, det_sigma_lateral=0.05, gate=0.0, explain=0.0,
+                            calibrate=False)
+    fi, fl = fuse_priors(dets, lst, iso), fuse_priors(dets, lst, lat)
+    rows = np.nonzero(fl.source == 2)[0]
+    assert len(rows) >= 4 and np.array_equal(rows, np.nonzero(fi.source == 2)[0])
+    for i in rows:
+        j = fl.prior_index[i]
+        r = np.hypot(d[i, 0], d[i, 2])
+        s_ray, s_lat = 0.1 + 0.05 * r, 0.05
+        wp = fl.similarity[i] / max(sigma[j], 0.05) ** 2  # beta = 1, agreement 1 (no history)
+        u = np.array([d[i, 0], d[i, 2]]) / r
+        rot = np.c_[u, [-u[1], u[0]]]
+        info_d = rot @ np.diag([1.0 / s_ray ** 2, 1.0 / s_lat ** 2]) @ rot.T
+        want = np.linalg.solve(info_d + wp * np.eye(2), info_d @ d[i, [0, 2]] + wp * p[j, [0, 2]])
+        np.testing.assert_allclose(fl.dets.boxes3d[i, [0, 2]], want, rtol=0, atol=1e-12)
+        # across the ray the detection is trusted more: the fused point moves less across it than isotropically
+        lat_move = abs((fl.dets.boxes3d[i, [0, 2]] - d[i, [0, 2]]) @ rot[:, 1])
+        assert lat_move <= abs((fi.dets.boxes3d[i, [0, 2]] - d[i, [0, 2]]) @ rot[:, 1]) + 1e-15
+        np.testing.assert_array_equal(fl.dets.boxes3d[i, [1, 3, 4, 5, 6]], fi.dets.boxes3d[i, [1, 3, 4, 5, 6]])
+
+
+def test_lateral_sigma_must_be_positive():
+    import pytest
+
+    from trackkit.errors import InputError
+    from trackkit.priors.fusion import PriorFusionConfig
+
+    for bad in (0.0, -0.1, float("nan")):
+        with pytest.raises(InputError, match="det_sigma_lateral"):
+            PriorFusionConfig(det_sigma_lateral=bad)

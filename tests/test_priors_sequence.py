@@ -64,6 +64,7 @@ CONFIGS = [
     PriorFusionConfig(score_evidence="logit", gate=0.3),
     PriorFusionConfig(gate=0.05, explain=0.2, size_scale=2.0, beta=0.7, score_boost=0.5, fuse_stale=False),
     PriorFusionConfig(gate=0.02, candidates=False, class_mismatch=1.0, calibrate=False),
+    PriorFusionConfig(score_evidence="logit", det_sigma=0.1, det_sigma_rel=0.05, det_sigma_lateral=0.1),  # camera-like
     PriorFusionConfig(score_evidence="probability", det_sigma=0.0, det_sigma_rel=0.01, min_reliability=0.1,
                       calibrate=False),  # (sigma 0 detections: every calibration would exceed 1)
 ]

@@ -99,7 +99,14 @@ class PriorFusionConfig:
     """Settings of :func:`prior_similarity` / :func:`fuse_priors` (see the module docstring).
 
     Attributes:
-        det_sigma, det_sigma_rel: detector position std in metres, ``det_sigma + det_sigma_rel * range``.
+        det_sigma, det_sigma_rel: detector position std in metres, ``det_sigma + det_sigma_rel * range``
+            (along the viewing ray when ``det_sigma_lateral`` is set).
+        det_sigma_lateral: detector position std perpendicular to the viewing ray (metres), for detectors
+            whose error is mostly depth (a camera). None (default): ``det_sigma + det_sigma_rel * range`` in
+            every direction. When set, a fused pair's ground-plane position takes the inverse-variance
+            weight of each direction of the ray frame (``w`` along the ray, ``w_p / (alpha /
+            det_sigma_lateral^2 + w_p)`` across it, :func:`_fuse_boxes`); the other fields, the similarity
+            and the calibration keep the along-ray variance.
         size_tol: tolerance per metre of the prior's half BEV diagonal, added to the scale.
         class_mismatch: similarity factor for different classes (0: never fuse across classes).
         size_scale: size-agreement scale (sum of absolute log ratios of l, w, h).
@@ -132,6 +139,7 @@ class PriorFusionConfig:
 
     det_sigma: float = 0.15
     det_sigma_rel: float = 0.02
+    det_sigma_lateral: float | None = None
     size_tol: float = 0.25
     class_mismatch: float = 0.5
     size_scale: float = 1.0
@@ -156,6 +164,8 @@ class PriorFusionConfig:
     frame: str = "camera"
 
     def __post_init__(self) -> None:
+        if self.det_sigma_lateral is not None and not self.det_sigma_lateral > 0:
+            raise InputError(f"must be > 0 (or None), got {self.det_sigma_lateral}", field="det_sigma_lateral")
         if self.score_evidence not in ("none", "logit", "probability"):
             raise InputError(f"unknown score_evidence {self.score_evidence!r}; choose none, logit or probability",
                              field="score_evidence")
@@ -628,8 +638,8 @@ def _log_sizes(dt: np.ndarray) -> np.ndarray:
 
 
 def _fusion_weight(s: np.ndarray, var_p: np.ndarray, agree: np.ndarray, sdet2: np.ndarray, cfg: PriorFusionConfig,
-                   kappa: float = 1.0, stale: np.ndarray | bool = False) -> np.ndarray:
-    """Eq. 4's prior weight of the chosen pairs, ``w = w_p / (w_d + w_p)`` with ``w_d = alpha / sigma_det^2`` and
+                   kappa: float = 1.0, stale: np.ndarray | bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """``(w, w_p)``: eq. 4's prior weight of the chosen pairs, ``w = w_p / (w_d + w_p)`` with ``w_d = alpha / sigma_det^2`` and
     ``w_p = beta sim h / (kappa max(sigma, floor)^2)`` (``h``: the agreement factor ``agree``); ``stale`` (a bool
     or a mask) zeroes ``w_p`` of pairs whose prior is older than the frame when ``fuse_stale`` is off."""
     bs = s if cfg.beta == 1.0 else cfg.beta * s  # 1.0 * s is s
@@ -640,18 +650,37 @@ def _fusion_weight(s: np.ndarray, var_p: np.ndarray, agree: np.ndarray, sdet2: n
         elif stale is not False:
             np.multiply(wp, 0.0, out=wp, where=stale)
     wp *= agree
-    return wp / (cfg.alpha / sdet2 + wp)
+    return wp / (cfg.alpha / sdet2 + wp), wp
 
 
-def _fuse_boxes(db: np.ndarray, step: np.ndarray, w: np.ndarray) -> np.ndarray:
+def _lateral_weight(wp: np.ndarray, cfg: PriorFusionConfig) -> np.ndarray | None:
+    """The prior's weight across the viewing ray (``det_sigma_lateral`` set), else None."""
+    if cfg.det_sigma_lateral is None:
+        return None
+    return wp / (cfg.alpha / cfg.det_sigma_lateral ** 2 + wp)
+
+
+def _fuse_boxes(db: np.ndarray, step: np.ndarray, w: np.ndarray, w_lat: np.ndarray | None = None,
+                frame: str = "camera") -> np.ndarray:
     """Eq. 4 on field-major boxes, in place of ``step`` (the priors' ``(7, K)`` boxes): ``db + w (prior - db)``,
-    the yaw difference taken on the axis (boxes are pi-symmetric) and the result wrapped to ``[-pi, pi)``."""
+    the yaw difference taken on the axis (boxes are pi-symmetric) and the result wrapped to ``[-pi, pi)``.
+    ``w_lat`` (``det_sigma_lateral``): the ground-plane position's component across the viewing ray (the
+    sensor at the origin) takes weight ``w_lat`` instead of ``w``."""
     step -= db
     yaw = step[6]  # yaw difference on the axis: (dy + pi/2) % pi - pi/2
     yaw += _HALF_PI
     yaw %= np.pi
     yaw -= _HALF_PI
+    if w_lat is not None:  # the across-ray unit vector n and (w_lat - w) (prior - det) . n
+        a, b = ground_axes(frame)
+        rng = np.hypot(db[a], db[b])
+        rng[rng == 0.0] = np.inf  # a detection at the sensor: no ray, no correction
+        nx, nz = -db[b] / rng, db[a] / rng
+        corr = (step[a] * nx + step[b] * nz) * (w_lat - w)
     step *= w
+    if w_lat is not None:
+        step[a] += corr * nx
+        step[b] += corr * nz
     step += db  # db + w * step (addition commutes: the same bits)
     yaw += np.pi  # _wrap in place: (y + pi) % 2 pi - pi
     yaw %= 2.0 * np.pi
@@ -738,10 +767,10 @@ def fuse_priors(dets: Detections, priors: ObjectList | None, cfg: PriorFusionCon
         pc = g[:5]  # (5, K): vx, vy, var_p, rel * agree, agree
         var_p, rel_c = pc[2], pc[3]
         sdet2r = sdet2.take(r)
-        w = _fusion_weight(s, var_p, pc[4], sdet2r, cfg, kappa, bool(priors.age))
+        w, wp = _fusion_weight(s, var_p, pc[4], sdet2r, cfg, kappa, bool(priors.age))
         db = dt.take(r, axis=1)  # (7, K) field-major
         boxes = d.copy()
-        boxes[r] = _fuse_boxes(db, g[5:], w).T  # g[5:]: the (7, K) prior boxes
+        boxes[r] = _fuse_boxes(db, g[5:], w, _lateral_weight(wp, cfg), cfg.frame).T  # g[5:]: the prior boxes
         scores = _fused_scores(dets.scores, r, s, rel_c, cfg)
         ids_c = priors.ids.take(c)
         if history is not None:

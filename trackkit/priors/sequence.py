@@ -54,6 +54,7 @@ from .fusion import (
     _fusion_weight,
     _gated_pairs,
     _gated_similarity,
+    _lateral_weight,
     _log_sizes,
     _new_detections,
     _pregate,
@@ -293,9 +294,9 @@ def _fuse_chunk(dl: list[Detections], ll: list[ObjectList], tl: list[np.ndarray]
     var_p, rel_c, agree_c = T[_T_VARP].take(C), rel.take(C), agree.take(C)
     stale = False if cfg.fuse_stale else np.repeat(np.array([lst.age for lst in ll], dtype=np.int64), m).take(C) != 0
     sdet2r = sdet2.take(R)
-    w = _fusion_weight(S, var_p, agree_c, sdet2r, cfg, 1.0, stale)
+    w, wp = _fusion_weight(S, var_p, agree_c, sdet2r, cfg, 1.0, stale)
     boxes_all = D.copy()
-    boxes_all[R] = _fuse_boxes(DT.take(R, axis=1), T[_T_BOX].take(C, axis=1), w).T
+    boxes_all[R] = _fuse_boxes(DT.take(R, axis=1), T[_T_BOX].take(C, axis=1), w, _lateral_weight(wp, cfg), cfg.frame).T
     scores_all = _fused_scores(np.concatenate([d.scores for d in dl]), R, S, rel_c, cfg)
     e = _residuals(D2, sdet2r, var_p, cfg)
 
