@@ -132,7 +132,8 @@ class PCTrackConfig(LMOT3DConfig):
         sequences, POLG default lists, unified mode, hand-set head) and reports the per-fold
         choice. On the 10 KITTI training sequences (issue 12 re-run, with LMOT3D's issue-14 preset and
         ``score_evidence``): Car on in 10/10 folds with both detectors; Pedestrian on in 2/10
-        (PointRCNN) and 9/10 (weak); Cyclist on in 8/10 and 9/10. The PointRCNN Pedestrian and
+        (PointRCNN) and 10/10 (weak, with its ray-frame ``det_sigma_lateral``; 9/10 with the earlier
+        isotropic fusion); Cyclist on in 8/10 (PointRCNN) and 0/10 (weak; 9/10 isotropic). The PointRCNN Pedestrian and
         Cyclist choices are decided by differences that AB3DMOT's drifting track means make a
         lottery (``benchmarks/kitti_priors.py --fixed-means``; ``benchmarks/RESULTS.md``), so the
         preset is unchanged (on for Car and Pedestrian, off for Cyclist); the held-out split should be
