@@ -359,3 +359,24 @@ def test_lateral_sigma_must_be_positive():
     for bad in (0.0, -0.1, float("nan")):
         with pytest.raises(InputError, match="det_sigma_lateral"):
             PriorFusionConfig(det_sigma_lateral=bad)
+
+
+def test_fusion_settings_are_range_checked():
+    """Every PriorFusionConfig setting with a meaningful range refuses values outside it (``--set fusion.KEY``
+    reaches them), naming the field; the range ends themselves are accepted."""
+    import pytest
+
+    from trackkit.errors import InputError
+    from trackkit.priors.fusion import PriorFusionConfig
+
+    bad = {"gate": (-0.1, 1.5), "explain": (-1.0,), "min_reliability": (2.0,), "class_mismatch": (-0.5,),
+           "calib_decay": (1.1,), "det_sigma": (-0.1,), "sigma_floor": (-1.0,), "beta": (-1.0,), "alpha": (0.0,),
+           "size_scale": (0.0,), "reliability_sigma": (-1.0,), "agree_tau": (0.0,), "calib_clip": (0.0,),
+           "score_boost": (float("nan"),), "prior_score": (float("nan"),), "frame": ("world",)}
+    for name, values in bad.items():
+        for v in values:
+            with pytest.raises(InputError) as err:
+                PriorFusionConfig(**{name: v})
+            assert err.value.field == name
+    PriorFusionConfig(gate=0.0, explain=1.0, class_mismatch=0.0, calib_decay=1.0, beta=0.0, det_sigma=0.0,
+                      prior_score=float("-inf"), reliability_age=0.0, frame="lidar")

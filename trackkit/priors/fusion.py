@@ -75,7 +75,7 @@ from scipy.optimize import linear_sum_assignment
 
 from ..core import Detections
 from ..errors import InputError
-from .objects import ObjectList, ground_axes
+from .objects import FRAMES, ObjectList, ground_axes
 
 __all__ = [
     "SOURCE_BOTH",
@@ -164,6 +164,20 @@ class PriorFusionConfig:
     frame: str = "camera"
 
     def __post_init__(self) -> None:
+        for name in ("gate", "explain", "min_reliability", "class_mismatch", "calib_decay"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise InputError(f"must be in [0, 1], got {getattr(self, name)}", field=name)
+        for name in ("det_sigma", "det_sigma_rel", "size_tol", "sigma_floor", "beta", "reliability_age", "calib_prior"):
+            if not getattr(self, name) >= 0.0:
+                raise InputError(f"must be >= 0, got {getattr(self, name)}", field=name)
+        for name in ("alpha", "size_scale", "reliability_sigma", "agree_tau", "calib_clip"):
+            if not getattr(self, name) > 0.0:
+                raise InputError(f"must be > 0, got {getattr(self, name)}", field=name)
+        for name in ("score_boost", "prior_score"):  # any value, never NaN (prior_score may be -inf)
+            if getattr(self, name) != getattr(self, name):
+                raise InputError("must be a number, got nan", field=name)
+        if self.frame not in FRAMES:
+            raise InputError(f"frame must be one of {', '.join(FRAMES)}, got {self.frame!r}", field="frame")
         if self.det_sigma_lateral is not None and not self.det_sigma_lateral > 0:
             raise InputError(f"must be > 0 (or None), got {self.det_sigma_lateral}", field="det_sigma_lateral")
         if self.score_evidence not in ("none", "logit", "probability"):
