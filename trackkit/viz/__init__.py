@@ -2,10 +2,10 @@
 
 Pure OpenCV; matplotlib is not needed here (metric plots live elsewhere).
 """
-from .bev import BevRender, BevView, draw_bev, render_bev, scale_bar_length
+from .bev import BevPriors, BevRender, BevView, draw_bev, render_bev, scale_bar_length
 from .colors import id_colors
 from .labels import place_labels
 from .overlay import TrailHistory, draw_tracks, render_tracks
 
-__all__ = ["BevRender", "BevView", "TrailHistory", "draw_bev", "draw_tracks", "id_colors", "place_labels",
+__all__ = ["BevPriors", "BevRender", "BevView", "TrailHistory", "draw_bev", "draw_tracks", "id_colors", "place_labels",
            "render_bev", "render_tracks", "scale_bar_length"]

@@ -10,6 +10,10 @@ The picture carries its own reading aid: a grid in metres with the distances wri
 edges, a scale bar (bottom left), a class legend (top right) and id labels placed so that they
 never overlap (:func:`trackkit.viz.labels.place_labels`). Without an explicit ``view`` the
 window is fitted to every box (:meth:`BevView.fit`), so nothing is cut off.
+
+External object lists (PC-Track priors) can be drawn over the boxes (:class:`BevPriors`): a
+thin dashed footprint in one neutral colour (:data:`PRIOR_COLOR`), a circle of radius ``sigma``
+around each centre and a one-line note under the title, so the two are told apart at a glance.
 """
 from __future__ import annotations
 
@@ -28,7 +32,11 @@ from .overlay import MAX_THICKNESS
 #: largest side of a BEV image in pixels
 MAX_BEV_SIDE = 8192
 
-__all__ = ["BevRender", "BevView", "class_styles", "draw_bev", "render_bev", "scale_bar_length"]
+#: BGR colour of object-list priors: a light grey that no other BEV element uses (tracks are saturated)
+PRIOR_COLOR = (200, 200, 200)
+
+__all__ = ["PRIOR_COLOR", "BevPriors", "BevRender", "BevView", "class_styles", "draw_bev", "render_bev",
+           "scale_bar_length"]
 
 _NICE = (1.0, 2.0, 5.0)
 _FONT = cv2.FONT_HERSHEY_SIMPLEX
@@ -89,19 +97,25 @@ class BevView:
     @classmethod
     def fit(cls, boxes3d, frame: str = "lidar", margin: float = 5.0, pixels_per_metre: float = 8.0,
             max_pixels: int = 1000, step: float = 5.0, include_ego: bool = True,
-            min_span: float = 40.0) -> BevView:
+            min_span: float = 40.0, points: np.ndarray | None = None) -> BevView:
         """The smallest window holding every footprint corner (and the ego origin) plus ``margin``
         metres, its edges rounded outwards to multiples of ``step``, each side at least ``min_span``
         metres (widened about its centre); ``pixels_per_metre`` lowered if needed so that neither
-        side exceeds ``max_pixels``."""
+        side exceeds ``max_pixels``. ``points`` are further BEV-plane points ``(K, 2)`` of ``frame``
+        to hold (e.g. the extent of the priors' sigma circles, :meth:`BevPriors.extent`)."""
         b = np.asarray(boxes3d, dtype=np.float64).reshape(-1, 7)
         b = b[np.all(np.isfinite(b), axis=1)]
-        pts = [np.zeros((1, 2))] if include_ego or not len(b) else []
+        extra = np.zeros((0, 2)) if points is None else np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        extra = extra[np.all(np.isfinite(extra), axis=1)]
+        pts = [np.zeros((1, 2))] if include_ego or not (len(b) or len(extra)) else []
         if len(b):
             fwd, lat = _fwd_lat(bev_corners(b, frame).reshape(-1, 2), frame)
             pts.append(np.column_stack([fwd, lat]))
+        if len(extra):
+            fwd, lat = _fwd_lat(extra, frame)
+            pts.append(np.column_stack([fwd, lat]))
         p = np.vstack(pts)
-        if not len(b) and not include_ego:
+        if not (len(b) or len(extra)) and not include_ego:
             return cls()
         lo, hi = p.min(axis=0) - margin, p.max(axis=0) + margin
         grow = np.maximum(min_span - (hi - lo), 0) / 2
@@ -167,26 +181,118 @@ class BevRender:
     scale_bar: tuple[float, int, tuple[int, int]] | None = None  # metres, pixels, left end (col, row)
     legend: tuple[int, int, int, int] | None = None               # x1, y1, x2, y2
     grid: float = 0.0
+    priors_note: tuple[int, int, int, int] | None = None          # x1, y1, x2, y2 of the priors line
+
+
+@dataclass(frozen=True)
+class BevPriors:
+    """Object-list priors to draw in BEV next to the tracks (e.g. ``ObjectListStream.at(t)``).
+
+    ``boxes3d`` ``(M, 7)`` in the box convention of the tracks (same ``frame``), ``sigma`` ``(M,)``
+    the stated position std in metres (the radius of the circle drawn), ``note`` the line of text
+    shown under the title (``None``: no line). ``M = 0`` with a note says "a list, but empty".
+    """
+
+    boxes3d: np.ndarray
+    sigma: np.ndarray
+    note: str | None = None
+
+    def __post_init__(self) -> None:
+        """Shapes ``(M, 7)`` / ``(M,)``, finite values, ``sigma >= 0``."""
+        boxes = np.asarray(self.boxes3d, dtype=np.float64)
+        boxes = boxes.reshape(0, 7) if boxes.size == 0 else boxes
+        sigma = np.asarray(self.sigma, dtype=np.float64).reshape(-1)
+        if boxes.ndim != 2 or boxes.shape[1] != 7:
+            raise InputError(f"expected shape (M, 7), got {boxes.shape}", field="boxes3d")
+        if sigma.shape != (len(boxes),):
+            raise InputError(f"expected {len(boxes)} values, got {sigma.shape[0]}", field="sigma")
+        if not (np.isfinite(boxes).all() and np.isfinite(sigma).all()):
+            raise InputError("non-finite value", field="boxes3d / sigma")
+        if (sigma < 0).any():
+            raise InputError(f"sigma must be >= 0, got {float(sigma.min())}", field="sigma")
+        object.__setattr__(self, "boxes3d", boxes)
+        object.__setattr__(self, "sigma", sigma)
+
+    def __len__(self) -> int:
+        return int(self.boxes3d.shape[0])
+
+    def extent(self, frame: str) -> np.ndarray:
+        """``(4M, 2)`` BEV-plane points bounding every sigma circle (for :meth:`BevView.fit` ``points``)."""
+        centre, _ = bev_params(self.boxes3d, frame)
+        r = self.sigma[:, None]
+        return np.vstack([centre + r * d for d in ((1, 0), (-1, 0), (0, 1), (0, -1))]) if len(self) \
+            else np.zeros((0, 2))
+
+
+def _dashed_polygon(img: np.ndarray, pts: np.ndarray, color, dash: float = 5.0, gap: float = 4.0) -> None:
+    """A closed 1-px dashed outline through ``pts`` ``(K, 2)`` pixels; the dash pattern runs on round the corners."""
+    phase = 0.0  # distance into the current dash + gap period
+    period = dash + gap
+    for a, b in zip(pts, np.roll(pts, -1, axis=0)):
+        length = float(np.hypot(*(b - a)))
+        if length < 1e-9:
+            continue
+        u = (b - a) / length
+        s = 0.0
+        while s < length:
+            in_dash = phase < dash
+            step = min((dash - phase) if in_dash else (period - phase), length - s)
+            if in_dash:
+                p, q = np.round(a + u * s).astype(int), np.round(a + u * (s + step)).astype(int)
+                cv2.line(img, (int(p[0]), int(p[1])), (int(q[0]), int(q[1])), color, 1, cv2.LINE_8)
+            s += step
+            phase = (phase + step) % period
+
+
+def _draw_priors(canvas: np.ndarray, priors: BevPriors, view: BevView, frame: str,
+                 note_rect: tuple[int, int, int, int] | None) -> None:
+    """Each prior: a dashed footprint, a thin heading tick, a centre dot and a sigma circle, in
+    :data:`PRIOR_COLOR`; then the note in ``note_rect`` (on top of any prior under it)."""
+    if len(priors):
+        _draw_prior_marks(canvas, priors, view, frame)
+    if note_rect is not None and priors.note:
+        x1, y1, x2, y2 = note_rect
+        (_, th), _ = cv2.getTextSize(priors.note, _FONT, 0.4, 1)
+        cv2.rectangle(canvas, (x1, y1), (x2 - 1, y2 - 1), (30, 30, 30), -1)
+        cv2.putText(canvas, priors.note, (x1 + 4, y1 + 4 + th), _FONT, 0.4, PRIOR_COLOR, 1, cv2.LINE_AA)
+
+
+def _draw_prior_marks(canvas: np.ndarray, priors: BevPriors, view: BevView, frame: str) -> None:
+    corners = view.to_pixels(bev_corners(priors.boxes3d, frame), frame)
+    centre, theta = bev_params(priors.boxes3d, frame)
+    front = centre + (priors.boxes3d[:, 3:4] / 2) * np.stack([np.cos(theta), np.sin(theta)], axis=1)
+    c_px = np.round(view.to_pixels(centre, frame)).astype(int)
+    f_px = np.round(view.to_pixels(front, frame)).astype(int)
+    radii = np.round(priors.sigma * view.pixels_per_metre).astype(int)
+    for k in range(len(priors)):
+        _dashed_polygon(canvas, corners[k], PRIOR_COLOR)
+        c = (int(c_px[k, 0]), int(c_px[k, 1]))
+        cv2.line(canvas, c, (int(f_px[k, 0]), int(f_px[k, 1])), PRIOR_COLOR, 1, cv2.LINE_8)
+        if radii[k] >= 1:
+            cv2.circle(canvas, c, int(radii[k]), PRIOR_COLOR, 1, cv2.LINE_8)
+        cv2.circle(canvas, c, 2, PRIOR_COLOR, -1, cv2.LINE_8)
 
 
 def draw_bev(boxes3d: np.ndarray, ids: np.ndarray | None = None, frame: str = "lidar",
              view: BevView | None = None, image: np.ndarray | None = None, grid: float | None = None,
              thickness: int = 2, labels: bool = True, classes: Sequence | None = None,
              class_names: Mapping[int, str] | None = None, color_by: str | None = None,
-             legend: bool = True, scale_bar: bool = True, title: str | None = None) -> np.ndarray:
+             legend: bool = True, scale_bar: bool = True, title: str | None = None,
+             priors: BevPriors | None = None) -> np.ndarray:
     """Draw ``(N, 7)`` boxes in BEV onto ``image`` (or a new dark canvas of ``view.size``).
 
     See :func:`render_bev` for the arguments; this returns only the image.
     """
     return render_bev(boxes3d, ids, frame, view, image, grid, thickness, labels, classes, class_names,
-                      color_by, legend, scale_bar, title).image
+                      color_by, legend, scale_bar, title, priors).image
 
 
 def render_bev(boxes3d: np.ndarray, ids: np.ndarray | None = None, frame: str = "lidar",
                view: BevView | None = None, image: np.ndarray | None = None, grid: float | None = None,
                thickness: int = 2, labels: bool = True, classes: Sequence | None = None,
                class_names: Mapping[int, str] | None = None, color_by: str | None = None,
-               legend: bool = True, scale_bar: bool = True, title: str | None = None) -> BevRender:
+               legend: bool = True, scale_bar: bool = True, title: str | None = None,
+               priors: BevPriors | None = None) -> BevRender:
     """Draw ``(N, 7)`` boxes in BEV and report the layout.
 
     Args:
@@ -200,10 +306,14 @@ def render_bev(boxes3d: np.ndarray, ids: np.ndarray | None = None, frame: str = 
             when ``classes`` are.
         legend / scale_bar / title: the class legend (top right), the metre scale bar (bottom
             left), a line of text (top left).
+        priors: object-list priors drawn over the boxes (:class:`BevPriors`), their note under
+            the title; ``view`` defaults to a window holding them too.
     """
     check_range(thickness, "thickness", 1, MAX_THICKNESS)
     boxes3d = np.asarray(boxes3d, dtype=np.float64).reshape(-1, 7)
-    view = BevView.fit(boxes3d, frame) if view is None else view
+    if view is None:
+        both = boxes3d if priors is None else np.vstack([boxes3d, priors.boxes3d])
+        view = BevView.fit(both, frame, points=None if priors is None else priors.extent(frame))
     if grid is not None and grid != 0:
         check_range(grid, "grid", 0, None, lo_open=True)
         span = max(view.forward[1] - view.forward[0], view.lateral[1] - view.lateral[0])
@@ -285,7 +395,16 @@ def render_bev(boxes3d: np.ndarray, ids: np.ndarray | None = None, frame: str = 
             cv2.putText(canvas, text, (x1 + 24, cy + 4), _FONT, 0.4, (230, 230, 230), 1, cv2.LINE_AA)
         out.legend = (x1, y1, x1 + lw + 1, y1 + lh + 1)
         avoid.append(out.legend)
+    if priors is not None and priors.note:  # the line's place is fixed now (labels avoid it), drawn last
+        (tw, th), base = cv2.getTextSize(priors.note, _FONT, 0.4, 1)
+        y1 = 4 if title_rect is None else title_rect[3] + 1
+        if out.legend is not None and rects_overlap((4, y1, 13 + tw, y1 + 9 + th + base), out.legend):
+            y1 = out.legend[3] + 2  # a narrow view: below the class legend
+        out.priors_note = (4, y1, 13 + tw, y1 + 9 + th + base)
+        avoid.append(out.priors_note)
     if not n:
+        if priors is not None:
+            _draw_priors(canvas, priors, view, frame, out.priors_note)
         return out
     ids = np.arange(1, n + 1) if ids is None else np.asarray(ids, dtype=np.int64).reshape(-1)
     corners = view.to_pixels(bev_corners(boxes3d, frame), frame)
@@ -305,6 +424,8 @@ def render_bev(boxes3d: np.ndarray, ids: np.ndarray | None = None, frame: str = 
         cv2.line(canvas, (int(a[0]), int(a[1])), (int(b[0]), int(b[1])), color, thickness, cv2.LINE_8)
         if names is not None:
             _marker(canvas, c_px[k], styles[names[k]][0], color, 7, 1)
+    if priors is not None:  # over the boxes: thin dashes leave a track visible, a prior on a track stays so
+        _draw_priors(canvas, priors, view, frame, out.priors_note)
     if labels:
         texts = [str(int(i)) for i in ids]
         metrics = [cv2.getTextSize(t, _FONT, 0.4, 1) for t in texts]
