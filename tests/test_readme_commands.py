@@ -59,4 +59,4 @@ def test_priors_and_sot_blocks_run_as_written(tmp_path, kitti_root, monkeypatch,
         argv = shlex.split(line.replace("../shared/data", str(data)))[1:]
         assert main(argv) == 0, (line, capsys.readouterr().err)
         ran += 1
-    assert ran == (4 if marker.startswith("trackkit priors") else 2)  # priors: generate, track, batch, sweep
+    assert ran == (5 if marker.startswith("trackkit priors") else 2)  # priors: generate, track, batch, sweep, viz
