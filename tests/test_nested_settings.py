@@ -29,7 +29,9 @@ def test_dotted_keys_set_fields_of_a_group():
     (PCTrackConfig.kitti("Car"), "fusion.gatex", "0.5", "fusion.gatex", "unknown setting 'gatex'"),
     (PCTrackConfig.kitti("Car"), "fusion.gate", "abc", "fusion.gate", "cannot parse"),
     (PCTrackConfig.kitti("Car"), "fusion", "0.5", "fusion", "group of settings"),
-    (PCTrackConfig.kitti("Car"), "max_age.x", "1", "max_age.x", "groups of settings: fusion"),
+    (PCTrackConfig.kitti("Car"), "max_age.x", "1", "max_age.x", "'max_age' is a single setting"),
+    (PCTrackConfig.kitti("Car"), "fusion.gate.x", "1", "fusion.gate.x", "'gate' is a single setting"),
+    (PCTrackConfig.kitti("Car"), "bogus.x", "1", "bogus.x", "groups of settings: fusion"),
     (LMOT3DConfig.kitti("Car"), "fusion.gate", "0.5", "fusion.gate", "no setting has fields"),
 ])
 def test_bad_dotted_keys_are_refused(config, key, value, field, words):
@@ -103,3 +105,28 @@ def test_sweep_over_a_group_setting_writes_it_to_the_preset(kitti_root, tmp_path
                      "--tracker", "pctrack", "--priors", str(pri), "--preset", str(sw / "preset.json")]) == 0
     for seq in ("0000", "0003"):
         assert (out / f"{seq}.txt").read_bytes() == (sw / point / f"{seq}.txt").read_bytes()
+
+
+def test_preset_files_hold_group_settings(tmp_path):
+    """A KITTI preset's ``Class.group.key`` follows the group field's own null rule and range checks (it used
+    to reach the config unchecked: a null ``fusion.candidates`` was accepted, a null ``fusion.gate`` raised a
+    bare TypeError)."""
+    import json
+
+    from trackkit.trackers.kitti_run import kitti_preset_settings
+
+    def preset(settings):
+        path = tmp_path / "p.json"
+        path.write_text(json.dumps({"format": "trackkit-preset/1", "tracker": "pctrack", "base": "kitti",
+                                    "settings": settings}))
+        return path
+
+    assert kitti_preset_settings(preset({"Car.fusion.gate": 0.4, "fusion.candidates": False}), "pctrack") == {
+        "Car.fusion.gate": 0.4, "fusion.candidates": False}
+    for bad, words in (({"Car.fusion.gate": None}, "null is not a value"),
+                       ({"Car.fusion.candidates": None}, "null is not a value"),
+                       ({"Car.fusion.gate": 2.0}, "must be in [0, 1]"),
+                       ({"Car.fusion.nope": 1}, "unknown setting")):
+        with pytest.raises(InputError) as err:
+            kitti_preset_settings(preset(bad), "pctrack")
+        assert words in str(err.value) and "p.json" in str(err.value), str(err.value)

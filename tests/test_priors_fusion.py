@@ -370,7 +370,8 @@ def test_fusion_settings_are_range_checked():
     from trackkit.priors.fusion import PriorFusionConfig
 
     bad = {"gate": (-0.1, 1.5), "explain": (-1.0,), "min_reliability": (2.0,), "class_mismatch": (-0.5,),
-           "calib_decay": (1.1,), "det_sigma": (-0.1,), "sigma_floor": (-1.0,), "beta": (-1.0,), "alpha": (0.0,),
+           "calib_decay": (1.1,), "det_sigma": (-0.1,), "sigma_floor": (0.0, -1.0), "beta": (-1.0,), "alpha": (0.0,),
+           "calib_prior": (0.0,),
            "size_scale": (0.0,), "reliability_sigma": (-1.0,), "agree_tau": (0.0,), "calib_clip": (0.0,),
            "score_boost": (float("nan"),), "prior_score": (float("nan"),), "frame": ("world",)}
     for name, values in bad.items():
@@ -380,3 +381,19 @@ def test_fusion_settings_are_range_checked():
             assert err.value.field == name
     PriorFusionConfig(gate=0.0, explain=1.0, class_mismatch=0.0, calib_decay=1.0, beta=0.0, det_sigma=0.0,
                       prior_score=float("-inf"), reliability_age=0.0, frame="lidar")
+
+
+def test_fusion_settings_are_typed():
+    """None or a string where a number or a switch belongs is refused naming the field (Python callers skip
+    ``--set``'s parsing), instead of failing later inside the fusion."""
+    import pytest
+
+    from trackkit.errors import InputError
+    from trackkit.priors.fusion import PriorFusionConfig
+
+    for name, value in (("gate", None), ("det_sigma", "0.1"), ("candidates", None), ("calibrate", 1.0),
+                        ("alpha", True)):
+        with pytest.raises(InputError) as err:
+            PriorFusionConfig(**{name: value})
+        assert err.value.field == name
+    assert PriorFusionConfig(gate=1, det_sigma_lateral=None).gate == 1  # an int is a number

@@ -209,3 +209,20 @@ def test_pctrack_kitti_identical_with_frames(kitti_root, cls, lists):
     out, tr = _track(PCTrackConfig.kitti(cls), stream, frames, True)
     assert tr._seq is not None
     _assert_tracks_equal(ref, out)
+
+
+@pytest.mark.parametrize("candidates", [True, False])
+def test_pctrack_drops_the_pass_on_empty_updates_it_did_not_announce(candidates):
+    """``update(None)`` or other empty detections than ``frames[t]`` (frames skipped before any fusion: no track
+    yet, or candidates off) stop the pass there: the tracks and the history equal frame-by-frame fusion's."""
+    stream, frames = _sequence(2, 50)
+    cfg = PCTrackConfig.kitti("Car")
+    cfg.fusion = dataclasses.replace(cfg.fusion, candidates=candidates)
+    empty = Detections.empty(with_3d=True)
+    for feed in (lambda t, d: None if t < 3 else d, lambda t, d: empty if 10 <= t < 13 else d):
+        ref, tr_ref = _track(cfg, stream, frames, False, feed=feed)
+        out, tr = _track(cfg, stream, frames, True, feed=feed)
+        _assert_tracks_equal(ref, out)
+        h, g = tr.history, tr_ref.history
+        assert np.array_equal(h.ids, g.ids) and np.array_equal(h.hits, g.hits)
+        assert tr._seq is None

@@ -855,7 +855,7 @@ def typed_settings(tracker: str, preset: str | None, settings: Mapping[str, str]
         preset_json_value,
         read_preset_file,
     )
-    from .trackers.base import apply_overrides, renamed_overrides
+    from .trackers.base import apply_overrides, get_setting, renamed_overrides
 
     _load_optional()
     name = tracker.partition(":")[0]
@@ -866,7 +866,7 @@ def typed_settings(tracker: str, preset: str | None, settings: Mapping[str, str]
     config_cls = TRACKERS[name][1]
     cfg = apply_overrides(preset_config(config_cls, base_name, name), merged)
     merged = renamed_overrides(config_cls, merged)  # deprecated names: the field's current name
-    return base_name, {k: preset_json_value(getattr(cfg, k)) for k in merged}
+    return base_name, {k: preset_json_value(get_setting(cfg, k)) for k in merged}
 
 
 def _jsonable(v: Any) -> Any:

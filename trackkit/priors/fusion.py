@@ -67,7 +67,7 @@ bit-identical).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from functools import lru_cache
 
 import numpy as np
@@ -164,13 +164,20 @@ class PriorFusionConfig:
     frame: str = "camera"
 
     def __post_init__(self) -> None:
+        for f in fields(self):  # the type of the default: numbers are numbers, switches are bools
+            v, default = getattr(self, f.name), f.default
+            if isinstance(default, bool) and not isinstance(v, (bool, np.bool_)):
+                raise InputError(f"must be true or false, got {v!r}", field=f.name)
+            if isinstance(default, float) and (isinstance(v, bool) or not isinstance(v, (int, float, np.number))):
+                raise InputError(f"must be a number, got {v!r}", field=f.name)
         for name in ("gate", "explain", "min_reliability", "class_mismatch", "calib_decay"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise InputError(f"must be in [0, 1], got {getattr(self, name)}", field=name)
-        for name in ("det_sigma", "det_sigma_rel", "size_tol", "sigma_floor", "beta", "reliability_age", "calib_prior"):
+        for name in ("det_sigma", "det_sigma_rel", "size_tol", "beta", "reliability_age"):
             if not getattr(self, name) >= 0.0:
                 raise InputError(f"must be >= 0, got {getattr(self, name)}", field=name)
-        for name in ("alpha", "size_scale", "reliability_sigma", "agree_tau", "calib_clip"):
+        # > 0: sigma_floor divides the prior's weight (a stated sigma of 0), calib_prior the calibration's 0 / 0
+        for name in ("alpha", "size_scale", "reliability_sigma", "agree_tau", "calib_clip", "sigma_floor", "calib_prior"):
             if not getattr(self, name) > 0.0:
                 raise InputError(f"must be > 0, got {getattr(self, name)}", field=name)
         for name in ("score_boost", "prior_score"):  # any value, never NaN (prior_score may be -inf)

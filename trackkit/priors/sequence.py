@@ -167,8 +167,8 @@ def fuse_sequence(frames: Sequence[Detections], lists: Sequence[ObjectList | Non
     if any(lst.frame != cfg.frame for lst in ll):
         return None  # fuse_priors raises the error at the frame
     has_emb = [d.embeddings is not None for d in dl]
-    if any(has_emb) and not all(has_emb):
-        return None
+    if any(has_emb) and (not all(has_emb) or len({d.embeddings.shape[1] for d in dl}) > 1):
+        return None  # mixed or different-width embeddings: frame by frame
     if cfg.candidates:
         uc = np.unique(np.concatenate([d.classes for d in dl]))
         if len(uc) > 1:

@@ -129,8 +129,12 @@ def preset_file_value(config: Any, key: str, value: Any, path: Any, where: str) 
     a list becomes a tuple for a tuple field; null is accepted only for an optional field (a field
     whose default is None or whose type admits None). Strings (files written before values were
     typed) pass through and are parsed as ``--set`` values are. ``where`` names the field in errors."""
-    from dataclasses import fields
+    from dataclasses import fields, is_dataclass
 
+    head, dot, rest = key.partition(".")
+    group = getattr(config, head, None) if dot else None
+    if dot and is_dataclass(group):  # a field of a settings group (``fusion.gate``): that group's rule
+        return preset_file_value(group, rest, value, path, where)
     current = getattr(config, key, None)
     if isinstance(current, tuple) and isinstance(value, list):
         return tuple(value)
@@ -145,7 +149,9 @@ def preset_file_value(config: Any, key: str, value: Any, path: Any, where: str) 
 def is_kitti_preset(spec: dict) -> bool:
     """Whether a preset file's content (:func:`read_preset_file`) is a per-class KITTI preset
     (``base: "kitti"`` or ``Class.key`` settings), as ``trackkit sweep --format kitti`` writes."""
-    return spec.get("base") == "kitti" or any("." in k for k in spec.get("settings", {}))
+    from ..io.kitti import KITTI_CLASSES
+
+    return spec.get("base") == "kitti" or any(k.partition(".")[0] in KITTI_CLASSES for k in spec.get("settings", {}))
 
 
 def _preset_file_config(config_cls: type, path: Any, tracker: str) -> Any:
@@ -160,7 +166,7 @@ def _preset_file_config(config_cls: type, path: Any, tracker: str) -> Any:
     known = {f.name for f in fields(base)}
     values = {}
     for key, value in spec["settings"].items():
-        if key not in known:
+        if key.partition(".")[0] not in known:  # a dotted key (a group's field) is checked by apply_overrides
             raise InputError(f"unknown setting {key!r} for {config_cls.__name__}", path=path,
                              field=f"settings.{key}")
         values[key] = preset_file_value(base, key, value, path, f"settings.{key}")

@@ -93,7 +93,9 @@ def apply_overrides(config: Any, overrides: dict[str, Any]) -> Any:
     for key, value in overrides.items():
         head, dot, rest = key.partition(".")
         if dot:
-            if head not in known or not is_dataclass(getattr(config, head)):
+            if head in known and not is_dataclass(getattr(config, head)):
+                raise InputError(f"{head!r} is a single setting, not a group: set it as {head}=VALUE", field=key)
+            if head not in known:
                 groups = sorted(k for k in known if is_dataclass(getattr(config, k)))
                 raise InputError(f"unknown setting {key!r}; "
                                  + (f"groups of settings: {', '.join(groups)}" if groups else "no setting has fields"),

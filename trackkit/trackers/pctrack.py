@@ -344,18 +344,15 @@ class PCTrack(LMOT3D):
         if dets is None:
             dets = Detections.empty(with_3d=True)
         self.bank.frame = self.frame_count + 1  # the frame LMOT3D's update is about to advance to
+        if self._seq is not None and not self._follows_pass(dets, priors):
+            self._sync_history()  # the pass no longer describes the updates: frame by frame from here
+            self._seq = None
         if not len(dets) and (not len(self.bank) or not self.config.fusion.candidates):
             # no detections and no candidates (no tracks to extend, candidates never start one; or
             # candidates off): fusion would change nothing, so the list is not even looked up
             self._fused = self.bank.current = None
             return super().update(dets)
-        fused = None
-        if self._seq is not None:
-            if priors is None:
-                fused = self._fused_in_advance(dets)
-            else:  # another list than the stream's: the pass's history no longer holds
-                self._sync_history()
-                self._seq = None
+        fused = None if self._seq is None else self._fused_in_advance()
         if fused is None:
             table = None
             if priors is None and self.stream is not None:
@@ -382,17 +379,19 @@ class PCTrack(LMOT3D):
         finally:
             self.bank.current = None
 
-    def _fused_in_advance(self, dets: Detections):
-        """This frame's fusion from the pass of :meth:`set_priors` (``frames``): a
-        :class:`FusedDetections`, ``_NO_FUSION`` (no list to fuse with), or None when the frame must
-        be fused alone (other detections or config than the pass's; a source calibration above 1;
-        tracks of another class than the pass restricted the candidates to)."""
+    def _follows_pass(self, dets: Detections, priors: ObjectList | None) -> bool:
+        """Whether this update is the one the pass of :meth:`set_priors` was computed for: its
+        detections are ``frames[t]`` (the same object), no explicit list, the same fusion config."""
         seq, t, cfg = self._seq, self.frame_count, self.config
-        if t >= len(seq.frames) or seq.frames[t] is not dets or cfg.fusion is not seq.cfg \
-                or cfg.sigma_growth != self._seq_sigma:
-            self._sync_history()
-            self._seq = None  # the pass no longer describes the updates
-            return None
+        return (priors is None and t < len(seq.frames) and seq.frames[t] is dets and cfg.fusion is seq.cfg
+                and cfg.sigma_growth == self._seq_sigma)
+
+    def _fused_in_advance(self):
+        """This frame's fusion from the pass of :meth:`set_priors` (``frames``; the update follows it,
+        :meth:`_follows_pass`): a :class:`FusedDetections`, ``_NO_FUSION`` (no list to fuse with), or
+        None when the frame must be fused alone (a source calibration above 1; tracks of another class
+        than the pass restricted the candidates to)."""
+        seq, t, cfg = self._seq, self.frame_count, self.config
         s = seq.slot[t]
         if s < 0:
             return _NO_FUSION
