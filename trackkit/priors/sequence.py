@@ -235,7 +235,8 @@ def _fuse_chunk(dl: list[Detections], ll: list[ObjectList], tl: list[np.ndarray]
     a_ax, b_ax = ground_axes(cfg.frame)
 
     # -- similarity of every same-frame pair, pre-gated (fusion._gated_pairs' operations) --
-    kloc = np.arange(int(nm.sum()), dtype=np.int64) - np.repeat(_starts(nm), nm)
+    pair_start = _starts(nm)  # first pair of each frame
+    kloc = np.arange(int(nm.sum()), dtype=np.int64) - np.repeat(pair_start, nm)
     lr, lc = np.divmod(kloc, np.repeat(m, nm))
     gi = lr + np.repeat(det_start, nm)
     gj = lc + np.repeat(occ_start, nm)
@@ -265,7 +266,7 @@ def _fuse_chunk(dl: list[Detections], ll: list[ObjectList], tl: list[np.ndarray]
         keep = ~dup[det_frame.take(R)]
         parts = [(R[keep], C[keep], S[keep], D2[keep])]
         for s in dup.nonzero()[0].tolist():
-            i0, j0, ps = int(det_start[s]), int(occ_start[s]), int(_starts(nm)[s])
+            i0, j0, ps = int(det_start[s]), int(occ_start[s]), int(pair_start[s])
             ns, ms = int(n[s]), int(m[s])
             d_loc = D[i0:i0 + ns]
             r, c, sim, d2rc, _ = _gated_pairs(d_loc, DT[:, i0:i0 + ns], dcls[i0:i0 + ns], ll[s].boxes3d,
